@@ -1,0 +1,293 @@
+//! Crash-safe MCAP writing.
+//!
+//! [`LogWriter`] writes zstd chunks straight to the final path. Every completed chunk is handed
+//! to the OS at once ([`mcap::Writer::flush`] closes the chunk and flushes the file), at the
+//! latest after [`WriteOptions::flush_interval`] or [`WriteOptions::chunk_bytes`], so a process
+//! killed with SIGKILL leaves a file whose completed chunks every MCAP reader can read (the
+//! summary and index are missing; [`crate::LogReader`] and `mcap recover` handle that). A clean
+//! [`LogWriter::finish`] writes the summary section and index.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use arrow::array::{Array, ArrayRef, UInt8Array};
+use arrow::datatypes::DataType;
+use base64::Engine;
+use feelforce_schemas::meta::keys;
+use feelforce_schemas::{ImageEncoding, Meta, MetaValue};
+use mcap::records::MessageHeader;
+use serde_json::json;
+
+use crate::codec::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use crate::{LogError, Result};
+
+/// Options of a [`LogWriter`]. `Default` gives the recorder's defaults.
+#[derive(Debug, Clone)]
+pub struct WriteOptions {
+    /// Compress chunks with zstd (on by default).
+    pub zstd: bool,
+    /// Close the current chunk once this many message bytes are in it (default 4 MiB).
+    pub chunk_bytes: u64,
+    /// Close the current chunk at least this often (default 500 ms), bounding what a crash loses.
+    pub flush_interval: Duration,
+    /// Also write image payloads as `foxglove.RawImage` / `foxglove.CompressedImage` JSON
+    /// channels named `<topic>/foxglove` (off by default; it doubles the size of image data).
+    pub foxglove_images: bool,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        Self {
+            zstd: true,
+            chunk_bytes: 4 << 20,
+            flush_interval: Duration::from_millis(500),
+            foxglove_images: false,
+        }
+    }
+}
+
+/// Per-topic counters of a writer.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TopicStats {
+    /// Messages written.
+    pub messages: u64,
+    /// Payload bytes written (encoded).
+    pub bytes: u64,
+}
+
+/// Writes feelforce messages into one MCAP file.
+pub struct LogWriter {
+    inner: Option<mcap::Writer<BufWriter<File>>>,
+    path: PathBuf,
+    opts: WriteOptions,
+    channels: HashMap<(String, DataType), u16>,
+    foxglove: HashMap<(String, &'static str), u16>,
+    sequence: HashMap<u16, u32>,
+    stats: BTreeMap<String, TopicStats>,
+    bytes_in_chunk: u64,
+    last_flush: Instant,
+}
+
+const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"encoding":{"type":"string"},"step":{"type":"integer"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
+const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"},"format":{"type":"string"}}}"#;
+
+impl LogWriter {
+    /// Creates (truncates) `path` and writes the MCAP header.
+    pub fn create(path: impl AsRef<Path>, opts: WriteOptions) -> Result<Self> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::create(&path).map_err(|source| LogError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let mcap_opts = mcap::WriteOptions::new()
+            .compression(if opts.zstd {
+                Some(mcap::Compression::Zstd)
+            } else {
+                None
+            })
+            .profile("feelforce")
+            .library(concat!("feelforce-mcap ", env!("CARGO_PKG_VERSION")))
+            // Chunks are closed by `maybe_flush`, which also flushes the file.
+            .chunk_size(Some(u64::MAX));
+        let inner = mcap::Writer::with_options(BufWriter::with_capacity(1 << 20, file), mcap_opts)?;
+        Ok(Self {
+            inner: Some(inner),
+            path,
+            opts,
+            channels: HashMap::new(),
+            foxglove: HashMap::new(),
+            sequence: HashMap::new(),
+            stats: BTreeMap::new(),
+            bytes_in_chunk: 0,
+            last_flush: Instant::now(),
+        })
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Counters per topic.
+    pub fn stats(&self) -> &BTreeMap<String, TopicStats> {
+        &self.stats
+    }
+
+    fn writer(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
+        // `inner` is only `None` after `finish`, which consumes `self`.
+        self.inner.as_mut().expect("writer used after finish")
+    }
+
+    fn channel(&mut self, topic: &str, dt: &DataType) -> Result<u16> {
+        if let Some(id) = self.channels.get(&(topic.to_owned(), dt.clone())) {
+            return Ok(*id);
+        }
+        let schema = codec::schema_bytes(dt)?;
+        let name = dt.to_string();
+        let w = self.writer();
+        let schema_id = w.add_schema(&name, SCHEMA_ENCODING, &schema)?;
+        let mut md = BTreeMap::new();
+        md.insert("arrow_type".to_owned(), name);
+        let id = w.add_channel(schema_id, topic, MESSAGE_ENCODING, &md)?;
+        self.channels.insert((topic.to_owned(), dt.clone()), id);
+        Ok(id)
+    }
+
+    fn next_seq(&mut self, channel: u16) -> u32 {
+        let s = self.sequence.entry(channel).or_insert(0);
+        let v = *s;
+        *s = s.wrapping_add(1);
+        v
+    }
+
+    /// Writes one message. `log_time_ns` is the receive time, `publish_time_ns` the sender's
+    /// timestamp; both are kept.
+    pub fn write(
+        &mut self,
+        topic: &str,
+        array: &ArrayRef,
+        meta: &Meta,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<()> {
+        let channel_id = self.channel(topic, array.data_type())?;
+        let bytes = codec::encode(array, meta)?;
+        let sequence = self.next_seq(channel_id);
+        self.writer().write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                sequence,
+                log_time: log_time_ns,
+                publish_time: publish_time_ns,
+            },
+            &bytes,
+        )?;
+        let st = self.stats.entry(topic.to_owned()).or_default();
+        st.messages += 1;
+        st.bytes += bytes.len() as u64;
+        self.bytes_in_chunk += bytes.len() as u64;
+        if self.opts.foxglove_images {
+            self.write_foxglove(topic, array, meta, log_time_ns)?;
+        }
+        self.maybe_flush()
+    }
+
+    fn write_foxglove(
+        &mut self,
+        topic: &str,
+        array: &ArrayRef,
+        meta: &Meta,
+        log_time_ns: u64,
+    ) -> Result<()> {
+        let Some(bytes) = array.as_any().downcast_ref::<UInt8Array>() else {
+            return Ok(());
+        };
+        let (Some(MetaValue::Str(enc)), w, h) = (
+            meta.get(keys::ENCODING),
+            meta.get(keys::WIDTH),
+            meta.get(keys::HEIGHT),
+        ) else {
+            return Ok(());
+        };
+        let Some(encoding) = ImageEncoding::parse(enc) else {
+            return Ok(());
+        };
+        let frame_id = match meta.get(keys::FRAME_ID) {
+            Some(MetaValue::Str(s)) => s.clone(),
+            _ => topic.to_owned(),
+        };
+        let stamp = json!({
+            "sec": log_time_ns / 1_000_000_000,
+            "nsec": log_time_ns % 1_000_000_000,
+        });
+        let b64 = base64::engine::general_purpose::STANDARD.encode(bytes.values());
+        let (schema_name, schema, msg) = match (encoding.bytes_per_pixel(), w, h) {
+            (Some(bpp), Some(MetaValue::Int(w)), Some(MetaValue::Int(h))) => (
+                "foxglove.RawImage",
+                RAW_IMAGE_SCHEMA,
+                json!({
+                    "timestamp": stamp, "frame_id": frame_id, "width": w, "height": h,
+                    "encoding": encoding.as_str(), "step": *w as usize * bpp, "data": b64,
+                }),
+            ),
+            (None, _, _) => (
+                "foxglove.CompressedImage",
+                COMPRESSED_IMAGE_SCHEMA,
+                json!({ "timestamp": stamp, "frame_id": frame_id, "data": b64, "format": "jpeg" }),
+            ),
+            _ => return Ok(()),
+        };
+        let key = (topic.to_owned(), schema_name);
+        let channel_id = match self.foxglove.get(&key) {
+            Some(id) => *id,
+            None => {
+                let w = self.writer();
+                let sid = w.add_schema(schema_name, "jsonschema", schema.as_bytes())?;
+                let id = w.add_channel(sid, &format!("{topic}/foxglove"), "json", &BTreeMap::new())?;
+                self.foxglove.insert(key, id);
+                id
+            }
+        };
+        let data = msg.to_string().into_bytes();
+        let sequence = self.next_seq(channel_id);
+        self.bytes_in_chunk += data.len() as u64;
+        self.writer().write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                sequence,
+                log_time: log_time_ns,
+                publish_time: log_time_ns,
+            },
+            &data,
+        )?;
+        Ok(())
+    }
+
+    /// Closes the chunk and flushes when it is full or old enough.
+    pub fn maybe_flush(&mut self) -> Result<()> {
+        if self.bytes_in_chunk >= self.opts.chunk_bytes
+            || self.last_flush.elapsed() >= self.opts.flush_interval
+        {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the current chunk and hands everything written so far to the OS.
+    pub fn flush(&mut self) -> Result<()> {
+        if self.bytes_in_chunk > 0 {
+            self.writer().flush()?;
+        }
+        self.bytes_in_chunk = 0;
+        self.last_flush = Instant::now();
+        Ok(())
+    }
+
+    /// Writes an MCAP metadata record (a named string map), e.g. the recorder's counters.
+    pub fn write_metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
+        self.writer().write_metadata(&mcap::records::Metadata {
+            name: name.to_owned(),
+            metadata: entries,
+        })?;
+        Ok(())
+    }
+
+    /// Writes the summary section and index, and closes the file.
+    pub fn finish(mut self) -> Result<BTreeMap<String, TopicStats>> {
+        let mut w = self.inner.take().expect("finish called once");
+        w.finish()?;
+        let file = w.into_inner();
+        let file = file.into_inner().map_err(|e| LogError::Io {
+            path: self.path.clone(),
+            source: e.into_error(),
+        })?;
+        file.sync_all().map_err(|source| LogError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        Ok(std::mem::take(&mut self.stats))
+    }
+}

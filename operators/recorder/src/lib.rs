@@ -1,0 +1,148 @@
+//! # recorder: every input into one MCAP file
+//!
+//! Pure core of the `ff-recorder` node: [`Recorder`] takes each input message (payload, metadata,
+//! receive time, sender time), writes it with [`feelforce_mcap::LogWriter`] on a channel named
+//! after the input, and counts what it receives. Losses upstream are made visible: when a
+//! sender numbers its messages (`seq` key), every gap is counted and logged, and the counts go
+//! into the file as an MCAP metadata record `feelforce.recorder` at a clean stop.
+#![warn(missing_docs)]
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use arrow::array::ArrayRef;
+use clap::Parser;
+use feelforce_mcap::{LogWriter, WriteOptions};
+use feelforce_schemas::meta::keys;
+use feelforce_schemas::{Meta, MetaValue};
+
+/// Configuration, from the node's `env:` in the dataflow or from the command line.
+#[derive(Debug, Clone, Parser)]
+#[command(name = "ff-recorder", about = "Records every dora input into one MCAP file")]
+pub struct Config {
+    /// Output MCAP file (relative paths are relative to the dataflow's working directory).
+    #[arg(long, env = "FF_RECORDER_PATH")]
+    pub path: PathBuf,
+    /// Replace an existing file instead of refusing to start.
+    #[arg(long, env = "FF_RECORDER_OVERWRITE", default_value_t = false)]
+    pub overwrite: bool,
+    /// Also write image inputs as Foxglove RawImage/CompressedImage channels.
+    #[arg(long, env = "FF_RECORDER_FOXGLOVE", default_value_t = false)]
+    pub foxglove: bool,
+    /// Close a chunk once it holds this many MiB.
+    #[arg(long, env = "FF_RECORDER_CHUNK_MB", default_value_t = 4)]
+    pub chunk_mb: u64,
+    /// Close a chunk at least this often (ms): the most a crash can lose.
+    #[arg(long, env = "FF_RECORDER_FLUSH_MS", default_value_t = 500)]
+    pub flush_ms: u64,
+    /// Disable zstd compression (faster, larger files).
+    #[arg(long, env = "FF_RECORDER_NO_COMPRESSION", default_value_t = false)]
+    pub no_compression: bool,
+}
+
+/// Errors of the recorder.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecorderError {
+    /// The output file exists and overwriting was not asked for.
+    #[error("{0} already exists: choose another FF_RECORDER_PATH or set FF_RECORDER_OVERWRITE=true")]
+    Exists(PathBuf),
+    /// The output folder is missing.
+    #[error("the folder of FF_RECORDER_PATH={0} does not exist: create it first")]
+    NoFolder(PathBuf),
+    /// Writing failed.
+    #[error(transparent)]
+    Log(#[from] feelforce_mcap::LogError),
+}
+
+/// What the recorder saw on one input.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct InputCounts {
+    /// Messages received and written.
+    pub received: u64,
+    /// Messages missing according to the sender's `seq` numbers.
+    pub missing: u64,
+    /// Last `seq` seen.
+    pub last_seq: Option<i64>,
+}
+
+/// Records messages into one file.
+pub struct Recorder {
+    writer: LogWriter,
+    counts: BTreeMap<String, InputCounts>,
+}
+
+impl Recorder {
+    /// Opens the output file.
+    pub fn open(cfg: &Config) -> Result<Self, RecorderError> {
+        if cfg.path.exists() && !cfg.overwrite {
+            return Err(RecorderError::Exists(cfg.path.clone()));
+        }
+        if let Some(dir) = cfg.path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                return Err(RecorderError::NoFolder(cfg.path.clone()));
+            }
+        }
+        let opts = WriteOptions {
+            zstd: !cfg.no_compression,
+            chunk_bytes: cfg.chunk_mb.max(1) << 20,
+            flush_interval: Duration::from_millis(cfg.flush_ms.max(1)),
+            foxglove_images: cfg.foxglove,
+        };
+        Ok(Self {
+            writer: LogWriter::create(&cfg.path, opts)?,
+            counts: BTreeMap::new(),
+        })
+    }
+
+    /// Writes one input message. Returns the number of messages the sender's `seq` says were
+    /// lost just before this one (0 when none, or when the sender does not number messages).
+    pub fn record(
+        &mut self,
+        input: &str,
+        array: &ArrayRef,
+        meta: &Meta,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<u64, RecorderError> {
+        self.writer
+            .write(input, array, meta, log_time_ns, publish_time_ns)?;
+        let c = self.counts.entry(input.to_owned()).or_default();
+        c.received += 1;
+        let mut gap = 0;
+        if let Some(MetaValue::Int(seq)) = meta.get(keys::SEQ) {
+            if let Some(last) = c.last_seq {
+                if *seq > last + 1 {
+                    gap = (*seq - last - 1) as u64;
+                    c.missing += gap;
+                }
+            }
+            c.last_seq = Some(*seq);
+        }
+        Ok(gap)
+    }
+
+    /// Flushes when the chunk is due (call on idle ticks too, so a quiet input still lands).
+    pub fn tick(&mut self) -> Result<(), RecorderError> {
+        Ok(self.writer.maybe_flush()?)
+    }
+
+    /// Per-input counters.
+    pub fn counts(&self) -> &BTreeMap<String, InputCounts> {
+        &self.counts
+    }
+
+    /// Writes the counters as metadata, the summary and the index; closes the file.
+    pub fn finish(self) -> Result<BTreeMap<String, InputCounts>, RecorderError> {
+        let Self { mut writer, counts } = self;
+        let mut entries = BTreeMap::new();
+        for (input, c) in &counts {
+            entries.insert(format!("{input}.received"), c.received.to_string());
+            entries.insert(format!("{input}.missing"), c.missing.to_string());
+        }
+        writer.write_metadata("feelforce.recorder", entries)?;
+        writer.finish()?;
+        Ok(counts)
+    }
+}

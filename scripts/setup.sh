@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# feelforce set-up: one command, idempotent, safe to re-run.
+#
+#   bash scripts/setup.sh            # install everything, then build the workspace
+#   FF_SETUP_SKIP_BUILD=1 bash scripts/setup.sh   # install only
+#
+# What it does (see ../shared/DESIGN.md "Set-up and CI"):
+#   1. Debian packages the crates and tests need (only when missing).
+#   2. .venv with the pinned PyPI packages: dora-rs-cli (the dora CLI), onnxruntime (the ONNX
+#      Runtime shared library that `ort` loads), mujoco (libmujoco for mujoco-rs), and the Python
+#      readers the tests use as independent checks (mcap, pyarrow).
+#   3. .env.sh with ORT_DYLIB_PATH, MUJOCO_DYNAMIC_LINK_DIR, LD_LIBRARY_PATH, PATH and
+#      CARGO_TARGET_DIR. Source it: `. ./.env.sh`.
+#
+# Caches live outside the clone (FF_CACHE_DIR, default ~/.cache/feelforce) so a second run is fast;
+# nothing depends on them existing.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+cache="${FF_CACHE_DIR:-$HOME/.cache/feelforce}"
+mkdir -p "$cache"
+
+log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
+
+# ---------------------------------------------------------------- 1. Debian packages
+debs=(pkg-config libssl-dev libudev-dev clang libclang-dev)
+missing=()
+for p in "${debs[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+    log "installing Debian packages: ${missing[*]}"
+    SUDO=""
+    [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+else
+    log "Debian packages present"
+fi
+
+# ---------------------------------------------------------------- 2. Python venv
+py_pins=(
+    "dora-rs-cli==1.1.0"
+    "onnxruntime>=1.31,<1.33"
+    "mujoco==3.17.0"
+    "mcap==1.3.1"
+    "zstandard"
+    "lz4"
+    "pyarrow"
+)
+stamp=".venv/.feelforce-pins"
+want="$(printf '%s\n' "${py_pins[@]}")"
+if [ ! -x .venv/bin/python ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    log "creating .venv with: ${py_pins[*]}"
+    [ -x .venv/bin/python ] || python3 -m venv .venv
+    PIP_CACHE_DIR="$cache/pip" .venv/bin/pip install -q --disable-pip-version-check "${py_pins[@]}"
+    printf '%s' "$want" > "$stamp"
+else
+    log ".venv up to date"
+fi
+
+site="$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+ort_lib="$(ls "$site"/onnxruntime/capi/libonnxruntime.so.* 2>/dev/null | head -n1 || true)"
+[ -n "$ort_lib" ] || { echo "setup: onnxruntime wheel has no libonnxruntime.so.*: reinstall with 'rm -rf .venv && bash scripts/setup.sh'" >&2; exit 1; }
+mj_lib="$(ls "$site"/mujoco/libmujoco.so.* 2>/dev/null | head -n1 || true)"
+[ -n "$mj_lib" ] || { echo "setup: mujoco wheel has no libmujoco.so.*: reinstall with 'rm -rf .venv && bash scripts/setup.sh'" >&2; exit 1; }
+mj_dir="$cache/mujoco-link"
+mkdir -p "$mj_dir"
+ln -sf "$mj_lib" "$mj_dir/libmujoco.so"
+ln -sf "$mj_lib" "$mj_dir/$(basename "$mj_lib")"
+
+# ---------------------------------------------------------------- 3. env file
+cat > .env.sh <<ENV
+# written by scripts/setup.sh; source it: . ./.env.sh
+export FF_ROOT="$root"
+export PATH="$root/.venv/bin:\$PATH"
+export ORT_DYLIB_PATH="$ort_lib"
+export MUJOCO_DYNAMIC_LINK_DIR="$mj_dir"
+export LD_LIBRARY_PATH="$mj_dir:$(dirname "$ort_lib")\${LD_LIBRARY_PATH:+:\$LD_LIBRARY_PATH}"
+export CARGO_TARGET_DIR="\${CARGO_TARGET_DIR:-$cache/target}"
+ENV
+log "wrote .env.sh (dora $(.venv/bin/dora --version 2>/dev/null | head -n1))"
+
+# ---------------------------------------------------------------- 4. build
+if [ -z "${FF_SETUP_SKIP_BUILD:-}" ]; then
+    # shellcheck disable=SC1091
+    . ./.env.sh
+    log "building the workspace (CARGO_TARGET_DIR=$CARGO_TARGET_DIR)"
+    cargo build --workspace --bins
+fi
+log "done"
