@@ -24,7 +24,8 @@ mkdir -p "$cache"
 log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # ---------------------------------------------------------------- 1. Debian packages
-debs=(pkg-config libssl-dev libudev-dev clang libclang-dev)
+# Only what the current crates need; later operators add theirs here (libopencv-dev, libudev-dev, ...).
+debs=(pkg-config)
 missing=()
 for p in "${debs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -79,6 +80,8 @@ export ORT_DYLIB_PATH="$ort_lib"
 export MUJOCO_DYNAMIC_LINK_DIR="$mj_dir"
 export LD_LIBRARY_PATH="$mj_dir:$(dirname "$ort_lib")\${LD_LIBRARY_PATH:+:\$LD_LIBRARY_PATH}"
 export CARGO_TARGET_DIR="\${CARGO_TARGET_DIR:-$cache/target}"
+# node binaries are found on PATH by the dataflows (path: ff-recorder)
+export PATH="\$CARGO_TARGET_DIR/debug:\$PATH"
 ENV
 log "wrote .env.sh (dora $(.venv/bin/dora --version 2>/dev/null | head -n1))"
 

@@ -1,1 +1,133 @@
+//! Helpers for the workspace tests: find the node binaries, write a dataflow YAML with absolute
+//! paths into a fresh temp dir, run it with `dora run`, read recordings back.
+//!
+//! The node binaries must be built first (`cargo build --workspace --bins`, which the README's
+//! test command does); `dora` must be on PATH (`. ./.env.sh`).
 
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use feelforce_mcap::{LogReader, LoggedMessage, Problem, ReadItem};
+
+/// The folder holding this build's binaries (`target/debug`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/debug/deps/<test> -> target/debug
+    exe.parent()
+        .and_then(Path::parent)
+        .expect("test binary lives in target/<profile>/deps")
+        .to_path_buf()
+}
+
+/// Absolute path of a node binary, or a panic that says how to build it.
+pub fn node_bin(name: &str) -> PathBuf {
+    let p = bin_dir().join(name);
+    assert!(
+        p.is_file(),
+        "{} is missing: build the nodes first with `cargo build --workspace --bins`",
+        p.display()
+    );
+    p
+}
+
+/// A temp dir holding one dataflow.
+pub struct Flow {
+    /// The directory (dora's working dir: `out/` lands here).
+    pub dir: tempfile::TempDir,
+    /// The YAML file.
+    pub yaml: PathBuf,
+}
+
+impl Flow {
+    /// Writes `yaml` (with `{bin:NAME}` replaced by absolute node paths and `{dir}` by the
+    /// temp dir) to `flow.yml` in a new temp dir.
+    pub fn new(yaml: &str) -> Self {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let mut text = yaml.replace("{dir}", &dir.path().display().to_string());
+        while let Some(start) = text.find("{bin:") {
+            let end = start + text[start..].find('}').expect("closing brace");
+            let name = text[start + 5..end].to_owned();
+            text.replace_range(start..=end, &node_bin(&name).display().to_string());
+        }
+        let path = dir.path().join("flow.yml");
+        std::fs::write(&path, text).expect("write yaml");
+        Self { dir, yaml: path }
+    }
+
+    /// A path inside the flow's dir.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// `dora run flow.yml --stop-after <secs>s`, returning its output.
+    pub fn run(&self, stop_after_s: u64) -> Output {
+        dora()
+            .arg("run")
+            .arg(&self.yaml)
+            .arg("--stop-after")
+            .arg(format!("{stop_after_s}s"))
+            .current_dir(self.dir.path())
+            .output()
+            .expect("running dora: is it on PATH? source ./.env.sh")
+    }
+}
+
+/// A `dora` command (from PATH; `. ./.env.sh` puts the venv's dora there).
+pub fn dora() -> Command {
+    Command::new("dora")
+}
+
+/// Stdout and stderr of a finished command as one string, for assertion messages.
+pub fn text(out: &Output) -> String {
+    format!(
+        "status {:?}\n--- stdout\n{}\n--- stderr\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// All messages of a recording grouped by topic, in file order, plus the damage found.
+pub fn read_recording(path: &Path) -> (BTreeMap<String, Vec<LoggedMessage>>, Vec<Problem>) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut by_topic: BTreeMap<String, Vec<LoggedMessage>> = BTreeMap::new();
+    let mut problems = Vec::new();
+    for item in LogReader::new(&bytes).expect("an MCAP file") {
+        match item {
+            ReadItem::Message(m) => by_topic.entry(m.channel.topic.clone()).or_default().push(m),
+            ReadItem::Problem(p) => problems.push(p),
+        }
+    }
+    (by_topic, problems)
+}
+
+/// The MCAP metadata records of a finished file, by name.
+pub fn metadata_records(path: &Path) -> BTreeMap<String, BTreeMap<String, String>> {
+    let bytes = std::fs::read(path).expect("read");
+    let mut out = BTreeMap::new();
+    for rec in mcap::read::LinearReader::new(&bytes)
+        .expect("mcap")
+        .flatten()
+    {
+        if let mcap::records::Record::Metadata(m) = rec {
+            out.insert(m.name.clone(), m.metadata.clone());
+        }
+    }
+    out
+}
+
+/// The `seq` metadata of each feelforce message of a topic.
+pub fn seqs(messages: &[LoggedMessage]) -> Vec<i64> {
+    messages
+        .iter()
+        .map(|m| {
+            let (_, meta) =
+                feelforce_mcap::codec::decode(&m.channel.topic, &m.data).expect("decode");
+            match meta.get("seq") {
+                Some(feelforce_schemas::MetaValue::Int(s)) => *s,
+                other => panic!("message without seq: {other:?}"),
+            }
+        })
+        .collect()
+}

@@ -66,8 +66,16 @@ impl ArrowMessage for ActionChunk {
                     actual: s.robot_points.len(),
                 });
             }
-            let pts: Vec<f64> = s.robot_points.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-            if let Some(bad) = pts.iter().chain([&s.gripper, &s.force]).find(|v| !v.is_finite()) {
+            let pts: Vec<f64> = s
+                .robot_points
+                .iter()
+                .flat_map(|p| [p.x, p.y, p.z])
+                .collect();
+            if let Some(bad) = pts
+                .iter()
+                .chain([&s.gripper, &s.force])
+                .find(|v| !v.is_finite())
+            {
                 return Err(SchemaError::BadValue {
                     kind: Self::KIND,
                     field: "robot_points_m",
@@ -87,7 +95,10 @@ impl ArrowMessage for ActionChunk {
             ],
         )?;
         let mut meta = header_meta(Self::KIND, &self.header);
-        meta.insert(keys::UNIT.into(), MetaValue::Str(self.force_unit.as_str().into()));
+        meta.insert(
+            keys::UNIT.into(),
+            MetaValue::Str(self.force_unit.as_str().into()),
+        );
         Ok((arr, meta))
     }
 

@@ -99,8 +99,7 @@ impl CameraCalibration {
         if self.width == 0 || self.height == 0 {
             return Err(bad("width", "image size must be non-zero".into()));
         }
-        if self.k.iter().any(|v| !v.is_finite()) || self.k[(0, 0)] <= 0.0 || self.k[(1, 1)] <= 0.0
-        {
+        if self.k.iter().any(|v| !v.is_finite()) || self.k[(0, 0)] <= 0.0 || self.k[(1, 1)] <= 0.0 {
             return Err(bad("k", "focal lengths must be finite and positive".into()));
         }
         if !matches!(self.dist.len(), 0 | 4 | 5 | 8 | 12 | 14) {
@@ -140,7 +139,11 @@ impl ArrowMessage for CameraCalibration {
                 u32_col([self.height]),
                 fixed_f64_col(Self::KIND, 9, &k)?,
                 list_f64_col(Self::KIND, std::slice::from_ref(&self.dist))?,
-                fixed_f64_col(Self::KIND, 16, &isometry_to_row_major(&self.base_from_camera))?,
+                fixed_f64_col(
+                    Self::KIND,
+                    16,
+                    &isometry_to_row_major(&self.base_from_camera),
+                )?,
             ],
         )?;
         Ok((arr, header_meta(Self::KIND, &self.header)))

@@ -36,15 +36,15 @@ impl<'a> Columns<'a> {
                 reason: "row is null".into(),
             });
         }
-        if let Some(extra) = s
-            .fields()
-            .iter()
-            .find(|f| fields.find(f.name()).is_none())
-        {
+        if let Some(extra) = s.fields().iter().find(|f| fields.find(f.name()).is_none()) {
             return Err(SchemaError::UnexpectedField {
                 kind,
                 field: extra.name().clone(),
-                expected: fields.iter().map(|f| f.name().as_str()).collect::<Vec<_>>().join(", "),
+                expected: fields
+                    .iter()
+                    .map(|f| f.name().as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
             });
         }
         Ok(Self { kind, array: s })

@@ -252,7 +252,10 @@ impl ArrowMessage for ControllerEvent {
             ],
         )?;
         let mut meta = header_meta(Self::KIND, &self.header);
-        meta.insert(keys::UNIT.into(), MetaValue::Str(self.force_unit.as_str().into()));
+        meta.insert(
+            keys::UNIT.into(),
+            MetaValue::Str(self.force_unit.as_str().into()),
+        );
         Ok((arr, meta))
     }
 

@@ -57,8 +57,12 @@ fn fields() -> Fields {
 
 pub(crate) fn parse_unit(r: &MetaReader<'_>) -> Result<ForceUnit> {
     let u = r.str(keys::UNIT)?;
-    ForceUnit::parse(u)
-        .ok_or_else(|| r.bad(keys::UNIT, format!("unknown unit `{u}` (expected N or raw_norm)")))
+    ForceUnit::parse(u).ok_or_else(|| {
+        r.bad(
+            keys::UNIT,
+            format!("unknown unit `{u}` (expected N or raw_norm)"),
+        )
+    })
 }
 
 impl ArrowMessage for ForceSample {

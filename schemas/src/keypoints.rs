@@ -14,9 +14,7 @@ use arrow::array::{Array, ArrayRef};
 use arrow::datatypes::{DataType, Field, Fields};
 use nalgebra::Point3;
 
-use crate::columns::{
-    Columns, bool_col, build_struct, f32_col, f64_col, field, opt_f64_col,
-};
+use crate::columns::{Columns, bool_col, build_struct, f32_col, f64_col, field, opt_f64_col};
 use crate::meta::{MetaReader, MetaValue, header_meta, keys};
 use crate::{ArrowMessage, Header, Meta, Result, SchemaError};
 
@@ -91,7 +89,10 @@ impl ArrowMessage for Keypoints2d {
             ],
         )?;
         let mut meta = header_meta(Self::KIND, &self.header);
-        meta.insert(keys::POINT_SET.into(), MetaValue::Str(self.point_set.clone()));
+        meta.insert(
+            keys::POINT_SET.into(),
+            MetaValue::Str(self.point_set.clone()),
+        );
         meta.insert(keys::WIDTH.into(), MetaValue::Int(self.width.into()));
         meta.insert(keys::HEIGHT.into(), MetaValue::Int(self.height.into()));
         Ok((arr, meta))
@@ -118,7 +119,9 @@ impl ArrowMessage for Keypoints2d {
             .collect();
         c.check_finite(
             "u_px",
-            points.iter().map(|k| if k.visible { k.u_px + k.v_px } else { 0.0 }),
+            points
+                .iter()
+                .map(|k| if k.visible { k.u_px + k.v_px } else { 0.0 }),
         )?;
         Ok(Self {
             header: r.header()?,
@@ -193,7 +196,10 @@ impl ArrowMessage for Points3d {
             ],
         )?;
         let mut meta = header_meta(Self::KIND, &self.header);
-        meta.insert(keys::POINT_SET.into(), MetaValue::Str(self.point_set.clone()));
+        meta.insert(
+            keys::POINT_SET.into(),
+            MetaValue::Str(self.point_set.clone()),
+        );
         Ok((arr, meta))
     }
 
@@ -216,9 +222,13 @@ impl ArrowMessage for Points3d {
             .collect();
         c.check_finite(
             "x_m",
-            points
-                .iter()
-                .map(|q| if q.valid { q.position_m.coords.sum() } else { 0.0 }),
+            points.iter().map(|q| {
+                if q.valid {
+                    q.position_m.coords.sum()
+                } else {
+                    0.0
+                }
+            }),
         )?;
         Ok(Self {
             header: r.header()?,

@@ -45,9 +45,7 @@ mod pose;
 pub use action::{ActionChunk, ActionStep};
 pub use anyskin::{AnySkinFrame, Magnetometer};
 pub use calibration::{CameraCalibration, isometry_from_row_major, isometry_to_row_major};
-pub use control::{
-    ControllerEvent, ControllerEventKind, GripperAction, GripperCommand,
-};
+pub use control::{ControllerEvent, ControllerEventKind, GripperAction, GripperCommand};
 pub use error::{Result, SchemaError};
 pub use force::{ForceSample, ForceUnit};
 pub use image::{Image, ImageEncoding};

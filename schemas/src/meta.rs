@@ -144,7 +144,10 @@ pub(crate) fn header_meta(kind: &'static str, header: &crate::Header) -> Meta {
     let mut m = Meta::new();
     m.insert(keys::KIND.into(), MetaValue::Str(kind.into()));
     m.insert(keys::STAMP_NS.into(), MetaValue::Int(header.stamp_ns));
-    m.insert(keys::FRAME_ID.into(), MetaValue::Str(header.frame_id.clone()));
+    m.insert(
+        keys::FRAME_ID.into(),
+        MetaValue::Str(header.frame_id.clone()),
+    );
     if let Some(seq) = header.seq {
         m.insert(keys::SEQ.into(), MetaValue::Int(seq));
     }

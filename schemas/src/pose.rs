@@ -16,7 +16,9 @@ use arrow::array::{Array, ArrayRef};
 use arrow::datatypes::{DataType, Field, Fields};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 
-use crate::columns::{Columns, bool_col, build_struct, f64_col, field, list_f64_col, list_f64_type};
+use crate::columns::{
+    Columns, bool_col, build_struct, f64_col, field, list_f64_col, list_f64_type,
+};
 use crate::force::{ForceUnit, parse_unit};
 use crate::meta::{MetaReader, MetaValue, header_meta, keys};
 use crate::{ArrowMessage, Header, Meta, Result, SchemaError};
@@ -24,7 +26,10 @@ use crate::{ArrowMessage, Header, Meta, Result, SchemaError};
 const POSE_COLS: [&str; 7] = ["x_m", "y_m", "z_m", "qw", "qx", "qy", "qz"];
 
 fn pose_fields() -> Vec<Field> {
-    POSE_COLS.iter().map(|n| field(n, DataType::Float64)).collect()
+    POSE_COLS
+        .iter()
+        .map(|n| field(n, DataType::Float64))
+        .collect()
 }
 
 fn pose_columns(pose: &Isometry3<f64>) -> Vec<ArrayRef> {
@@ -155,7 +160,11 @@ impl ArrowMessage for RobotState {
 
     fn to_arrow(&self) -> Result<(ArrayRef, Meta)> {
         check_pose(Self::KIND, &self.base_from_ee)?;
-        let flat: Vec<f64> = self.keypoints.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+        let flat: Vec<f64> = self
+            .keypoints
+            .iter()
+            .flat_map(|p| [p.x, p.y, p.z])
+            .collect();
         for (name, v) in [
             ("gripper_width_m", self.gripper_width_m),
             ("force", self.force),
@@ -179,7 +188,10 @@ impl ArrowMessage for RobotState {
         cols.push(list_f64_col(Self::KIND, &[flat])?);
         let arr = build_struct(Self::KIND, state_fields(), cols)?;
         let mut meta = header_meta(Self::KIND, &self.header);
-        meta.insert(keys::UNIT.into(), MetaValue::Str(self.force_unit.as_str().into()));
+        meta.insert(
+            keys::UNIT.into(),
+            MetaValue::Str(self.force_unit.as_str().into()),
+        );
         Ok((arr, meta))
     }
 

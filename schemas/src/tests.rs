@@ -186,8 +186,20 @@ fn every_kind_roundtrips_exactly() {
     assert_eq!(roundtrip(&chunk()), chunk());
     let s = roundtrip(&robot_state());
     assert_eq!(s.keypoints, robot_state().keypoints);
-    assert!((s.base_from_ee.inverse() * pose()).translation.vector.norm() < 1e-12);
-    assert!(roundtrip(&ee_pose()).base_from_ee.rotation.angle_to(&pose().rotation) < 1e-12);
+    assert!(
+        (s.base_from_ee.inverse() * pose())
+            .translation
+            .vector
+            .norm()
+            < 1e-12
+    );
+    assert!(
+        roundtrip(&ee_pose())
+            .base_from_ee
+            .rotation
+            .angle_to(&pose().rotation)
+            < 1e-12
+    );
     let c = roundtrip(&calibration());
     assert_eq!(c.k, calibration().k);
     assert_eq!(c.dist, calibration().dist);
@@ -218,7 +230,10 @@ fn image_without_width_names_the_key() {
     let (arr, mut meta) = image().to_arrow().unwrap();
     meta.remove(keys::WIDTH);
     let err = Image::from_arrow(arr.as_ref(), &meta).unwrap_err();
-    assert!(matches!(err, SchemaError::MissingMeta { key: "width", .. }), "{err}");
+    assert!(
+        matches!(err, SchemaError::MissingMeta { key: "width", .. }),
+        "{err}"
+    );
 }
 
 #[test]
@@ -243,7 +258,10 @@ fn jpeg_image_must_start_with_soi() {
 fn nan_force_is_an_error_both_ways() {
     let mut f = force();
     f.force = f64::NAN;
-    assert!(matches!(f.to_arrow(), Err(SchemaError::BadValue { field: "force", .. })));
+    assert!(matches!(
+        f.to_arrow(),
+        Err(SchemaError::BadValue { field: "force", .. })
+    ));
     let (_, meta) = force().to_arrow().unwrap();
     let fields = vec![Field::new("force", DataType::Float64, false)];
     let arr = StructArray::try_new(
@@ -260,10 +278,12 @@ fn nan_force_is_an_error_both_ways() {
 fn force_with_unknown_unit_is_refused() {
     let (arr, mut meta) = force().to_arrow().unwrap();
     meta.insert(keys::UNIT.into(), MetaValue::Str("lbf".into()));
-    assert!(ForceSample::from_arrow(arr.as_ref(), &meta)
-        .unwrap_err()
-        .to_string()
-        .contains("lbf"));
+    assert!(
+        ForceSample::from_arrow(arr.as_ref(), &meta)
+            .unwrap_err()
+            .to_string()
+            .contains("lbf")
+    );
 }
 
 #[test]
@@ -286,7 +306,13 @@ fn a_column_of_the_wrong_type_names_the_field() {
 fn a_message_of_another_kind_is_named_in_the_error() {
     let (arr, meta) = force().to_arrow().unwrap();
     let err = RobotState::from_arrow(arr.as_ref(), &meta).unwrap_err();
-    assert!(matches!(err, SchemaError::WrongKind { expected: "robot_state", .. }));
+    assert!(matches!(
+        err,
+        SchemaError::WrongKind {
+            expected: "robot_state",
+            ..
+        }
+    ));
 }
 
 /// Every decoder fed every other kind's payload (kind key stripped, so decoding really runs)
@@ -354,7 +380,14 @@ fn robot_keypoints_must_come_in_triples() {
     let bad = StructArray::try_new(s.fields().clone(), cols, None).unwrap();
     let err = RobotState::from_arrow(&bad, &meta).unwrap_err();
     assert!(
-        matches!(err, SchemaError::WrongShape { field: "keypoints_m", actual: 2, .. }),
+        matches!(
+            err,
+            SchemaError::WrongShape {
+                field: "keypoints_m",
+                actual: 2,
+                ..
+            }
+        ),
         "{err}"
     );
 }
@@ -365,7 +398,10 @@ fn ragged_action_chunk_is_refused() {
     c.steps[3].robot_points.pop();
     assert!(matches!(
         c.to_arrow(),
-        Err(SchemaError::WrongShape { field: "robot_points_m", .. })
+        Err(SchemaError::WrongShape {
+            field: "robot_points_m",
+            ..
+        })
     ));
 }
 
@@ -373,7 +409,11 @@ fn ragged_action_chunk_is_refused() {
 fn non_rigid_extrinsics_are_refused() {
     let mut m = isometry_to_row_major(&pose());
     m[0] *= 2.0;
-    assert!(isometry_from_row_major(&m).unwrap_err().contains("rotation"));
+    assert!(
+        isometry_from_row_major(&m)
+            .unwrap_err()
+            .contains("rotation")
+    );
     let back = isometry_from_row_major(&isometry_to_row_major(&pose())).unwrap();
     assert!((back.inverse() * pose()).translation.vector.norm() < 1e-12);
 }
@@ -382,7 +422,10 @@ fn non_rigid_extrinsics_are_refused() {
 fn calibration_with_odd_distortion_count_is_refused() {
     let mut c = calibration();
     c.dist = vec![0.1, 0.2, 0.3];
-    assert!(matches!(c.to_arrow(), Err(SchemaError::WrongShape { field: "dist", .. })));
+    assert!(matches!(
+        c.to_arrow(),
+        Err(SchemaError::WrongShape { field: "dist", .. })
+    ));
 }
 
 #[test]

@@ -132,7 +132,7 @@ pub fn monotonic_ns() -> i64 {
     };
     // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
 }
 
 /// Now on the system clock, nanoseconds since the UNIX epoch (0 if the clock is before 1970).
@@ -141,6 +141,22 @@ pub fn unix_ns() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos() as u64)
         .unwrap_or(0)
+}
+
+/// An error and its causes on one line, each cause only once (many of our errors already
+/// quote their source in their message). Node binaries print this and exit non-zero.
+pub fn report(err: &(dyn std::error::Error + 'static)) -> String {
+    let mut out = err.to_string();
+    let mut cause = err.source();
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !out.contains(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+        cause = c.source();
+    }
+    out
 }
 
 /// Logging for node binaries: to stderr (dora collects it), level from `RUST_LOG`
@@ -170,6 +186,19 @@ mod tests {
         meta.insert("f".into(), MetaValue::IntList(vec![1, 2]));
         meta.insert("g".into(), MetaValue::Float(2.5));
         assert_eq!(meta_from_params(&params_from_meta(&meta)), meta);
+    }
+
+    #[test]
+    fn report_names_each_cause_once() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("outer: {source}")]
+        struct Outer {
+            source: std::io::Error,
+        }
+        let e = Outer {
+            source: std::io::Error::other("disk full"),
+        };
+        assert_eq!(report(&e), "outer: disk full");
     }
 
     #[test]

@@ -57,7 +57,10 @@ pub fn schema_bytes(dt: &DataType) -> Result<Vec<u8>> {
 
 /// Encodes one payload and its metadata as a self-contained IPC stream.
 pub fn encode(array: &ArrayRef, meta: &Meta) -> Result<Vec<u8>> {
-    let schema = Arc::new(schema_for(array.data_type(), Some(meta_to_json(meta).to_string())));
+    let schema = Arc::new(schema_for(
+        array.data_type(),
+        Some(meta_to_json(meta).to_string()),
+    ));
     let err = |source| LogError::Arrow {
         context: "encode",
         source,
@@ -157,7 +160,13 @@ pub fn meta_from_json(s: &str) -> std::result::Result<Meta, String> {
             "int_list" => list(&|x| x.as_i64().map(MetaValue::Int)).map(|l| {
                 MetaValue::IntList(
                     l.into_iter()
-                        .filter_map(|v| if let MetaValue::Int(i) = v { Some(i) } else { None })
+                        .filter_map(|v| {
+                            if let MetaValue::Int(i) = v {
+                                Some(i)
+                            } else {
+                                None
+                            }
+                        })
                         .collect(),
                 )
             }),

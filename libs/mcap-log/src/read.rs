@@ -184,7 +184,10 @@ impl<'a> LogReader<'a> {
             match r {
                 Ok(rec) => records.push(rec),
                 Err(e) => {
-                    self.problem(offset, format!("damaged chunk: {e}; its other records skipped"));
+                    self.problem(
+                        offset,
+                        format!("damaged chunk: {e}; its other records skipped"),
+                    );
                     return;
                 }
             }
@@ -199,7 +202,10 @@ impl<'a> LogReader<'a> {
         let start = self.pos;
         let rest = buf.len() - start;
         if rest == 0 {
-            self.problem(start, "file ends without a footer (recording was not finished)".into());
+            self.problem(
+                start,
+                "file ends without a footer (recording was not finished)".into(),
+            );
             self.done = true;
             return;
         }
@@ -222,7 +228,13 @@ impl<'a> LogReader<'a> {
             );
             match self.resync(start + 1) {
                 Some(p) => {
-                    self.problem(p, format!("resumed reading at the next intact chunk ({} bytes skipped)", p - start));
+                    self.problem(
+                        p,
+                        format!(
+                            "resumed reading at the next intact chunk ({} bytes skipped)",
+                            p - start
+                        ),
+                    );
                     self.pos = p;
                 }
                 None => self.done = true,
@@ -236,7 +248,9 @@ impl<'a> LogReader<'a> {
             }
             _ => match mcap::parse_record(op, &buf[body_start..end]) {
                 Ok(record) => self.handle(start, record),
-                Err(e) => self.problem(start, format!("record (opcode 0x{op:02x}) unreadable: {e}")),
+                Err(e) => {
+                    self.problem(start, format!("record (opcode 0x{op:02x}) unreadable: {e}"))
+                }
             },
         }
     }

@@ -63,9 +63,15 @@ fn a_finished_file_reads_back_completely_and_in_order() {
     let (msgs, problems) = messages(&bytes);
     assert!(problems.is_empty(), "{problems:?}");
     assert_eq!(counters(&msgs), (0..200).collect::<Vec<_>>());
-    assert_eq!(msgs.iter().filter(|m| m.channel.topic == "bytes").count(), 67);
+    assert_eq!(
+        msgs.iter().filter(|m| m.channel.topic == "bytes").count(),
+        67
+    );
     // The reference reader of the mcap crate agrees, and finds the summary.
-    let official: Vec<_> = mcap::MessageStream::new(&bytes).unwrap().collect::<std::result::Result<_, _>>().unwrap();
+    let official: Vec<_> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .collect::<std::result::Result<_, _>>()
+        .unwrap();
     assert_eq!(official.len(), 267);
     assert!(mcap::Summary::read(&bytes).unwrap().is_some());
 }
@@ -89,7 +95,10 @@ fn a_truncated_file_reports_the_offset_and_keeps_the_complete_chunks() {
     let got = counters(&msgs);
     assert!(got.len() > 50 && got.len() < 200, "{}", got.len());
     assert_eq!(got, (0..got.len() as u64).collect::<Vec<_>>());
-    assert!(problems.iter().any(|p| p.what.contains("truncated")), "{problems:?}");
+    assert!(
+        problems.iter().any(|p| p.what.contains("truncated")),
+        "{problems:?}"
+    );
     assert!(problems.iter().all(|p| p.offset as usize <= cut));
 }
 
@@ -156,7 +165,10 @@ fn image_payloads_also_get_foxglove_channels() {
     let bytes = std::fs::read(&path).unwrap();
     let (msgs, problems) = messages(&bytes);
     assert!(problems.is_empty());
-    let fox = msgs.iter().find(|m| m.channel.topic == "camera_1/foxglove").unwrap();
+    let fox = msgs
+        .iter()
+        .find(|m| m.channel.topic == "camera_1/foxglove")
+        .unwrap();
     assert_eq!(fox.channel.schema_name, "foxglove.RawImage");
     assert_eq!(fox.channel.message_encoding, "json");
     let v: serde_json::Value = serde_json::from_slice(&fox.data).unwrap();

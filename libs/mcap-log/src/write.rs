@@ -226,7 +226,8 @@ impl LogWriter {
             None => {
                 let w = self.writer();
                 let sid = w.add_schema(schema_name, "jsonschema", schema.as_bytes())?;
-                let id = w.add_channel(sid, &format!("{topic}/foxglove"), "json", &BTreeMap::new())?;
+                let id =
+                    w.add_channel(sid, &format!("{topic}/foxglove"), "json", &BTreeMap::new())?;
                 self.foxglove.insert(key, id);
                 id
             }

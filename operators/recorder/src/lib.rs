@@ -19,7 +19,10 @@ use feelforce_schemas::{Meta, MetaValue};
 
 /// Configuration, from the node's `env:` in the dataflow or from the command line.
 #[derive(Debug, Clone, Parser)]
-#[command(name = "ff-recorder", about = "Records every dora input into one MCAP file")]
+#[command(
+    name = "ff-recorder",
+    about = "Records every dora input into one MCAP file"
+)]
 pub struct Config {
     /// Output MCAP file (relative paths are relative to the dataflow's working directory).
     #[arg(long, env = "FF_RECORDER_PATH")]
@@ -46,7 +49,9 @@ pub struct Config {
 #[non_exhaustive]
 pub enum RecorderError {
     /// The output file exists and overwriting was not asked for.
-    #[error("{0} already exists: choose another FF_RECORDER_PATH or set FF_RECORDER_OVERWRITE=true")]
+    #[error(
+        "{0} already exists: choose another FF_RECORDER_PATH or set FF_RECORDER_OVERWRITE=true"
+    )]
     Exists(PathBuf),
     /// The output folder is missing.
     #[error("the folder of FF_RECORDER_PATH={0} does not exist: create it first")]
@@ -79,10 +84,10 @@ impl Recorder {
         if cfg.path.exists() && !cfg.overwrite {
             return Err(RecorderError::Exists(cfg.path.clone()));
         }
-        if let Some(dir) = cfg.path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            if !dir.is_dir() {
-                return Err(RecorderError::NoFolder(cfg.path.clone()));
-            }
+        if let Some(dir) = cfg.path.parent().filter(|d| !d.as_os_str().is_empty())
+            && !dir.is_dir()
+        {
+            return Err(RecorderError::NoFolder(cfg.path.clone()));
         }
         let opts = WriteOptions {
             zstd: !cfg.no_compression,
@@ -112,11 +117,11 @@ impl Recorder {
         c.received += 1;
         let mut gap = 0;
         if let Some(MetaValue::Int(seq)) = meta.get(keys::SEQ) {
-            if let Some(last) = c.last_seq {
-                if *seq > last + 1 {
-                    gap = (*seq - last - 1) as u64;
-                    c.missing += gap;
-                }
+            if let Some(last) = c.last_seq
+                && *seq > last + 1
+            {
+                gap = (*seq - last - 1) as u64;
+                c.missing += gap;
             }
             c.last_seq = Some(*seq);
         }

@@ -1,0 +1,155 @@
+//! `feelforce`: the command-line tool. Binary glue over the library crates, not a library.
+//!
+//! ```text
+//! feelforce example-data --out examples/data/demo.mcap   # synthesise a demo recording
+//! feelforce inspect out/replayed.mcap                      # channels, counts, rates, damage
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "feelforce",
+    version,
+    about = "Force-aware robot manipulation from human demonstrations"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Synthesise a demonstration recording (two cameras, AnySkin glove, force) as MCAP.
+    ExampleData {
+        /// Output file.
+        #[arg(long, default_value = "examples/data/demo.mcap")]
+        out: PathBuf,
+        /// Length in seconds.
+        #[arg(long, default_value_t = 4.0)]
+        seconds: f64,
+        /// Noise seed.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+    },
+    /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
+    Inspect {
+        /// The MCAP file.
+        file: PathBuf,
+        /// Also print each message's metadata (first N per channel).
+        #[arg(long, default_value_t = 0)]
+        show_meta: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("feelforce: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::ExampleData { out, seconds, seed } => {
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            let spec = feelforce_synth::DemoSpec {
+                seconds,
+                seed,
+                ..Default::default()
+            };
+            let n = feelforce_synth::write_demo(&out, &spec, WriteOptions::default())?;
+            println!("wrote {} ({n} messages, {seconds} s)", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Inspect { file, show_meta } => inspect(&file, show_meta),
+    }
+}
+
+#[derive(Default)]
+struct ChannelSummary {
+    encoding: String,
+    schema: String,
+    count: u64,
+    bytes: u64,
+    first: Option<u64>,
+    last: u64,
+}
+
+fn inspect(file: &PathBuf, show_meta: usize) -> anyhow::Result<ExitCode> {
+    let f = std::fs::File::open(file).with_context(|| format!("opening {}", file.display()))?;
+    // SAFETY: read-only map of a file we do not modify.
+    let map =
+        unsafe { memmap2::Mmap::map(&f) }.with_context(|| format!("mapping {}", file.display()))?;
+    let mut channels: BTreeMap<String, ChannelSummary> = BTreeMap::new();
+    let mut problems = Vec::new();
+    for item in LogReader::new(&map)? {
+        match item {
+            ReadItem::Problem(p) => problems.push(p),
+            ReadItem::Message(m) => {
+                let c = channels.entry(m.channel.topic.clone()).or_default();
+                c.encoding.clone_from(&m.channel.message_encoding);
+                c.schema.clone_from(&m.channel.schema_name);
+                if (c.count as usize) < show_meta
+                    && m.channel.message_encoding == codec::MESSAGE_ENCODING
+                {
+                    let (arr, meta) = codec::decode(&m.channel.topic, &m.data)?;
+                    println!(
+                        "{} #{}: {} rows {:?}",
+                        m.channel.topic,
+                        c.count,
+                        arr.len(),
+                        meta
+                    );
+                }
+                c.count += 1;
+                c.bytes += m.data.len() as u64;
+                c.first.get_or_insert(m.log_time);
+                c.last = m.log_time;
+            }
+        }
+    }
+    println!(
+        "{}: {} bytes, {} channels",
+        file.display(),
+        map.len(),
+        channels.len()
+    );
+    println!("| topic | encoding | type | messages | MB | rate (Hz) |");
+    println!("|---|---|---|---:|---:|---:|");
+    for (topic, c) in &channels {
+        let span = (c.last - c.first.unwrap_or(c.last)) as f64 / 1e9;
+        let rate = if span > 0.0 {
+            (c.count - 1) as f64 / span
+        } else {
+            0.0
+        };
+        println!(
+            "| {topic} | {} | {} | {} | {:.2} | {rate:.1} |",
+            c.encoding,
+            c.schema,
+            c.count,
+            c.bytes as f64 / 1e6
+        );
+    }
+    for p in &problems {
+        eprintln!("damage {p}");
+    }
+    Ok(if problems.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}

@@ -1,0 +1,30 @@
+# Contract of the ff-recorder node.
+id: ff-recorder
+description: Writes every input it is wired to into one MCAP file (one channel per input).
+inputs:
+  "*":
+    type: any Arrow array (usually a feelforce-schemas message)
+    note: >
+      Give every input `queue_policy: backpressure` and a queue that covers a burst
+      (64 for 30 fps images, 1000 for 100-200 Hz sensors). Gaps in a sender's `seq` and
+      drops dora reports are counted and logged; the counts are written to the file as the
+      MCAP metadata record `feelforce.recorder` (`<input>.received`, `<input>.missing`).
+outputs: {}
+file_format:
+  channel_topic: the input id
+  message_encoding: arrow.ipc   # a self-contained Arrow IPC stream, one column `data`
+  schema_encoding: arrow.ipc.schema
+  metadata: JSON in the IPC schema metadata key `ff.meta`, tagged by type ({"stamp_ns": {"int": 5}})
+  log_time: receive time, ns since the UNIX epoch
+  publish_time: the sender's dora timestamp, ns since the UNIX epoch
+  foxglove: with FF_RECORDER_FOXGLOVE, images also as `<input>/foxglove` (foxglove.RawImage / CompressedImage, JSON)
+env:
+  FF_RECORDER_PATH: {type: path, required: true, doc: output file}
+  FF_RECORDER_OVERWRITE: {type: bool, default: false, doc: replace an existing file}
+  FF_RECORDER_FOXGLOVE: {type: bool, default: false, doc: also write Foxglove image channels}
+  FF_RECORDER_CHUNK_MB: {type: int, default: 4, doc: close a chunk at this size}
+  FF_RECORDER_FLUSH_MS: {type: int, default: 500, doc: close a chunk at least this often; bounds what a crash loses}
+  FF_RECORDER_NO_COMPRESSION: {type: bool, default: false, doc: disable zstd}
+crash_safety: >
+  Completed chunks are flushed to the OS as they close; after SIGKILL the file reads back up to
+  the last closed chunk (no summary). A clean stop writes summary, chunk index and statistics.

@@ -1,0 +1,17 @@
+# Contract of the ff-replay node.
+id: ff-replay
+description: Re-emits the feelforce channels of an MCAP recording as dora outputs.
+inputs: {}
+outputs:
+  "<topic>":
+    type: the recorded Arrow payload, with the recorded metadata unchanged
+    note: declare one output per recorded topic you want; undeclared topics are skipped with a warning
+env:
+  FF_REPLAY_PATH: {type: path, required: true, doc: the recording}
+  FF_REPLAY_SPEED: {type: float, default: 1.0, doc: "1 = recorded timing (from log times), 2 = twice as fast, 0 = no pacing"}
+  FF_REPLAY_TOPICS: {type: comma list, default: all, doc: topics to replay}
+  FF_REPLAY_STRICT: {type: bool, default: false, doc: exit 1 after replaying a damaged file}
+end_of_file: the node returns, its outputs close, and downstream nodes see InputClosed.
+damage: >
+  Truncation and damaged chunks are logged with the byte offset; everything readable is
+  replayed (reading resumes at the next intact chunk). A file that is not MCAP is an error.

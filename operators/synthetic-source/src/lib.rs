@@ -1,0 +1,142 @@
+//! # synthetic-source: a numbered stream at a fixed rate
+//!
+//! Emits synthetic camera frames ([`Kind::Image`], bgr8) or force samples ([`Kind::Force`]) on
+//! output `out`, each with `seq` and `stamp_ns`, at `hz` (0 = as fast as dora takes them) for
+//! `count` messages (0 = until stopped). Consumers use `seq` to prove nothing was lost.
+#![warn(missing_docs)]
+
+use std::time::{Duration, Instant};
+
+use clap::{Parser, ValueEnum};
+use feelforce_schemas::{ArrowMessage, ForceSample, ForceUnit, Header, Image, ImageEncoding};
+
+/// What to emit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Kind {
+    /// Camera frames.
+    Image,
+    /// Scalar force samples.
+    Force,
+}
+
+/// Configuration (env `FF_SYNTH_*`).
+#[derive(Debug, Clone, Parser)]
+#[command(name = "ff-synthetic-source")]
+pub struct Config {
+    /// Stream kind.
+    #[arg(long, env = "FF_SYNTH_KIND", value_enum, default_value_t = Kind::Image)]
+    pub kind: Kind,
+    /// Rate in Hz; 0 = unpaced.
+    #[arg(long, env = "FF_SYNTH_HZ", default_value_t = 30.0)]
+    pub hz: f64,
+    /// Messages to send; 0 = until stopped.
+    #[arg(long, env = "FF_SYNTH_COUNT", default_value_t = 0)]
+    pub count: u64,
+    /// Image width.
+    #[arg(long, env = "FF_SYNTH_WIDTH", default_value_t = 640)]
+    pub width: u32,
+    /// Image height.
+    #[arg(long, env = "FF_SYNTH_HEIGHT", default_value_t = 480)]
+    pub height: u32,
+    /// Frame id of the messages.
+    #[arg(long, env = "FF_SYNTH_FRAME_ID", default_value = "camera_1")]
+    pub frame_id: String,
+}
+
+/// Builds the messages and their schedule.
+pub struct Source {
+    cfg: Config,
+    frames: Vec<Vec<u8>>,
+    start: Option<Instant>,
+    next: u64,
+}
+
+impl Source {
+    /// Prepares a few frames up front so emitting costs no rendering.
+    pub fn new(cfg: Config) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            cfg.hz >= 0.0 && cfg.hz.is_finite(),
+            "FF_SYNTH_HZ must be >= 0, got {}",
+            cfg.hz
+        );
+        let frames = match cfg.kind {
+            Kind::Image => (0..4)
+                .map(|i| feelforce_synth::camera_frame(0, i * 8, cfg.width, cfg.height))
+                .collect(),
+            Kind::Force => Vec::new(),
+        };
+        Ok(Self {
+            cfg,
+            frames,
+            start: None,
+            next: 0,
+        })
+    }
+
+    /// True when `count` messages were produced.
+    pub fn done(&self) -> bool {
+        self.cfg.count > 0 && self.next >= self.cfg.count
+    }
+
+    /// How long to wait before the next message.
+    pub fn wait(&mut self, now: Instant) -> Duration {
+        if self.cfg.hz <= 0.0 {
+            return Duration::ZERO;
+        }
+        let start = *self.start.get_or_insert(now);
+        let due = start + Duration::from_secs_f64(self.next as f64 / self.cfg.hz);
+        due.saturating_duration_since(now)
+    }
+
+    /// The next message, stamped `stamp_ns`.
+    pub fn next_message(
+        &mut self,
+        stamp_ns: i64,
+    ) -> feelforce_schemas::Result<(arrow::array::ArrayRef, feelforce_schemas::Meta)> {
+        let seq = self.next as i64;
+        self.next += 1;
+        let header = Header::new(stamp_ns, self.cfg.frame_id.clone()).with_seq(seq);
+        match self.cfg.kind {
+            Kind::Image => {
+                let mut data = self.frames[(seq as usize) % self.frames.len()].clone();
+                data[..8].copy_from_slice(&seq.to_le_bytes());
+                Image {
+                    header,
+                    encoding: ImageEncoding::Bgr8,
+                    width: self.cfg.width,
+                    height: self.cfg.height,
+                    data,
+                }
+                .to_arrow()
+            }
+            Kind::Force => ForceSample {
+                header,
+                force: (seq as f64 * 0.01).sin() * 50.0 + 60.0,
+                unit: ForceUnit::RawNorm,
+            }
+            .to_arrow(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_are_numbered_and_paced() {
+        let cfg = Config::parse_from([
+            "x", "--kind", "image", "--hz", "10", "--count", "3", "--width", "8", "--height", "4",
+        ]);
+        let mut s = Source::new(cfg).unwrap();
+        let t = Instant::now();
+        assert_eq!(s.wait(t), Duration::ZERO);
+        let (a, meta) = s.next_message(5).unwrap();
+        assert_eq!(a.len(), 8 * 4 * 3);
+        assert_eq!(meta["seq"], feelforce_schemas::MetaValue::Int(0));
+        assert_eq!(s.wait(t), Duration::from_millis(100));
+        s.next_message(6).unwrap();
+        s.next_message(7).unwrap();
+        assert!(s.done());
+    }
+}

@@ -1,0 +1,280 @@
+//! Whole dataflows run with `dora run` from YAML files, asserting on what they write.
+
+use std::time::{Duration, Instant};
+
+use feelforce_mcap::{LogReader, ReadItem, WriteOptions};
+use feelforce_synth::DemoSpec;
+use feelforce_tests::{Flow, metadata_records, read_recording, seqs, text};
+
+const REPLAY_TO_RECORDER: &str = r#"
+nodes:
+  - id: replay
+    path: {bin:ff-replay}
+    env:
+      FF_REPLAY_PATH: {dir}/input.mcap
+      FF_REPLAY_SPEED: "0"
+    outputs: [camera_1, camera_2, glove, force]
+  - id: recorder
+    path: {bin:ff-recorder}
+    env:
+      FF_RECORDER_PATH: {dir}/output.mcap
+    inputs:
+      camera_1: { source: replay/camera_1, queue_size: 64, queue_policy: backpressure }
+      camera_2: { source: replay/camera_2, queue_size: 64, queue_policy: backpressure }
+      glove: { source: replay/glove, queue_size: 1000, queue_policy: backpressure }
+      force: { source: replay/force, queue_size: 1000, queue_policy: backpressure }
+"#;
+
+fn small_demo() -> DemoSpec {
+    DemoSpec {
+        seconds: 2.0,
+        ..Default::default()
+    }
+}
+
+/// The recorded file holds exactly the replayed messages: count, order per channel, payload and
+/// metadata bytes (each message is a self-contained Arrow IPC stream, so equal bytes mean equal
+/// payload, type and metadata).
+#[test]
+fn replay_into_recorder_reproduces_every_message_exactly() {
+    let flow = Flow::new(REPLAY_TO_RECORDER);
+    let n = feelforce_synth::write_demo(
+        &flow.path("input.mcap"),
+        &small_demo(),
+        WriteOptions::default(),
+    )
+    .unwrap();
+    let out = flow.run(120);
+    assert!(out.status.success(), "{}", text(&out));
+
+    let (input, p_in) = read_recording(&flow.path("input.mcap"));
+    let (output, p_out) = read_recording(&flow.path("output.mcap"));
+    assert!(p_in.is_empty() && p_out.is_empty(), "{p_in:?} {p_out:?}");
+    assert_eq!(
+        input.keys().collect::<Vec<_>>(),
+        output.keys().collect::<Vec<_>>()
+    );
+    let mut total = 0;
+    for (topic, msgs) in &input {
+        let got = &output[topic];
+        assert_eq!(got.len(), msgs.len(), "message count of {topic}");
+        for (i, (a, b)) in msgs.iter().zip(got).enumerate() {
+            assert!(a.data == b.data, "{topic} message {i} differs");
+            assert_eq!(a.channel.schema_name, b.channel.schema_name);
+        }
+        total += msgs.len() as u64;
+    }
+    assert_eq!(total, n);
+    let counters = &metadata_records(&flow.path("output.mcap"))["feelforce.recorder"];
+    assert_eq!(counters["camera_1.received"], "60");
+    assert_eq!(counters["glove.missing"], "0");
+}
+
+/// 640x480x3 frames at 30 fps for 10 s plus a 200 Hz force stream: nothing is lost.
+#[test]
+fn recorder_keeps_every_frame_of_a_30fps_stream_and_a_200hz_stream() {
+    let flow = Flow::new(
+        r#"
+nodes:
+  - id: camera
+    path: {bin:ff-synthetic-source}
+    env: { FF_SYNTH_KIND: image, FF_SYNTH_HZ: "30", FF_SYNTH_COUNT: "300", FF_SYNTH_FRAME_ID: camera_1 }
+    outputs: [out]
+  - id: glove
+    path: {bin:ff-synthetic-source}
+    env: { FF_SYNTH_KIND: force, FF_SYNTH_HZ: "200", FF_SYNTH_COUNT: "2000", FF_SYNTH_FRAME_ID: glove }
+    outputs: [out]
+  - id: recorder
+    path: {bin:ff-recorder}
+    env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
+    inputs:
+      camera_1: { source: camera/out, queue_size: 64, queue_policy: backpressure }
+      force: { source: glove/out, queue_size: 1000, queue_policy: backpressure }
+"#,
+    );
+    let out = flow.run(120);
+    assert!(out.status.success(), "{}", text(&out));
+    let (rec, problems) = read_recording(&flow.path("out.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    assert_eq!(seqs(&rec["camera_1"]), (0..300).collect::<Vec<_>>());
+    assert_eq!(seqs(&rec["force"]), (0..2000).collect::<Vec<_>>());
+    let first = &rec["camera_1"][0];
+    assert!(first.data.len() > 640 * 480 * 3);
+    let counters = &metadata_records(&flow.path("out.mcap"))["feelforce.recorder"];
+    assert_eq!(counters["camera_1.missing"], "0");
+    assert_eq!(counters["force.missing"], "0");
+}
+
+/// A recorder killed with SIGKILL leaves a file whose flushed chunks read back: a gap-free prefix
+/// of the stream.
+#[test]
+fn a_recorder_killed_with_sigkill_leaves_a_readable_file() {
+    let flow = Flow::new(
+        r#"
+nodes:
+  - id: glove
+    path: {bin:ff-synthetic-source}
+    env: { FF_SYNTH_KIND: force, FF_SYNTH_HZ: "200", FF_SYNTH_FRAME_ID: glove }
+    outputs: [out]
+  - id: recorder
+    path: {bin:ff-recorder}
+    args: --path {dir}/killed.mcap --flush-ms 100
+    inputs:
+      force: { source: glove/out, queue_size: 1000, queue_policy: backpressure }
+"#,
+    );
+    let mut child = feelforce_tests::dora()
+        .arg("run")
+        .arg(&flow.yaml)
+        .arg("--stop-after")
+        .arg("60s")
+        .current_dir(flow.dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("dora on PATH");
+    let file = flow.path("killed.mcap");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0) < 4096 {
+        assert!(Instant::now() < deadline, "recorder wrote nothing in 30 s");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_millis(700));
+    let pattern = format!("{}", file.display());
+    let killed = std::process::Command::new("pkill")
+        .args(["-KILL", "-f", &pattern])
+        .status()
+        .unwrap();
+    assert!(killed.success(), "found no recorder process to kill");
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = child.kill();
+    let _ = child.wait();
+
+    let (rec, problems) = read_recording(&file);
+    let got = seqs(&rec["force"]);
+    assert!(got.len() >= 50, "only {} messages survived", got.len());
+    assert_eq!(
+        got,
+        (0..got.len() as i64).collect::<Vec<_>>(),
+        "gap-free prefix"
+    );
+    assert!(
+        problems
+            .iter()
+            .all(|p| p.what.contains("without a footer") || p.what.contains("truncated")),
+        "{problems:?}"
+    );
+    // The mcap crate's own streaming reader agrees on the complete chunks.
+    let bytes = std::fs::read(&file).unwrap();
+    let official = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .take_while(Result::is_ok)
+        .count();
+    assert!(
+        official >= got.len(),
+        "mcap reader read {official}, we read {}",
+        got.len()
+    );
+}
+
+/// A truncated recording replays everything readable, and the replay names the offset.
+#[test]
+fn a_truncated_recording_replays_what_is_readable_and_reports_the_offset() {
+    let flow = Flow::new(REPLAY_TO_RECORDER);
+    let input = flow.path("input.mcap");
+    feelforce_synth::write_demo(
+        &input,
+        &small_demo(),
+        WriteOptions {
+            chunk_bytes: 1 << 20,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let bytes = std::fs::read(&input).unwrap();
+    std::fs::write(&input, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let readable: usize = LogReader::new(&std::fs::read(&input).unwrap())
+        .unwrap()
+        .filter(|i| matches!(i, ReadItem::Message(_)))
+        .count();
+    assert!(readable > 100);
+
+    let out = flow.run(120);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("at byte offset"), "{}", text(&out));
+    let (output, _) = read_recording(&flow.path("output.mcap"));
+    assert_eq!(output.values().map(Vec::len).sum::<usize>(), readable);
+}
+
+/// A file that is not MCAP at all fails the replay node with a message naming the file.
+#[test]
+fn a_garbage_recording_fails_with_a_clear_error() {
+    let flow = Flow::new(REPLAY_TO_RECORDER);
+    std::fs::write(flow.path("input.mcap"), b"this is not a recording").unwrap();
+    let out = flow.run(60);
+    assert!(!out.status.success());
+    let t = text(&out);
+    assert!(t.contains("input.mcap") && t.contains("MCAP magic"), "{t}");
+}
+
+/// The reference Python MCAP reader and pyarrow (no feelforce code) read a recorded file and
+/// decode every feelforce message, with its metadata.
+#[test]
+fn python_mcap_and_pyarrow_read_a_recording() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let python = root.join(".venv/bin/python");
+    assert!(
+        python.is_file(),
+        "{} missing: run scripts/setup.sh",
+        python.display()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("demo.mcap");
+    let spec = DemoSpec {
+        seconds: 1.0,
+        ..Default::default()
+    };
+    let n = feelforce_synth::write_demo(
+        &file,
+        &spec,
+        WriteOptions {
+            foxglove_images: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let out = std::process::Command::new(python)
+        .arg(root.join("scripts/check_mcap.py"))
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let topic = |t: &str| {
+        lines
+            .iter()
+            .find(|l| l["topic"] == t)
+            .unwrap_or_else(|| panic!("{t} missing: {lines:?}"))
+    };
+    assert_eq!(topic("camera_1")["count"], 30);
+    assert_eq!(topic("camera_1")["rows"], 30 * 640 * 480 * 3);
+    assert_eq!(topic("camera_1")["arrow_type"], "uint8");
+    assert_eq!(topic("glove")["rows"], 100 * 5);
+    assert!(
+        topic("force")["meta_keys"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|k| k == "stamp_ns")
+    );
+    assert_eq!(topic("camera_1/foxglove")["schema"], "foxglove.RawImage");
+    let summary = lines.last().unwrap();
+    assert_eq!(summary["summary"], true);
+    assert_eq!(summary["message_count"], n + 60);
+}

@@ -1,0 +1,178 @@
+//! `ff-bench`: benchmarks that print markdown tables. Every figure is measured against a
+//! baseline run in the same invocation (these machines are noisy), and reported as a ratio.
+//!
+//! ```text
+//! ff-bench recorder --frames 600     # recorder throughput vs a raw two-node dora dataflow
+//! ```
+//! Needs `dora` and the node binaries on PATH (`. ./.env.sh`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+use anyhow::{Context, bail};
+use clap::{Parser, Subcommand};
+use feelforce_mcap::{LogReader, ReadItem};
+
+#[derive(Debug, Parser)]
+#[command(name = "ff-bench")]
+struct Cli {
+    #[command(subcommand)]
+    bench: Bench,
+}
+
+#[derive(Debug, Subcommand)]
+enum Bench {
+    /// Sustained recorder throughput for 640x480x3 frames vs a raw dora sink.
+    Recorder {
+        /// Frames per run.
+        #[arg(long, default_value_t = 600)]
+        frames: u64,
+        /// Source rate (0 = as fast as dora takes them).
+        #[arg(long, default_value_t = 0.0)]
+        hz: f64,
+        /// Repetitions of each pipeline (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ff-bench: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn bin(name: &str) -> anyhow::Result<PathBuf> {
+    let here = std::env::current_exe()?;
+    let p = here.parent().context("exe dir")?.join(name);
+    if !p.is_file() {
+        bail!(
+            "{} missing: run `cargo build --workspace --bins`",
+            p.display()
+        );
+    }
+    Ok(p)
+}
+
+struct Measure {
+    messages: u64,
+    bytes: u64,
+    seconds: f64,
+}
+
+fn dora_run(dir: &Path, yaml: &str) -> anyhow::Result<()> {
+    let file = dir.join("flow.yml");
+    std::fs::write(&file, yaml)?;
+    let out = Command::new("dora")
+        .args(["run"])
+        .arg(&file)
+        .args(["--stop-after", "300s"])
+        .current_dir(dir)
+        .output()
+        .context("running dora (source ./.env.sh)")?;
+    if !out.status.success() {
+        bail!("dora run failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
+    Ok(())
+}
+
+fn source_yaml(frames: u64, hz: f64) -> anyhow::Result<String> {
+    Ok(format!(
+        "  - id: source\n    path: {}\n    env: {{ FF_SYNTH_KIND: image, FF_SYNTH_HZ: \"{hz}\", FF_SYNTH_COUNT: \"{frames}\" }}\n    outputs: [out]\n",
+        bin("ff-synthetic-source")?.display()
+    ))
+}
+
+fn baseline(frames: u64, hz: f64) -> anyhow::Result<Measure> {
+    let dir = tempfile::tempdir()?;
+    let result = dir.path().join("result.json");
+    let yaml = format!(
+        "nodes:\n{}  - id: sink\n    path: {}\n    env: {{ FF_BENCH_RESULT: \"{}\" }}\n    inputs:\n      frames: {{ source: source/out, queue_size: 64, queue_policy: backpressure }}\n",
+        source_yaml(frames, hz)?,
+        bin("ff-bench-sink")?.display(),
+        result.display()
+    );
+    dora_run(dir.path(), &yaml)?;
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&result)?)?;
+    let n = |k: &str| v[k].as_u64().unwrap_or(0);
+    Ok(Measure {
+        messages: n("messages"),
+        bytes: n("bytes"),
+        seconds: (n("last_ns") - n("first_ns")) as f64 / 1e9,
+    })
+}
+
+fn recorder(frames: u64, hz: f64) -> anyhow::Result<Measure> {
+    let dir = tempfile::tempdir()?;
+    let file = dir.path().join("bench.mcap");
+    let yaml = format!(
+        "nodes:\n{}  - id: recorder\n    path: {}\n    env: {{ FF_RECORDER_PATH: \"{}\" }}\n    inputs:\n      frames: {{ source: source/out, queue_size: 64, queue_policy: backpressure }}\n",
+        source_yaml(frames, hz)?,
+        bin("ff-recorder")?.display(),
+        file.display()
+    );
+    dora_run(dir.path(), &yaml)?;
+    let bytes = std::fs::read(&file)?;
+    let (mut messages, mut payload, mut first, mut last) = (0u64, 0u64, None, 0u64);
+    for item in LogReader::new(&bytes)? {
+        if let ReadItem::Message(m) = item {
+            messages += 1;
+            payload += m.data.len() as u64;
+            first.get_or_insert(m.log_time);
+            last = m.log_time;
+        }
+    }
+    Ok(Measure {
+        messages,
+        bytes: payload,
+        seconds: (last - first.unwrap_or(last)) as f64 / 1e9,
+    })
+}
+
+fn median(mut v: Vec<Measure>) -> Measure {
+    v.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
+    v.swap_remove(v.len() / 2)
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.bench {
+        Bench::Recorder { frames, hz, runs } => {
+            let mut base = Vec::new();
+            let mut rec = Vec::new();
+            for i in 0..runs.max(1) {
+                eprintln!("run {}/{runs}: baseline, recorder", i + 1);
+                base.push(baseline(frames, hz)?);
+                rec.push(recorder(frames, hz)?);
+            }
+            let (b, r) = (median(base), median(rec));
+            let row = |name: &str, m: &Measure, rel: f64| {
+                let s = m.seconds.max(1e-9);
+                println!(
+                    "| {name} | {} / {frames} | {:.1} | {:.1} | {rel:.2} |",
+                    m.messages,
+                    m.bytes as f64 / 1e6 / s,
+                    (m.messages.saturating_sub(1)) as f64 / s
+                );
+            };
+            println!(
+                "recorder throughput, 640x480x3 bgr8 frames, source rate {}, median of {runs} runs",
+                if hz > 0.0 {
+                    format!("{hz} Hz")
+                } else {
+                    "unpaced".into()
+                }
+            );
+            println!();
+            println!("| pipeline | frames received | MB/s | messages/s | vs baseline (msg/s) |");
+            println!("|---|---:|---:|---:|---:|");
+            let rate = |m: &Measure| m.messages.saturating_sub(1) as f64 / m.seconds.max(1e-9);
+            row("raw dora: source -> counting sink", &b, 1.0);
+            row("source -> ff-recorder (zstd MCAP)", &r, rate(&r) / rate(&b));
+        }
+    }
+    Ok(())
+}
