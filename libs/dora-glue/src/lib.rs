@@ -159,6 +159,25 @@ pub fn report(err: &(dyn std::error::Error + 'static)) -> String {
     out
 }
 
+/// The `main` of every node binary: sets up logging, runs `run`, and on error prints
+/// `<name>: <error with causes>` once and exits 1.
+pub fn node_main<E>(
+    name: &str,
+    run: impl FnOnce() -> std::result::Result<(), E>,
+) -> std::process::ExitCode
+where
+    E: AsRef<dyn std::error::Error + Send + Sync + 'static>,
+{
+    init_logging();
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: {}", report(e.as_ref()));
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Logging for node binaries: to stderr (dora collects it), level from `RUST_LOG`
 /// (default `info`).
 pub fn init_logging() {

@@ -11,14 +11,7 @@ use feelforce_dora::{dora_time_ns, meta_from_params, unix_ns};
 use feelforce_recorder::{Config, Recorder};
 
 fn main() -> ExitCode {
-    feelforce_dora::init_logging();
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("ff-recorder: {}", feelforce_dora::report(e.as_ref()));
-            ExitCode::FAILURE
-        }
-    }
+    feelforce_dora::node_main("ff-recorder", run)
 }
 
 fn run() -> anyhow::Result<()> {

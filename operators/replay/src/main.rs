@@ -12,14 +12,7 @@ use feelforce_dora::dora_node_api::dora_core::config::DataId;
 use feelforce_replay::{Config, Pacer, Recording, ReplayItem};
 
 fn main() -> ExitCode {
-    feelforce_dora::init_logging();
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("ff-replay: {}", feelforce_dora::report(e.as_ref()));
-            ExitCode::FAILURE
-        }
-    }
+    feelforce_dora::node_main("ff-replay", run)
 }
 
 fn run() -> anyhow::Result<()> {

@@ -9,17 +9,7 @@ use feelforce_dora::dora_node_api::{DoraNode, Event};
 use feelforce_synthetic_source::{Config, Source};
 
 fn main() -> ExitCode {
-    feelforce_dora::init_logging();
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!(
-                "ff-synthetic-source: {}",
-                feelforce_dora::report(e.as_ref())
-            );
-            ExitCode::FAILURE
-        }
-    }
+    feelforce_dora::node_main("ff-synthetic-source", run)
 }
 
 fn run() -> anyhow::Result<()> {
