@@ -1,0 +1,227 @@
+//! The camera calibration file (YAML), the one place `serde_yaml` is used in this crate.
+//!
+//! ```yaml
+//! # feelforce camera calibration
+//! frame_id: base            # frame of the extrinsics
+//! cameras:
+//!   camera_1:
+//!     width: 640
+//!     height: 480
+//!     k: [[615.0, 0.0, 320.0], [0.0, 612.0, 240.0], [0.0, 0.0, 1.0]]
+//!     dist: [0.1, -0.2, 0.001, 0.0005, 0.05]      # OpenCV order: k1 k2 p1 p2 [k3 [k4 k5 k6]]
+//!     base_from_camera:                            # 4x4, maps optical-frame points to base
+//!       - [1.0, 0.0, 0.0, 0.5]
+//!       - [0.0, 1.0, 0.0, 0.0]
+//!       - [0.0, 0.0, 1.0, 0.8]
+//!       - [0.0, 0.0, 0.0, 1.0]
+//!     reprojection_error_px: 0.31                  # optional, from `feelforce calibrate`
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use nalgebra::{Isometry3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+
+use crate::{GeometryError, PinholeCamera, Result};
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraEntry {
+    width: u32,
+    height: u32,
+    k: [[f64; 3]; 3],
+    #[serde(default)]
+    dist: Vec<f64>,
+    base_from_camera: [[f64; 4]; 4],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reprojection_error_px: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CalibrationFile {
+    #[serde(default = "default_frame")]
+    frame_id: String,
+    cameras: BTreeMap<String, CameraEntry>,
+}
+
+fn default_frame() -> String {
+    "base".into()
+}
+
+/// A set of calibrated cameras sharing one base frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// Frame of the extrinsics (`base`).
+    pub frame_id: String,
+    /// Cameras by id.
+    pub cameras: BTreeMap<String, PinholeCamera>,
+}
+
+/// A 4x4 homogeneous matrix -> rigid transform; errors when it is not rigid.
+pub fn isometry_from_matrix(m: &Matrix4<f64>) -> std::result::Result<Isometry3<f64>, String> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err("matrix holds NaN or infinity".into());
+    }
+    let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+    let ortho = (r.transpose() * r - Matrix3::identity()).abs().max();
+    if ortho > 1e-4 || (r.determinant() - 1.0).abs() > 1e-4 {
+        return Err(format!(
+            "rotation block is not a rotation (|R^T R - I| = {ortho:.2e}, det = {:.4})",
+            r.determinant()
+        ));
+    }
+    if (m.fixed_view::<1, 4>(3, 0) - nalgebra::RowVector4::new(0.0, 0.0, 0.0, 1.0))
+        .abs()
+        .max()
+        > 1e-9
+    {
+        return Err("last row must be [0, 0, 0, 1]".into());
+    }
+    Ok(Isometry3::from_parts(
+        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
+    ))
+}
+
+impl Calibration {
+    /// Parses calibration YAML; `origin` names the source in errors.
+    pub fn from_yaml(text: &str, origin: &str) -> Result<Self> {
+        let bad = |reason: String| GeometryError::Calibration {
+            path: origin.to_owned(),
+            reason,
+        };
+        let file: CalibrationFile =
+            serde_yaml::from_str(text).map_err(|e| bad(format!("not a calibration file: {e}")))?;
+        if file.cameras.is_empty() {
+            return Err(bad("no cameras listed under `cameras:`".into()));
+        }
+        let mut cameras = BTreeMap::new();
+        for (id, e) in file.cameras {
+            let k = Matrix3::from_fn(|r, c| e.k[r][c]);
+            let m = Matrix4::from_fn(|r, c| e.base_from_camera[r][c]);
+            let iso = isometry_from_matrix(&m)
+                .map_err(|r| bad(format!("camera `{id}`: base_from_camera: {r}")))?;
+            let cam = PinholeCamera::new(id.clone(), e.width, e.height, k, &e.dist, iso)
+                .map_err(|err| bad(err.to_string()))?;
+            cameras.insert(id, cam);
+        }
+        Ok(Self {
+            frame_id: file.frame_id,
+            cameras,
+        })
+    }
+
+    /// Reads a calibration YAML file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| GeometryError::Calibration {
+            path: path.display().to_string(),
+            reason: format!("{e} (write one with `feelforce calibrate` or by hand, see the docs)"),
+        })?;
+        Self::from_yaml(&text, &path.display().to_string())
+    }
+
+    /// Serialises to YAML.
+    pub fn to_yaml(&self) -> String {
+        let cameras = self
+            .cameras
+            .iter()
+            .map(|(id, c)| {
+                let m = c.base_from_camera.to_homogeneous();
+                let nd = match c.dist.iter().rposition(|&v| v != 0.0) {
+                    None => 0,
+                    Some(i) if i < 4 => 4,
+                    Some(4) => 5,
+                    Some(_) => 8,
+                };
+                (
+                    id.clone(),
+                    CameraEntry {
+                        width: c.width,
+                        height: c.height,
+                        k: [0, 1, 2].map(|r| [0, 1, 2].map(|col| c.k[(r, col)])),
+                        dist: c.dist[..nd].to_vec(),
+                        base_from_camera: [0, 1, 2, 3].map(|r| [0, 1, 2, 3].map(|col| m[(r, col)])),
+                        reprojection_error_px: None,
+                    },
+                )
+            })
+            .collect();
+        let file = CalibrationFile {
+            frame_id: self.frame_id.clone(),
+            cameras,
+        };
+        format!(
+            "# feelforce camera calibration\n{}",
+            serde_yaml::to_string(&file).unwrap_or_default()
+        )
+    }
+
+    /// The camera with this id, or an error listing the known ones.
+    pub fn camera(&self, id: &str) -> Result<&PinholeCamera> {
+        self.cameras
+            .get(id)
+            .ok_or_else(|| GeometryError::UnknownCamera {
+                camera: id.to_owned(),
+                known: self.cameras.keys().cloned().collect::<Vec<_>>().join(", "),
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const YAML: &str = "
+cameras:
+  camera_1:
+    width: 640
+    height: 480
+    k: [[615.0, 0.0, 320.0], [0.0, 612.0, 240.0], [0.0, 0.0, 1.0]]
+    dist: [0.1, -0.2, 0.001, 0.0005, 0.05]
+    base_from_camera:
+      - [1.0, 0.0, 0.0, 0.5]
+      - [0.0, -1.0, 0.0, 0.0]
+      - [0.0, 0.0, -1.0, 0.8]
+      - [0.0, 0.0, 0.0, 1.0]
+";
+
+    #[test]
+    fn yaml_roundtrips() {
+        let cal = Calibration::from_yaml(YAML, "test").unwrap();
+        let again = Calibration::from_yaml(&cal.to_yaml(), "again").unwrap();
+        assert_eq!(cal, again);
+        assert_eq!(cal.camera("camera_1").unwrap().dist[4], 0.05);
+    }
+
+    #[test]
+    fn unknown_camera_lists_the_known_ones() {
+        let cal = Calibration::from_yaml(YAML, "test").unwrap();
+        let err = cal.camera("camera_9").unwrap_err().to_string();
+        assert!(
+            err.contains("camera_9") && err.contains("camera_1"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn non_rigid_extrinsics_and_typos_are_refused_with_the_file_named() {
+        let bad = YAML.replace("[1.0, 0.0, 0.0, 0.5]", "[2.0, 0.0, 0.0, 0.5]");
+        let err = Calibration::from_yaml(&bad, "cal.yml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("cal.yml") && err.contains("camera_1") && err.contains("rotation"),
+            "{err}"
+        );
+        let typo = YAML.replace("dist:", "distortion:");
+        assert!(Calibration::from_yaml(&typo, "cal.yml").is_err());
+        assert!(
+            Calibration::from_yaml("{{{", "cal.yml")
+                .unwrap_err()
+                .to_string()
+                .contains("cal.yml")
+        );
+    }
+}
