@@ -278,3 +278,179 @@ fn python_mcap_and_pyarrow_read_a_recording() {
     assert_eq!(summary["summary"], true);
     assert_eq!(summary["message_count"], n + 60);
 }
+
+mod geometry_pipeline {
+    use super::*;
+    use feelforce_geometry::Calibration;
+    use feelforce_mcap::LogWriter;
+    use feelforce_schemas::{
+        ArrowMessage, ForceSample, ForceUnit, Header, Keypoint2d, Keypoints2d, RobotState,
+    };
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+    const CAL: &str = "
+cameras:
+  camera_1:
+    width: 640
+    height: 480
+    k: [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]]
+    dist: [0.05, -0.02, 0.0, 0.0, 0.0]
+    base_from_camera:
+      - [1.0, 0.0, 0.0, 0.4]
+      - [0.0, -1.0, 0.0, 0.0]
+      - [0.0, 0.0, -1.0, 0.9]
+      - [0.0, 0.0, 0.0, 1.0]
+  camera_2:
+    width: 640
+    height: 480
+    k: [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]]
+    base_from_camera:
+      - [0.0, 0.0, -1.0, 1.2]
+      - [1.0, 0.0, 0.0, 0.0]
+      - [0.0, -1.0, 0.0, 0.2]
+      - [0.0, 0.0, 0.0, 1.0]
+";
+
+    /// A 21-point hand at `pose`, index and thumb tips `gap` apart.
+    fn hand(pose: &Isometry3<f64>, gap: f64) -> Vec<Point3<f64>> {
+        let mut pts: Vec<Point3<f64>> = (0..21)
+            .map(|i| {
+                let i = i as f64;
+                Point3::new(0.008 * i, 0.02 * (i * 0.7).sin(), 0.01 * (i * 0.3).cos())
+            })
+            .collect();
+        pts[4] = pts[8] + Vector3::new(0.0, gap, 0.0);
+        pts.iter().map(|p| pose * p).collect()
+    }
+
+    fn pose_at(i: usize) -> Isometry3<f64> {
+        let s = i as f64 / 30.0;
+        Isometry3::from_parts(
+            Translation3::new(0.4 + 0.1 * s, -0.05 + 0.05 * s, 0.15),
+            UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.6 * s)),
+        )
+    }
+
+    /// replay (2D hand keypoints of two cameras + force) -> triangulator -> retargeter -> recorder:
+    /// the recorded robot states match the poses the synthetic hand made.
+    #[test]
+    fn recorded_hand_keypoints_become_robot_states_through_the_geometry_operators() {
+        let flow = Flow::new(
+            r#"
+nodes:
+  - id: replay
+    path: {bin:ff-replay}
+    env: { FF_REPLAY_PATH: "{dir}/hand.mcap", FF_REPLAY_SPEED: "0" }
+    outputs: [camera_1, camera_2, force]
+  - id: triangulator
+    path: {bin:ff-triangulator}
+    env: { FF_TRIANGULATOR_CALIBRATION: "{dir}/calibration.yml" }
+    inputs:
+      camera_1: { source: replay/camera_1, queue_size: 1000, queue_policy: backpressure }
+      camera_2: { source: replay/camera_2, queue_size: 1000, queue_policy: backpressure }
+    outputs: [points]
+  - id: retargeter
+    path: {bin:ff-retargeter}
+    inputs:
+      hand: { source: triangulator/points, queue_size: 1000, queue_policy: backpressure }
+      force: { source: replay/force, queue_size: 1000, queue_policy: backpressure }
+    outputs: [state]
+  - id: recorder
+    path: {bin:ff-recorder}
+    env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
+    inputs:
+      state: { source: retargeter/state, queue_size: 1000, queue_policy: backpressure }
+      points: { source: triangulator/points, queue_size: 1000, queue_policy: backpressure }
+"#,
+        );
+        std::fs::write(flow.path("calibration.yml"), CAL).unwrap();
+        let cal = Calibration::from_yaml(CAL, "test").unwrap();
+        let frames = 30;
+        let mut w = LogWriter::create(flow.path("hand.mcap"), WriteOptions::default()).unwrap();
+        for i in 0..frames {
+            let stamp = 1_000_000_000 + i as i64 * 33_333_333;
+            let gap = if i < 15 { 0.10 } else { 0.04 };
+            let pts = hand(&pose_at(i), gap);
+            for (cam_id, skew) in [("camera_1", 0), ("camera_2", 2_000_000)] {
+                let cam = cal.camera(cam_id).unwrap();
+                let kp = Keypoints2d {
+                    header: Header::new(stamp + skew, cam_id).with_seq(i as i64),
+                    point_set: "mediapipe21".into(),
+                    width: 640,
+                    height: 480,
+                    points: pts
+                        .iter()
+                        .map(|p| {
+                            let px = cam.project(p).unwrap();
+                            Keypoint2d {
+                                u_px: px.x,
+                                v_px: px.y,
+                                confidence: 0.95,
+                                visible: true,
+                                interpolated: false,
+                            }
+                        })
+                        .collect(),
+                };
+                let (a, m) = kp.to_arrow().unwrap();
+                w.write(cam_id, &a, &m, stamp as u64, stamp as u64).unwrap();
+            }
+            for k in 0..3 {
+                let t = stamp + k * 11_111_111;
+                let f = ForceSample {
+                    header: Header::new(t, "glove"),
+                    force: 10.0 * i as f64,
+                    unit: ForceUnit::RawNorm,
+                };
+                let (a, m) = f.to_arrow().unwrap();
+                w.write("force", &a, &m, t as u64, t as u64).unwrap();
+            }
+        }
+        w.finish().unwrap();
+
+        let out = flow.run(120);
+        assert!(out.status.success(), "{}", text(&out));
+        let (rec, problems) = read_recording(&flow.path("out.mcap"));
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(rec["points"].len(), frames);
+        let states: Vec<RobotState> = rec["state"]
+            .iter()
+            .map(|m| {
+                let (a, meta) = feelforce_mcap::codec::decode("state", &m.data).unwrap();
+                RobotState::from_arrow(a.as_ref(), &meta).unwrap()
+            })
+            .collect();
+        // Every frame but possibly the last (its force may end first) becomes a state.
+        assert!(states.len() >= frames - 1, "{} states", states.len());
+        let r0 = UnitQuaternion::from_scaled_axis(Vector3::new(std::f64::consts::PI, 0.0, 0.0));
+        for s in &states {
+            let i = ((s.header.stamp_ns - 1_000_000_000) as f64 / 33_333_333.0).round() as usize;
+            let delta = pose_at(i).rotation * pose_at(0).rotation.inverse();
+            // Exact while the hand is rigid; once the thumb closes (frame 15 on) the hand points
+            // are no longer a rigid copy of frame 0 and Kabsch absorbs a little of that motion.
+            let tol = if i < 15 { 1e-6 } else { 0.1 };
+            let err = s.base_from_ee.rotation.angle_to(&(delta * r0));
+            assert!(err < tol, "frame {i} orientation error {err}");
+            assert_eq!(s.gripper_closed, i >= 15, "frame {i} gripper");
+            let pts = hand(&pose_at(i), if i < 15 { 0.10 } else { 0.04 });
+            let mid = nalgebra::center(&pts[8], &pts[4]);
+            let expected = mid + s.base_from_ee.rotation * Vector3::new(0.0, 0.0, -0.127);
+            assert!(
+                (s.base_from_ee.translation.vector - expected.coords).norm() < 1e-6,
+                "frame {i} position"
+            );
+            // The mean of the samples since the previous frame: two of frame i-1 (10 (i-1)) and
+            // one of frame i (10 i).
+            let expected = if i == 0 {
+                0.0
+            } else {
+                (20.0 * (i - 1) as f64 + 10.0 * i as f64) / 3.0
+            };
+            assert!(
+                (s.force - expected).abs() < 1e-9,
+                "frame {i} force {} vs {expected}",
+                s.force
+            );
+        }
+    }
+}
