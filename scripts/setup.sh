@@ -49,6 +49,7 @@ py_pins=(
     "zstandard"
     "lz4"
     "pyarrow"
+    "numpy"
 )
 stamp=".venv/.feelforce-pins"
 want="$(printf '%s\n' "${py_pins[@]}")"

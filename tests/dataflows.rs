@@ -454,3 +454,90 @@ nodes:
         }
     }
 }
+
+/// The authors' `calib.npy`, written by NumPy itself (the venv's numpy), imports exactly.
+mod calib_npy_import {
+    use super::*;
+
+    #[test]
+    fn a_calib_npy_written_by_numpy_imports_with_the_same_numbers() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .parent()
+            .unwrap()
+            .to_path_buf();
+        let python = root.join(".venv/bin/python");
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("calib.npy");
+        let script = format!(
+            r#"
+import numpy as np
+ext = np.array([[0., 0., -1., 1.2], [1., 0., 0., 0.], [0., -1., 0., 0.2], [0., 0., 0., 1.]])
+np.save({path:?}, {{
+    1: {{"int": np.array([[615.5, 0., 321.25], [0., 612.75, 239.5], [0., 0., 1.]]),
+         "dist_coeff": np.array([0.11, -0.25, 0.001, -0.002, 0.07]),
+         "ext": ext}},
+    "cam_2": {{"int": np.array([[600., 0., 320.], [0., 600., 240.], [0., 0., 1.]], dtype=np.float32),
+              "dist_coeff": np.zeros((1, 5)),
+              "ext": np.asfortranarray(ext)}},
+}}, allow_pickle=True)
+"#,
+            path = file.display().to_string()
+        );
+        let out = std::process::Command::new(&python)
+            .arg("-c")
+            .arg(script)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        let cal = feelforce_geometry::import_calib_npy(&file, 640, 480).unwrap();
+        let c1 = cal.camera("camera_1").unwrap();
+        assert_eq!(c1.k[(0, 0)], 615.5);
+        assert_eq!(c1.k[(0, 2)], 321.25);
+        assert_eq!(&c1.dist[..5], &[0.11, -0.25, 0.001, -0.002, 0.07]);
+        assert!(
+            (c1.base_from_camera.translation.vector - nalgebra::Vector3::new(1.2, 0.0, 0.2)).norm()
+                < 1e-12
+        );
+        let c2 = cal.camera("cam_2").unwrap();
+        assert_eq!(c2.k[(1, 1)], 600.0);
+        // Fortran-ordered ext reads the same matrix.
+        assert!(
+            (c2.base_from_camera.to_homogeneous() - c1.base_from_camera.to_homogeneous())
+                .abs()
+                .max()
+                < 1e-12
+        );
+        // And it round-trips through our YAML.
+        let yaml = cal.to_yaml();
+        assert_eq!(
+            feelforce_geometry::Calibration::from_yaml(&yaml, "x").unwrap(),
+            cal
+        );
+    }
+
+    #[test]
+    fn a_npy_that_is_not_a_calibration_is_a_clear_error() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .parent()
+            .unwrap()
+            .to_path_buf();
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("calib.npy");
+        let out = std::process::Command::new(root.join(".venv/bin/python"))
+            .arg("-c")
+            .arg(format!(
+                "import numpy as np; np.save({:?}, np.zeros(3))",
+                file.display().to_string()
+            ))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        let err = feelforce_geometry::import_calib_npy(&file, 640, 480)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("calib.npy") && err.contains("pickled object"),
+            "{err}"
+        );
+    }
+}

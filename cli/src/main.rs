@@ -38,6 +38,21 @@ enum Command {
         #[arg(long, default_value_t = 7)]
         seed: u64,
     },
+    /// Convert the authors' `calib.npy` ({camera: {int, dist_coeff, ext}}) to feelforce's
+    /// calibration YAML.
+    ImportCalibNpy {
+        /// The .npy file.
+        file: PathBuf,
+        /// Output YAML.
+        #[arg(long, default_value = "calibration.yml")]
+        out: PathBuf,
+        /// Image width the intrinsics refer to (not stored in the .npy).
+        #[arg(long, default_value_t = 640)]
+        width: u32,
+        /// Image height.
+        #[arg(long, default_value_t = 480)]
+        height: u32,
+    },
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -75,6 +90,23 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { file, show_meta } => inspect(&file, show_meta),
+        Command::ImportCalibNpy {
+            file,
+            out,
+            width,
+            height,
+        } => {
+            let cal = feelforce_geometry::import_calib_npy(&file, width, height)?;
+            std::fs::write(&out, cal.to_yaml())
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!(
+                "wrote {} ({} cameras: {})",
+                out.display(),
+                cal.cameras.len(),
+                cal.cameras.keys().cloned().collect::<Vec<_>>().join(", ")
+            );
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -18,6 +18,7 @@
 mod calibration;
 mod camera;
 mod error;
+mod npy;
 pub mod retarget;
 pub mod rotation;
 pub mod triangulate;
@@ -25,3 +26,4 @@ pub mod triangulate;
 pub use calibration::{Calibration, isometry_from_matrix};
 pub use camera::PinholeCamera;
 pub use error::{GeometryError, Result};
+pub use npy::import_calib_npy;
