@@ -288,28 +288,8 @@ mod geometry_pipeline {
     };
     use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-    const CAL: &str = "
-cameras:
-  camera_1:
-    width: 640
-    height: 480
-    k: [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]]
-    dist: [0.05, -0.02, 0.0, 0.0, 0.0]
-    base_from_camera:
-      - [1.0, 0.0, 0.0, 0.4]
-      - [0.0, -1.0, 0.0, 0.0]
-      - [0.0, 0.0, -1.0, 0.9]
-      - [0.0, 0.0, 0.0, 1.0]
-  camera_2:
-    width: 640
-    height: 480
-    k: [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]]
-    base_from_camera:
-      - [0.0, 0.0, -1.0, 1.2]
-      - [1.0, 0.0, 0.0, 0.0]
-      - [0.0, -1.0, 0.0, 0.2]
-      - [0.0, 0.0, 0.0, 1.0]
-";
+    /// The two-camera example rig (also used by the triangulator's unit tests).
+    const CAL: &str = include_str!("../examples/calibration/two_cameras.yml");
 
     /// A 21-point hand at `pose`, index and thumb tips `gap` apart.
     fn hand(pose: &Isometry3<f64>, gap: f64) -> Vec<Point3<f64>> {

@@ -232,28 +232,7 @@ mod tests {
     use super::*;
     use feelforce_schemas::Keypoint2d;
 
-    const CAL: &str = "
-cameras:
-  camera_1:
-    width: 640
-    height: 480
-    k: [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]]
-    dist: [0.05, -0.02, 0.0, 0.0]
-    base_from_camera:
-      - [1.0, 0.0, 0.0, 0.4]
-      - [0.0, -1.0, 0.0, 0.0]
-      - [0.0, 0.0, -1.0, 0.9]
-      - [0.0, 0.0, 0.0, 1.0]
-  camera_2:
-    width: 640
-    height: 480
-    k: [[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]]
-    base_from_camera:
-      - [0.0, 0.0, -1.0, 1.2]
-      - [1.0, 0.0, 0.0, 0.0]
-      - [0.0, -1.0, 0.0, 0.2]
-      - [0.0, 0.0, 0.0, 1.0]
-";
+    const CAL: &str = include_str!("../../../examples/calibration/two_cameras.yml");
 
     fn tri() -> Triangulator {
         let cal = Calibration::from_yaml(CAL, "test").unwrap();
