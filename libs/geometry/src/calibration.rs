@@ -20,7 +20,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use nalgebra::{Isometry3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion};
+use feelforce_schemas::{isometry_from_row_major, isometry_to_row_major};
+use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::{GeometryError, PinholeCamera, Result};
@@ -59,32 +60,6 @@ pub struct Calibration {
     pub cameras: BTreeMap<String, PinholeCamera>,
 }
 
-/// A 4x4 homogeneous matrix -> rigid transform; errors when it is not rigid.
-pub fn isometry_from_matrix(m: &Matrix4<f64>) -> std::result::Result<Isometry3<f64>, String> {
-    if !m.iter().all(|v| v.is_finite()) {
-        return Err("matrix holds NaN or infinity".into());
-    }
-    let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
-    let ortho = (r.transpose() * r - Matrix3::identity()).abs().max();
-    if ortho > 1e-4 || (r.determinant() - 1.0).abs() > 1e-4 {
-        return Err(format!(
-            "rotation block is not a rotation (|R^T R - I| = {ortho:.2e}, det = {:.4})",
-            r.determinant()
-        ));
-    }
-    if (m.fixed_view::<1, 4>(3, 0) - nalgebra::RowVector4::new(0.0, 0.0, 0.0, 1.0))
-        .abs()
-        .max()
-        > 1e-9
-    {
-        return Err("last row must be [0, 0, 0, 1]".into());
-    }
-    Ok(Isometry3::from_parts(
-        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
-    ))
-}
-
 impl Calibration {
     /// Parses calibration YAML; `origin` names the source in errors.
     pub fn from_yaml(text: &str, origin: &str) -> Result<Self> {
@@ -100,8 +75,7 @@ impl Calibration {
         let mut cameras = BTreeMap::new();
         for (id, e) in file.cameras {
             let k = Matrix3::from_fn(|r, c| e.k[r][c]);
-            let m = Matrix4::from_fn(|r, c| e.base_from_camera[r][c]);
-            let iso = isometry_from_matrix(&m)
+            let iso = isometry_from_row_major(e.base_from_camera.as_flattened())
                 .map_err(|r| bad(format!("camera `{id}`: base_from_camera: {r}")))?;
             let cam = PinholeCamera::new(id.clone(), e.width, e.height, k, &e.dist, iso)
                 .map_err(|err| bad(err.to_string()))?;
@@ -128,7 +102,7 @@ impl Calibration {
             .cameras
             .iter()
             .map(|(id, c)| {
-                let m = c.base_from_camera.to_homogeneous();
+                let m = isometry_to_row_major(&c.base_from_camera);
                 let nd = match c.dist.iter().rposition(|&v| v != 0.0) {
                     None => 0,
                     Some(i) if i < 4 => 4,
@@ -142,7 +116,8 @@ impl Calibration {
                         height: c.height,
                         k: [0, 1, 2].map(|r| [0, 1, 2].map(|col| c.k[(r, col)])),
                         dist: c.dist[..nd].to_vec(),
-                        base_from_camera: [0, 1, 2, 3].map(|r| [0, 1, 2, 3].map(|col| m[(r, col)])),
+                        base_from_camera: [0, 1, 2, 3]
+                            .map(|r| [0, 1, 2, 3].map(|col| m[r * 4 + col])),
                         reprojection_error_px: None,
                     },
                 )

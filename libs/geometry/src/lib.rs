@@ -23,7 +23,7 @@ pub mod retarget;
 pub mod rotation;
 pub mod triangulate;
 
-pub use calibration::{Calibration, isometry_from_matrix};
+pub use calibration::Calibration;
 pub use camera::PinholeCamera;
 pub use error::{GeometryError, Result};
 pub use npy::import_calib_npy;

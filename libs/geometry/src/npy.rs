@@ -8,9 +8,9 @@
 
 use std::path::Path;
 
-use nalgebra::{Isometry3, Matrix3, Matrix4};
+use feelforce_schemas::isometry_from_row_major;
+use nalgebra::{Isometry3, Matrix3};
 
-use crate::calibration::isometry_from_matrix;
 use crate::{Calibration, GeometryError, PinholeCamera, Result};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -464,8 +464,8 @@ pub fn import_calib_npy(path: &Path, width: u32, height: u32) -> Result<Calibrat
             Some(v) => ndarray(v).map_err(|e| ctx(format!("`dist_coeff`: {e}")))?.1,
             None => Vec::new(),
         };
-        let base_from_camera: Isometry3<f64> = isometry_from_matrix(&Matrix4::from_row_slice(&ext))
-            .map_err(|e| ctx(format!("`ext`: {e}")))?;
+        let base_from_camera: Isometry3<f64> =
+            isometry_from_row_major(&ext).map_err(|e| ctx(format!("`ext`: {e}")))?;
         let cam = PinholeCamera::new(
             id.clone(),
             width,
