@@ -68,6 +68,7 @@ fn replay_into_recorder_reproduces_every_message_exactly() {
     let counters = &metadata_records(&flow.path("output.mcap"))["feelforce.recorder"];
     assert_eq!(counters["camera_1.received"], "60");
     assert_eq!(counters["glove.missing"], "0");
+    assert_eq!(counters["glove.dropped"], "0");
 }
 
 /// 640x480x3 frames at 30 fps for 10 s plus a 200 Hz force stream: nothing is lost.

@@ -8,7 +8,7 @@ inputs:
       Give every input `queue_policy: backpressure` and a queue that covers a burst
       (64 for 30 fps images, 1000 for 100-200 Hz sensors). Gaps in a sender's `seq` and
       drops dora reports are counted and logged; the counts are written to the file as the
-      MCAP metadata record `feelforce.recorder` (`<input>.received`, `<input>.missing`).
+      MCAP metadata record `feelforce.recorder` (`<input>.received`, `<input>.missing`, `<input>.dropped`).
 outputs: {}
 file_format:
   channel_topic: the input id

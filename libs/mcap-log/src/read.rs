@@ -45,6 +45,8 @@ pub struct LoggedMessage {
     pub publish_time: u64,
     /// Message bytes.
     pub data: Vec<u8>,
+    /// Byte offset of the record holding it (the message, or its chunk).
+    pub offset: u64,
 }
 
 /// Damage found while reading.
@@ -160,6 +162,7 @@ impl<'a> LogReader<'a> {
                     log_time: header.log_time,
                     publish_time: header.publish_time,
                     data: data.into_owned(),
+                    offset: offset as u64,
                 })),
                 None => self.problem(
                     offset,

@@ -68,6 +68,8 @@ pub struct InputCounts {
     pub received: u64,
     /// Messages missing according to the sender's `seq` numbers.
     pub missing: u64,
+    /// Messages dora reports it dropped before delivering them.
+    pub dropped: u64,
     /// Last `seq` seen.
     pub last_seq: Option<i64>,
 }
@@ -128,6 +130,11 @@ impl Recorder {
         Ok(gap)
     }
 
+    /// Counts messages dora dropped on `input` before they reached the recorder.
+    pub fn note_dropped(&mut self, input: &str, dropped: u64) {
+        self.counts.entry(input.to_owned()).or_default().dropped += dropped;
+    }
+
     /// Flushes when the chunk is due (call on idle ticks too, so a quiet input still lands).
     pub fn tick(&mut self) -> Result<(), RecorderError> {
         Ok(self.writer.maybe_flush()?)
@@ -145,9 +152,69 @@ impl Recorder {
         for (input, c) in &counts {
             entries.insert(format!("{input}.received"), c.received.to_string());
             entries.insert(format!("{input}.missing"), c.missing.to_string());
+            entries.insert(format!("{input}.dropped"), c.dropped.to_string());
         }
         writer.write_metadata("feelforce.recorder", entries)?;
         writer.finish()?;
         Ok(counts)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use arrow::array::Float64Array;
+    use clap::Parser;
+
+    use super::*;
+
+    #[test]
+    fn gaps_and_drops_are_counted_and_written_into_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        let cfg = Config::parse_from(["x", "--path", path.to_str().unwrap()]);
+        let mut rec = Recorder::open(&cfg).unwrap();
+        let a: ArrayRef = Arc::new(Float64Array::from(vec![1.0]));
+        for seq in [0, 1, 4] {
+            let mut meta = Meta::new();
+            meta.insert(keys::SEQ.into(), MetaValue::Int(seq));
+            let gap = rec.record("force", &a, &meta, 1, 1).unwrap();
+            assert_eq!(gap, if seq == 4 { 2 } else { 0 });
+        }
+        rec.note_dropped("force", 3);
+        let counts = rec.finish().unwrap();
+        assert_eq!(
+            (
+                counts["force"].received,
+                counts["force"].missing,
+                counts["force"].dropped
+            ),
+            (3, 2, 3)
+        );
+        let bytes = std::fs::read(&path).unwrap();
+        let md = mcap::read::LinearReader::new(&bytes)
+            .unwrap()
+            .flatten()
+            .find_map(|r| match r {
+                mcap::records::Record::Metadata(m) if m.name == "feelforce.recorder" => {
+                    Some(m.metadata)
+                }
+                _ => None,
+            })
+            .unwrap();
+        assert_eq!(md["force.missing"], "2");
+        assert_eq!(md["force.dropped"], "3");
+    }
+
+    #[test]
+    fn an_existing_file_is_not_overwritten_unless_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        std::fs::write(&path, b"keep").unwrap();
+        let cfg = Config::parse_from(["x", "--path", path.to_str().unwrap()]);
+        let err = Recorder::open(&cfg).err().unwrap().to_string();
+        assert!(err.contains("FF_RECORDER_OVERWRITE"), "{err}");
+        assert_eq!(std::fs::read(&path).unwrap(), b"keep");
     }
 }

@@ -24,6 +24,7 @@ fn run() -> anyhow::Result<()> {
         let event = events.recv_timeout(tick);
         for (input, dropped) in events.drain_drop_counts() {
             if dropped > 0 {
+                rec.note_dropped(input.as_str(), dropped);
                 tracing::error!(%input, dropped, "dora dropped messages before the recorder saw them: use queue_policy: backpressure");
             }
         }
@@ -53,7 +54,7 @@ fn run() -> anyhow::Result<()> {
     }
     let counts = rec.finish()?;
     for (input, c) in &counts {
-        tracing::info!(%input, received = c.received, missing = c.missing, "recorded");
+        tracing::info!(%input, received = c.received, missing = c.missing, dropped = c.dropped, "recorded");
     }
     Ok(())
 }

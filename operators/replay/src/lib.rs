@@ -188,7 +188,7 @@ impl Iterator for Replay<'_> {
                         }
                         Err(e) => {
                             let p = Problem {
-                                offset: 0,
+                                offset: m.offset,
                                 what: format!(
                                     "message {} of `{}`: {e}",
                                     m.sequence, m.channel.topic
