@@ -131,3 +131,16 @@ pub fn seqs(messages: &[LoggedMessage]) -> Vec<i64> {
         })
         .collect()
 }
+
+/// Decode every message of a topic as `M`.
+pub fn decode_all<M: feelforce_schemas::ArrowMessage>(messages: &[LoggedMessage]) -> Vec<M> {
+    messages
+        .iter()
+        .map(|m| {
+            let (array, meta) =
+                feelforce_mcap::codec::decode(&m.channel.topic, &m.data).expect("decode");
+            M::from_arrow(array.as_ref(), &meta)
+                .unwrap_or_else(|e| panic!("{}: {e}", m.channel.topic))
+        })
+        .collect()
+}

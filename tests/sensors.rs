@@ -1,0 +1,164 @@
+//! Sensor operators in real dataflows: the AnySkin emulator writes real frames into a pty,
+//! glove-source reads them over the serial API, the recorder writes MCAP.
+
+use feelforce_anyskin::emulator::{Fault, Script, crlf_float, emulated_frame, press_depth};
+use feelforce_anyskin::parser::WireFormat;
+use feelforce_schemas::{AnySkinFrame, ForceSample, ForceUnit, MetaValue};
+use feelforce_tests::{Flow, decode_all, read_recording, text};
+
+fn glove_flow(format: &str, faults: &str, frames: u64, extra_env: &str) -> Flow {
+    Flow::new(&format!(
+        r#"
+nodes:
+  - id: board
+    path: {{bin:ff-anyskin-emulator}}
+    env: {{ FF_EMULATOR_LINK: "{{dir}}/anyskin0", FF_EMULATOR_FRAMES: "{frames}", FF_EMULATOR_HZ: "200", FF_EMULATOR_FORMAT: {format}, FF_EMULATOR_FAULTS: "{faults}" }}
+  - id: glove
+    path: {{bin:ff-glove-source}}
+    env: {{ FF_GLOVE_PORT: "{{dir}}/anyskin0", FF_GLOVE_FORMAT: {format}, FF_GLOVE_END_AFTER_DISCONNECT_S: "2", FF_GLOVE_OPEN_TIMEOUT_S: "30" {extra_env} }}
+    outputs: [raw, force]
+  - id: recorder
+    path: {{bin:ff-recorder}}
+    env: {{ FF_RECORDER_PATH: "{{dir}}/out.mcap" }}
+    inputs:
+      glove_raw: {{ source: glove/raw, queue_size: 1000, queue_policy: backpressure }}
+      glove_force: {{ source: glove/force, queue_size: 1000, queue_policy: backpressure }}
+"#
+    ))
+}
+
+#[test]
+fn glove_source_reads_the_emulated_board_through_a_pty_with_faults_and_a_replug() {
+    for format in [WireFormat::Binary, WireFormat::Ascii] {
+        let name = if format == WireFormat::Binary {
+            "binary"
+        } else {
+            "ascii"
+        };
+        let faults = "garbage@40,truncated@60,crlf@70,nan@80,hot@90,disconnect@120:300";
+        let flow = glove_flow(name, faults, 300, "");
+        let out = flow.run(120);
+        assert!(out.status.success(), "{}", text(&out));
+        let (rec, problems) = read_recording(&flow.path("out.mcap"));
+        assert!(problems.is_empty(), "{problems:?}");
+        let raw: Vec<AnySkinFrame> = decode_all(&rec["glove_raw"]);
+        let script = Script {
+            frames: 300,
+            hz: 200.0,
+            format,
+            magnetometers: 5,
+            faults: feelforce_glove_source::parse_faults(faults).unwrap(),
+            reader_timeout: std::time::Duration::ZERO,
+        };
+        let expected = script.expected_frames();
+        let mut want: Vec<_> = expected.iter().map(|&i| emulated_frame(i, 5)).collect();
+        let crlf_at = expected.iter().position(|&i| i == 70).unwrap();
+        want[crlf_at][1].bx = crlf_float();
+        assert_eq!(raw.len(), want.len(), "{name}: frames received");
+        for (k, (got, want)) in raw.iter().zip(&want).enumerate() {
+            assert_eq!(&got.magnetometers, want, "{name}: frame {k}");
+            assert_eq!(got.header.seq, Some(k as i64));
+            assert_eq!(got.header.frame_id, "glove");
+        }
+        // Stamps are host monotonic and never go back.
+        assert!(
+            raw.windows(2)
+                .all(|w| w[0].header.stamp_ns <= w[1].header.stamp_ns)
+        );
+        // Counters ride along in the metadata of the last frame.
+        let (_, meta) =
+            feelforce_mcap::codec::decode("glove_raw", &rec["glove_raw"].last().unwrap().data)
+                .unwrap();
+        assert_eq!(meta.get("reconnects"), Some(&MetaValue::Int(1)), "{name}");
+        // binary: nan + hot; ascii: also the garbage line, the line the garbage spoiled, the cut line.
+        let want_rejected = if format == WireFormat::Binary { 2 } else { 5 };
+        assert_eq!(
+            meta.get("frames_rejected"),
+            Some(&MetaValue::Int(want_rejected)),
+            "{name}: {meta:?}"
+        );
+
+        // Force: one sample per frame after the 5-frame baseline, exactly the press depth.
+        let force: Vec<ForceSample> = decode_all(&rec["glove_force"]);
+        assert_eq!(force.len(), want.len() - 5);
+        for (f, &i) in force.iter().zip(&expected[5..]) {
+            assert_eq!(f.unit, ForceUnit::RawNorm);
+            assert!(
+                (f.force - f64::from(press_depth(i))).abs() < 1e-3,
+                "{name}: frame {i}: {}",
+                f.force
+            );
+        }
+        assert!(
+            force.iter().any(|f| f.force > 149.0),
+            "the press reaches its peak"
+        );
+    }
+}
+
+#[test]
+fn glove_source_resamples_to_30_hz_and_applies_a_newton_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let cal = feelforce_anyskin::calibration::ForceCalibration::fit(
+        &(0..20)
+            .map(|i| (i as f64 * 10.0, i as f64 * 0.05))
+            .collect::<Vec<_>>(),
+        1,
+    )
+    .unwrap();
+    let cal_path = dir.path().join("force.yml");
+    cal.save(&cal_path).unwrap();
+    let extra = format!(
+        r#", FF_GLOVE_RATE_HZ: "30", FF_GLOVE_AGGREGATE: average, FF_GLOVE_CALIBRATION: "{}""#,
+        cal_path.display()
+    );
+    let flow = glove_flow("binary", "", 400, &extra);
+    let out = flow.run(120);
+    assert!(out.status.success(), "{}", text(&out));
+    let (rec, _) = read_recording(&flow.path("out.mcap"));
+    let raw: Vec<AnySkinFrame> = decode_all(&rec["glove_raw"]);
+    assert_eq!(raw.len(), 400);
+    let force: Vec<ForceSample> = decode_all(&rec["glove_force"]);
+    // 395 frames over ~2 s at 200 Hz -> ~59 ticks at 30 Hz.
+    assert!((50..=66).contains(&force.len()), "{} samples", force.len());
+    let period = 1_000_000_000 / 30;
+    for f in &force {
+        assert_eq!(f.unit, ForceUnit::Newton);
+        assert!(f.header.stamp_ns % period < 2, "on the 30 Hz grid");
+        // Each sample is the mean of the frames in its window, mapped by N = 0.005 * norm.
+        let lo = f.header.stamp_ns - period;
+        let inside: Vec<f64> = raw[5..]
+            .iter()
+            .filter(|r| r.header.stamp_ns >= lo && r.header.stamp_ns < f.header.stamp_ns)
+            .map(|r| f64::from(r.magnetometers[0].bz) - 200.0)
+            .collect();
+        assert!(!inside.is_empty());
+        let mean = inside.iter().sum::<f64>() / inside.len() as f64;
+        assert!(
+            (f.force - (0.005 * mean).max(0.0)).abs() < 1e-4,
+            "{} vs {}",
+            f.force,
+            0.005 * mean
+        );
+    }
+}
+
+#[test]
+fn a_missing_glove_port_is_a_clear_error_naming_it() {
+    let flow = Flow::new(
+        r#"
+nodes:
+  - id: glove
+    path: {bin:ff-glove-source}
+    env: { FF_GLOVE_PORT: "/dev/ttyNOPE42", FF_GLOVE_OPEN_TIMEOUT_S: "0.5" }
+    outputs: [raw, force]
+"#,
+    );
+    let out = flow.run(60);
+    assert!(!out.status.success());
+    let t = text(&out);
+    assert!(
+        t.contains("/dev/ttyNOPE42") && t.contains("plugged in"),
+        "{t}"
+    );
+}
