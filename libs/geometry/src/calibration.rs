@@ -77,8 +77,14 @@ impl Calibration {
             let k = Matrix3::from_fn(|r, c| e.k[r][c]);
             let iso = isometry_from_row_major(e.base_from_camera.as_flattened())
                 .map_err(|r| bad(format!("camera `{id}`: base_from_camera: {r}")))?;
-            let cam = PinholeCamera::new(id.clone(), e.width, e.height, k, &e.dist, iso)
+            let mut cam = PinholeCamera::new(id.clone(), e.width, e.height, k, &e.dist, iso)
                 .map_err(|err| bad(err.to_string()))?;
+            if let Some(err) = e.reprojection_error_px {
+                if !(err.is_finite() && err >= 0.0) {
+                    return Err(bad(format!("camera `{id}`: reprojection_error_px {err}")));
+                }
+                cam.reprojection_error_px = Some(err);
+            }
             cameras.insert(id, cam);
         }
         Ok(Self {
@@ -118,7 +124,7 @@ impl Calibration {
                         dist: c.dist[..nd].to_vec(),
                         base_from_camera: [0, 1, 2, 3]
                             .map(|r| [0, 1, 2, 3].map(|col| m[r * 4 + col])),
-                        reprojection_error_px: None,
+                        reprojection_error_px: c.reprojection_error_px,
                     },
                 )
             })

@@ -24,6 +24,8 @@ pub struct PinholeCamera {
     pub dist: [f64; 8],
     /// Optical frame -> base frame.
     pub base_from_camera: Isometry3<f64>,
+    /// RMS reprojection error of the calibration that produced this camera, if known.
+    pub reprojection_error_px: Option<f64>,
 }
 
 impl PinholeCamera {
@@ -60,6 +62,7 @@ impl PinholeCamera {
             k,
             dist: d,
             base_from_camera,
+            reprojection_error_px: None,
         })
     }
 

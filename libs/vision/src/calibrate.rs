@@ -1,0 +1,554 @@
+//! Camera calibration with OpenCV, as the authors do it.
+//!
+//! - [`calibrate_intrinsics`]: K and distortion from views of a checkerboard (inner corners
+//!   found with `findChessboardCorners` + `cornerSubPix`) or a ChArUco board (markers, then
+//!   interpolated chessboard corners), then `calibrateCamera`. Views where the board is not found
+//!   are listed, not silently used.
+//! - [`calibrate_extrinsics`]: `base_from_camera` from an ArUco marker fixed on the gripper,
+//!   seen at known robot poses: every detected marker corner is a 3D point in the base frame
+//!   (`base_from_ee * ee_from_marker * corner`), and one `solvePnP` (SQPnP, then
+//!   Levenberg-Marquardt refinement) over all of them gives `camera_from_base`.
+//!
+//! Both report the RMS reprojection error in pixels and refuse (an error that says what to do)
+//! a result above the caller's threshold.
+//!
+//! Marker frame (what `ee_from_marker` maps from): origin at the marker's top-left corner as
+//! printed, x along its top edge, y down its left edge, z into the marker; metres. Corners in
+//! this frame: (0,0,0), (s,0,0), (s,s,0), (0,s,0) for a marker of side s.
+
+use feelforce_geometry::PinholeCamera;
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use opencv::core::{Mat, Point2f, Point3f, Ptr, Size, TermCriteria, Vector};
+use opencv::prelude::*;
+
+use crate::{Result, VisionError};
+
+/// The ArUco dictionary feelforce uses (4x4, 50 ids; what the authors' marker is printed from).
+pub fn dictionary() -> Result<Ptr<opencv::aruco::Dictionary>> {
+    Ok(opencv::aruco::get_predefined_dictionary(
+        opencv::aruco::PREDEFINED_DICTIONARY_NAME::DICT_4X4_50,
+    )?)
+}
+
+/// A calibration target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Board {
+    /// A checkerboard of `squares_x` x `squares_y` squares (inner corners: one fewer each way).
+    Checkerboard {
+        /// Squares along the width.
+        squares_x: u32,
+        /// Squares along the height.
+        squares_y: u32,
+        /// Side of a square, metres.
+        square_m: f64,
+    },
+    /// A ChArUco board (OpenCV's layout, dictionary 4x4_50).
+    Charuco {
+        /// Squares along the width.
+        squares_x: u32,
+        /// Squares along the height.
+        squares_y: u32,
+        /// Side of a square, metres.
+        square_m: f64,
+        /// Side of a marker, metres.
+        marker_m: f64,
+    },
+}
+
+/// Result of an intrinsic calibration.
+#[derive(Debug, Clone)]
+pub struct Intrinsics {
+    /// Intrinsic matrix.
+    pub k: Matrix3<f64>,
+    /// Distortion `k1 k2 p1 p2 k3`.
+    pub dist: [f64; 5],
+    /// Image size.
+    pub width: u32,
+    /// Image size.
+    pub height: u32,
+    /// RMS reprojection error over all views, pixels.
+    pub rms_px: f64,
+    /// Per used view: its index in the input and its RMS error.
+    pub per_view_px: Vec<(usize, f64)>,
+    /// Views where the board was not found.
+    pub skipped: Vec<usize>,
+}
+
+fn gray(image: &Mat) -> Result<Mat> {
+    if image.channels() == 1 {
+        return Ok(image.clone());
+    }
+    let mut g = Mat::default();
+    opencv::imgproc::cvt_color_def(image, &mut g, opencv::imgproc::COLOR_BGR2GRAY)?;
+    Ok(g)
+}
+
+fn criteria(iters: i32, eps: f64) -> Result<TermCriteria> {
+    Ok(TermCriteria::new(
+        opencv::core::TermCriteria_Type::COUNT as i32 + opencv::core::TermCriteria_Type::EPS as i32,
+        iters,
+        eps,
+    )?)
+}
+
+/// Inner checkerboard corners of one view, sub-pixel refined.
+pub fn find_checkerboard(
+    image: &Mat,
+    squares_x: u32,
+    squares_y: u32,
+) -> Result<Option<Vector<Point2f>>> {
+    let g = gray(image)?;
+    let pattern = Size::new(squares_x as i32 - 1, squares_y as i32 - 1);
+    let mut corners = Vector::<Point2f>::new();
+    let flags =
+        opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH + opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE;
+    if !opencv::calib3d::find_chessboard_corners(&g, pattern, &mut corners, flags)? {
+        return Ok(None);
+    }
+    opencv::imgproc::corner_sub_pix(
+        &g,
+        &mut corners,
+        Size::new(5, 5),
+        Size::new(-1, -1),
+        criteria(50, 1e-4)?,
+    )?;
+    Ok(Some(corners))
+}
+
+fn charuco_board(
+    squares_x: u32,
+    squares_y: u32,
+    square_m: f64,
+    marker_m: f64,
+) -> Result<Ptr<opencv::aruco::CharucoBoard>> {
+    Ok(opencv::aruco::CharucoBoard::create(
+        squares_x as i32,
+        squares_y as i32,
+        square_m as f32,
+        marker_m as f32,
+        &dictionary()?,
+    )?)
+}
+
+/// Render a ChArUco board image (for printing or tests), `px_per_square` pixels per square,
+/// plus a margin of one square.
+pub fn charuco_texture(
+    squares_x: u32,
+    squares_y: u32,
+    square_m: f64,
+    marker_m: f64,
+    px_per_square: u32,
+) -> Result<crate::render::PlaneTexture> {
+    let mut board = charuco_board(squares_x, squares_y, square_m, marker_m)?;
+    let s = px_per_square as i32;
+    let inner = Size::new(squares_x as i32 * s, squares_y as i32 * s);
+    let mut img = Mat::default();
+    board.draw(inner, &mut img, 0, 1)?;
+    let mut padded = Mat::default();
+    opencv::core::copy_make_border(
+        &img,
+        &mut padded,
+        s,
+        s,
+        s,
+        s,
+        opencv::core::BORDER_CONSTANT,
+        opencv::core::Scalar::all(255.0),
+    )?;
+    Ok(crate::render::PlaneTexture {
+        image: padded,
+        px_per_m: f64::from(px_per_square) / square_m,
+    })
+}
+
+fn mat3(m: &Mat) -> Result<Matrix3<f64>> {
+    let mut out = Matrix3::zeros();
+    for r in 0..3 {
+        for c in 0..3 {
+            out[(r, c)] = *m.at_2d::<f64>(r as i32, c as i32)?;
+        }
+    }
+    Ok(out)
+}
+
+fn dist5(m: &Mat) -> Result<[f64; 5]> {
+    let v: Vec<f64> = (0..m.total() as i32)
+        .map(|i| m.at::<f64>(i).copied())
+        .collect::<opencv::Result<_>>()?;
+    let mut d = [0.0; 5];
+    for (o, x) in d.iter_mut().zip(v) {
+        *o = x;
+    }
+    Ok(d)
+}
+
+/// Calibrate K and distortion from `images` of `board`. Needs the board in at least 3 views.
+pub fn calibrate_intrinsics(images: &[Mat], board: Board) -> Result<Intrinsics> {
+    let Some(first) = images.first() else {
+        return Err(VisionError::Calibration(
+            "no calibration images given".into(),
+        ));
+    };
+    let size = first.size()?;
+    let mut object_points = Vector::<Vector<Point3f>>::new();
+    let mut image_points = Vector::<Vector<Point2f>>::new();
+    let mut charuco_corners = Vector::<Mat>::new();
+    let mut charuco_ids = Vector::<Mat>::new();
+    let mut used = Vec::new();
+    let mut skipped = Vec::new();
+    for (i, img) in images.iter().enumerate() {
+        if img.size()? != size {
+            return Err(VisionError::Calibration(format!(
+                "image {i} is {}x{}, the first is {}x{}: all views must come from one camera mode",
+                img.cols(),
+                img.rows(),
+                size.width,
+                size.height
+            )));
+        }
+        match board {
+            Board::Checkerboard {
+                squares_x,
+                squares_y,
+                square_m,
+            } => {
+                if squares_x < 3 || squares_y < 3 {
+                    return Err(VisionError::Calibration(
+                        "a checkerboard needs at least 3x3 squares".into(),
+                    ));
+                }
+                match find_checkerboard(img, squares_x, squares_y)? {
+                    Some(c) => {
+                        let mut obj = Vector::<Point3f>::new();
+                        for j in 0..squares_y - 1 {
+                            for i in 0..squares_x - 1 {
+                                obj.push(Point3f::new(
+                                    (f64::from(i) * square_m) as f32,
+                                    (f64::from(j) * square_m) as f32,
+                                    0.0,
+                                ));
+                            }
+                        }
+                        object_points.push(obj);
+                        image_points.push(c);
+                        used.push(i);
+                    }
+                    None => skipped.push(i),
+                }
+            }
+            Board::Charuco {
+                squares_x,
+                squares_y,
+                square_m,
+                marker_m,
+            } => {
+                let b = charuco_board(squares_x, squares_y, square_m, marker_m)?;
+                let g = gray(img)?;
+                let mut corners = Vector::<Vector<Point2f>>::new();
+                let mut ids = Vector::<i32>::new();
+                opencv::aruco::detect_markers_def(&g, &dictionary()?, &mut corners, &mut ids)?;
+                if ids.len() < 4 {
+                    skipped.push(i);
+                    continue;
+                }
+                let mut cc = Mat::default();
+                let mut ci = Mat::default();
+                let n = opencv::aruco::interpolate_corners_charuco_def(
+                    &corners, &ids, &g, &b, &mut cc, &mut ci,
+                )?;
+                if n < 6 {
+                    skipped.push(i);
+                    continue;
+                }
+                charuco_corners.push(cc);
+                charuco_ids.push(ci);
+                used.push(i);
+            }
+        }
+    }
+    if used.len() < 3 {
+        return Err(VisionError::Calibration(format!(
+            "the board was found in {} of {} images (need at least 3; 10-20 views at varied angles are better). \
+             Check the board size options: they count squares, not inner corners.",
+            used.len(),
+            images.len()
+        )));
+    }
+    let mut k = Mat::default();
+    let mut d = Mat::default();
+    let mut rvecs = Vector::<Mat>::new();
+    let mut tvecs = Vector::<Mat>::new();
+    let crit = criteria(100, 1e-10)?;
+    let rms = match board {
+        Board::Checkerboard { .. } => opencv::calib3d::calibrate_camera(
+            &object_points,
+            &image_points,
+            size,
+            &mut k,
+            &mut d,
+            &mut rvecs,
+            &mut tvecs,
+            0,
+            crit,
+        )?,
+        Board::Charuco {
+            squares_x,
+            squares_y,
+            square_m,
+            marker_m,
+        } => {
+            let b = charuco_board(squares_x, squares_y, square_m, marker_m)?;
+            opencv::aruco::calibrate_camera_charuco(
+                &charuco_corners,
+                &charuco_ids,
+                &b,
+                size,
+                &mut k,
+                &mut d,
+                &mut rvecs,
+                &mut tvecs,
+                0,
+                crit,
+            )?
+        }
+    };
+    let k = mat3(&k)?;
+    let dist = dist5(&d)?;
+    // Per-view errors by reprojection.
+    let mut per_view_px = Vec::new();
+    let kcv = Mat::from_slice_2d(&[
+        [k[(0, 0)], k[(0, 1)], k[(0, 2)]],
+        [k[(1, 0)], k[(1, 1)], k[(1, 2)]],
+        [0.0, 0.0, 1.0],
+    ])?;
+    let dcv = Mat::from_slice(&dist)?.try_clone()?;
+    for (n, &view) in used.iter().enumerate() {
+        let (obj, img): (Vector<Point3f>, Vector<Point2f>) = match board {
+            Board::Checkerboard { .. } => (object_points.get(n)?, image_points.get(n)?),
+            Board::Charuco {
+                squares_x,
+                squares_y,
+                square_m,
+                marker_m,
+            } => {
+                let b = charuco_board(squares_x, squares_y, square_m, marker_m)?;
+                let all = b.chessboard_corners();
+                let ids = charuco_ids.get(n)?;
+                let corners = charuco_corners.get(n)?;
+                let mut obj = Vector::new();
+                let mut img = Vector::new();
+                for r in 0..ids.rows() {
+                    let id = *ids.at::<i32>(r)?;
+                    obj.push(all.get(id as usize)?);
+                    img.push(*corners.at::<Point2f>(r)?);
+                }
+                (obj, img)
+            }
+        };
+        let mut proj = Vector::<Point2f>::new();
+        opencv::calib3d::project_points_def(
+            &obj,
+            &rvecs.get(n)?,
+            &tvecs.get(n)?,
+            &kcv,
+            &dcv,
+            &mut proj,
+        )?;
+        let se: f64 = proj
+            .iter()
+            .zip(img.iter())
+            .map(|(a, b)| f64::from((a.x - b.x).powi(2) + (a.y - b.y).powi(2)))
+            .sum();
+        per_view_px.push((view, (se / proj.len().max(1) as f64).sqrt()));
+    }
+    Ok(Intrinsics {
+        k,
+        dist,
+        width: size.width as u32,
+        height: size.height as u32,
+        rms_px: rms,
+        per_view_px,
+        skipped,
+    })
+}
+
+/// One extrinsics view: an image and the robot's pose when it was taken.
+pub struct MarkerView {
+    /// The camera image.
+    pub image: Mat,
+    /// Gripper pose in the base frame.
+    pub base_from_ee: Isometry3<f64>,
+}
+
+/// Result of an extrinsic calibration.
+#[derive(Debug, Clone)]
+pub struct Extrinsics {
+    /// Optical frame -> base frame.
+    pub base_from_camera: Isometry3<f64>,
+    /// RMS reprojection error over all corners, pixels.
+    pub rms_px: f64,
+    /// Views where the marker was found.
+    pub used: Vec<usize>,
+    /// Views where it was not.
+    pub skipped: Vec<usize>,
+}
+
+/// Corners of the marker `id` in an image, in the marker's corner order (top-left clockwise).
+pub fn find_marker(image: &Mat, id: i32) -> Result<Option<[Point2f; 4]>> {
+    let g = gray(image)?;
+    let mut corners = Vector::<Vector<Point2f>>::new();
+    let mut ids = Vector::<i32>::new();
+    let params = opencv::aruco::DetectorParameters::create()?;
+    let mut params = params;
+    params.set_corner_refinement_method(
+        opencv::aruco::CornerRefineMethod::CORNER_REFINE_SUBPIX as i32,
+    );
+    let mut rejected = Vector::<Vector<Point2f>>::new();
+    opencv::aruco::detect_markers(
+        &g,
+        &dictionary()?,
+        &mut corners,
+        &mut ids,
+        &params,
+        &mut rejected,
+    )?;
+    for (n, found) in ids.iter().enumerate() {
+        if found == id {
+            let c = corners.get(n)?;
+            return Ok(Some([c.get(0)?, c.get(1)?, c.get(2)?, c.get(3)?]));
+        }
+    }
+    Ok(None)
+}
+
+fn rvec_tvec(iso: &Isometry3<f64>) -> Result<(Mat, Mat)> {
+    let rv = iso.rotation.scaled_axis();
+    let t = iso.translation.vector;
+    Ok((
+        Mat::from_slice(&[rv.x, rv.y, rv.z])?.try_clone()?,
+        Mat::from_slice(&[t.x, t.y, t.z])?.try_clone()?,
+    ))
+}
+
+fn iso_from(rvec: &Mat, tvec: &Mat) -> Result<Isometry3<f64>> {
+    let r = Vector3::new(
+        *rvec.at::<f64>(0)?,
+        *rvec.at::<f64>(1)?,
+        *rvec.at::<f64>(2)?,
+    );
+    let t = Vector3::new(
+        *tvec.at::<f64>(0)?,
+        *tvec.at::<f64>(1)?,
+        *tvec.at::<f64>(2)?,
+    );
+    Ok(Isometry3::from_parts(
+        Translation3::from(t),
+        UnitQuaternion::from_scaled_axis(r),
+    ))
+}
+
+/// `base_from_camera` from `views` of ArUco marker `marker_id` (side `marker_m`) mounted at
+/// `ee_from_marker` on the gripper, with the camera's intrinsics from `camera`.
+pub fn calibrate_extrinsics(
+    camera: &PinholeCamera,
+    views: &[MarkerView],
+    marker_id: i32,
+    marker_m: f64,
+    ee_from_marker: &Isometry3<f64>,
+) -> Result<Extrinsics> {
+    let s = marker_m;
+    let local = [
+        Point3::new(0.0, 0.0, 0.0),
+        Point3::new(s, 0.0, 0.0),
+        Point3::new(s, s, 0.0),
+        Point3::new(0.0, s, 0.0),
+    ];
+    let mut obj = Vector::<Point3f>::new();
+    let mut img = Vector::<Point2f>::new();
+    let (mut used, mut skipped) = (Vec::new(), Vec::new());
+    for (i, v) in views.iter().enumerate() {
+        match find_marker(&v.image, marker_id)? {
+            Some(c) => {
+                for (p, q) in local.iter().zip(c) {
+                    let pb = v.base_from_ee * ee_from_marker * p;
+                    obj.push(Point3f::new(pb.x as f32, pb.y as f32, pb.z as f32));
+                    img.push(q);
+                }
+                used.push(i);
+            }
+            None => skipped.push(i),
+        }
+    }
+    if used.len() < 3 {
+        return Err(VisionError::Calibration(format!(
+            "marker {marker_id} was found in {} of {} images (need at least 3 robot poses, spread over the workspace). \
+             Check the marker id and that it is printed from the 4x4_50 dictionary.",
+            used.len(),
+            views.len()
+        )));
+    }
+    let k = camera.k;
+    let kcv = Mat::from_slice_2d(&[
+        [k[(0, 0)], k[(0, 1)], k[(0, 2)]],
+        [k[(1, 0)], k[(1, 1)], k[(1, 2)]],
+        [0.0, 0.0, 1.0],
+    ])?;
+    let dcv = Mat::from_slice(&camera.dist)?.try_clone()?;
+    let mut rvec = Mat::default();
+    let mut tvec = Mat::default();
+    let ok = opencv::calib3d::solve_pnp(
+        &obj,
+        &img,
+        &kcv,
+        &dcv,
+        &mut rvec,
+        &mut tvec,
+        false,
+        opencv::calib3d::SOLVEPNP_SQPNP,
+    )?;
+    if !ok {
+        return Err(VisionError::Calibration("solvePnP found no pose: the robot poses may be degenerate (all coplanar and in a line?)".into()));
+    }
+    opencv::calib3d::solve_pnp_refine_lm(
+        &obj,
+        &img,
+        &kcv,
+        &dcv,
+        &mut rvec,
+        &mut tvec,
+        criteria(100, 1e-12)?,
+    )?;
+    let camera_from_base = iso_from(&rvec, &tvec)?;
+    let mut proj = Vector::<Point2f>::new();
+    let (rv, tv) = rvec_tvec(&camera_from_base)?;
+    opencv::calib3d::project_points_def(&obj, &rv, &tv, &kcv, &dcv, &mut proj)?;
+    let se: f64 = proj
+        .iter()
+        .zip(img.iter())
+        .map(|(a, b)| f64::from((a.x - b.x).powi(2) + (a.y - b.y).powi(2)))
+        .sum();
+    let rms_px = (se / proj.len() as f64).sqrt();
+    Ok(Extrinsics {
+        base_from_camera: camera_from_base.inverse(),
+        rms_px,
+        used,
+        skipped,
+    })
+}
+
+/// A camera pose looking from `eye` at `target` with image "up" roughly along `up`
+/// (optical frame: z forward, x right, y down). For examples and tests.
+pub fn base_from_camera_looking_at(
+    eye: Point3<f64>,
+    target: Point3<f64>,
+    up: Vector3<f64>,
+) -> Isometry3<f64> {
+    let z = (target - eye).normalize();
+    let x = (-up).cross(&z).normalize();
+    let y = z.cross(&x);
+    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    Isometry3::from_parts(
+        Translation3::from(eye.coords),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
+}

@@ -1,0 +1,208 @@
+//! # camera-source: frames from a camera, a video file or a folder of images
+//!
+//! [`CameraSource`] opens the source (see `feelforce_vision::capture::SourceSpec`), reads
+//! frames, stamps each on the host monotonic clock right after capture, numbers them (`seq`,
+//! continuing across loops), counts dropped frames of a live camera from gaps in the stamps,
+//! and paces file playback at the file's frame rate (or `fps`, or unpaced). At the end of a
+//! file it loops or ends. Two cameras in one dataflow are two nodes; downstream operators match
+//! their frames by stamp, never by arrival order.
+#![warn(missing_docs)]
+
+use std::time::{Duration, Instant};
+
+use clap::Parser;
+use feelforce_schemas::{Header, Image};
+use feelforce_vision::capture::{Capture, CaptureRequest, DropCounter, SourceSpec};
+use feelforce_vision::convert::image_from_mat;
+use feelforce_vision::opencv::prelude::*;
+use feelforce_vision::{Result, VisionError};
+
+/// Configuration (env `FF_CAMERA_*`).
+#[derive(Debug, Clone, Parser)]
+#[command(name = "ff-camera-source")]
+pub struct Config {
+    /// `0` (camera index), `/dev/video2`, a video file, or a folder of images.
+    #[arg(long, env = "FF_CAMERA_SOURCE")]
+    pub source: String,
+    /// Camera id: the images' `frame_id` (the calibration's camera name).
+    #[arg(long, env = "FF_CAMERA_ID", default_value = "camera_1")]
+    pub camera_id: String,
+    /// Requested width of a live camera (0 = its default).
+    #[arg(long, env = "FF_CAMERA_WIDTH", default_value_t = 640)]
+    pub width: u32,
+    /// Requested height of a live camera (0 = its default).
+    #[arg(long, env = "FF_CAMERA_HEIGHT", default_value_t = 480)]
+    pub height: u32,
+    /// Frame rate: requested from a live camera; the playback rate of files and folders
+    /// (0 = the file's own rate, 30 for folders).
+    #[arg(long, env = "FF_CAMERA_FPS", default_value_t = 0.0)]
+    pub fps: f64,
+    /// Files and folders: `realtime` (paced at `fps`) or `unpaced` (as fast as read).
+    #[arg(long, env = "FF_CAMERA_PACE", default_value = "realtime")]
+    pub pace: Pace,
+    /// Files and folders: start again at the end instead of ending the node.
+    #[arg(long, env = "FF_CAMERA_LOOP", default_value_t = false, action = clap::ArgAction::Set)]
+    pub r#loop: bool,
+    /// Stop after this many frames (0 = no limit).
+    #[arg(long, env = "FF_CAMERA_MAX_FRAMES", default_value_t = 0)]
+    pub max_frames: u64,
+    /// Output encoding: bgr8 (OpenCV's order), rgb8, or jpeg.
+    #[arg(long, env = "FF_CAMERA_ENCODING", default_value = "bgr8")]
+    pub encoding: String,
+}
+
+/// File playback pacing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Pace {
+    /// At the frame rate.
+    Realtime,
+    /// As fast as frames are read.
+    Unpaced,
+}
+
+impl std::str::FromStr for Pace {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "realtime" => Ok(Self::Realtime),
+            "unpaced" => Ok(Self::Unpaced),
+            o => Err(format!(
+                "FF_CAMERA_PACE `{o}` (expected realtime or unpaced)"
+            )),
+        }
+    }
+}
+
+/// One captured frame.
+#[derive(Debug)]
+pub struct Frame {
+    /// The image (stamp, camera id, seq in its header).
+    pub image: Image,
+    /// Frames the camera dropped just before this one.
+    pub dropped_before: u64,
+    /// Dropped frames so far.
+    pub dropped_total: u64,
+}
+
+/// The source with pacing, numbering and drop counting.
+pub struct CameraSource {
+    cfg: Config,
+    capture: Capture,
+    period: Option<Duration>,
+    next_due: Option<Instant>,
+    seq: u64,
+    drops: DropCounter,
+    loops: u64,
+}
+
+impl CameraSource {
+    /// Open the configured source.
+    pub fn open(cfg: Config) -> Result<Self> {
+        if !matches!(cfg.encoding.as_str(), "bgr8" | "rgb8" | "jpeg") {
+            return Err(VisionError::Capture(format!(
+                "FF_CAMERA_ENCODING `{}` (expected bgr8, rgb8 or jpeg)",
+                cfg.encoding
+            )));
+        }
+        let spec = SourceSpec::parse(&cfg.source)?;
+        let capture = Capture::open(
+            &spec,
+            CaptureRequest {
+                width: cfg.width,
+                height: cfg.height,
+                fps: cfg.fps,
+            },
+        )?;
+        let rate = if cfg.fps > 0.0 {
+            cfg.fps
+        } else {
+            capture.fps().unwrap_or(30.0)
+        };
+        let period = (!spec.is_live() && cfg.pace == Pace::Realtime)
+            .then(|| Duration::from_secs_f64(1.0 / rate));
+        Ok(Self {
+            cfg,
+            capture,
+            period,
+            next_due: None,
+            seq: 0,
+            drops: DropCounter::new(rate),
+            loops: 0,
+        })
+    }
+
+    /// The source being read.
+    pub fn spec(&self) -> &SourceSpec {
+        self.capture.spec()
+    }
+
+    /// Times a file was restarted.
+    pub fn loops(&self) -> u64 {
+        self.loops
+    }
+
+    /// The next frame, waiting for its time when paced; `None` at the end. `clock` gives the
+    /// host monotonic time in nanoseconds (the capture stamp).
+    pub fn next(&mut self, clock: impl Fn() -> i64) -> Result<Option<Frame>> {
+        if self.cfg.max_frames > 0 && self.seq >= self.cfg.max_frames {
+            return Ok(None);
+        }
+        if let (Some(p), Some(due)) = (self.period, self.next_due) {
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+            self.next_due = Some(due + p);
+        } else if let Some(p) = self.period {
+            self.next_due = Some(Instant::now() + p);
+        }
+        let mat = match self.capture.read()? {
+            Some(m) => m,
+            None if self.cfg.r#loop && self.capture.position() > 0 => {
+                self.capture.rewind()?;
+                self.loops += 1;
+                match self.capture.read()? {
+                    Some(m) => m,
+                    None => return Ok(None),
+                }
+            }
+            None => return Ok(None),
+        };
+        let stamp_ns = clock();
+        let dropped_before = if self.capture.spec().is_live() {
+            self.drops.frame(stamp_ns)
+        } else {
+            0
+        };
+        let header = Header {
+            stamp_ns,
+            frame_id: self.cfg.camera_id.clone(),
+            seq: Some(self.seq as i64),
+        };
+        self.seq += 1;
+        let image = match self.cfg.encoding.as_str() {
+            "jpeg" => {
+                let mut buf = feelforce_vision::opencv::core::Vector::<u8>::new();
+                feelforce_vision::opencv::imgcodecs::imencode(
+                    ".jpg",
+                    &mat,
+                    &mut buf,
+                    &feelforce_vision::opencv::core::Vector::new(),
+                )?;
+                Image {
+                    header,
+                    encoding: feelforce_schemas::ImageEncoding::Jpeg,
+                    width: mat.cols() as u32,
+                    height: mat.rows() as u32,
+                    data: buf.to_vec(),
+                }
+            }
+            enc => image_from_mat(&mat, header, enc == "rgb8")?,
+        };
+        Ok(Some(Frame {
+            image,
+            dropped_before,
+            dropped_total: self.drops.dropped(),
+        }))
+    }
+}
