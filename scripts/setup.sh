@@ -24,8 +24,10 @@ mkdir -p "$cache"
 log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # ---------------------------------------------------------------- 1. Debian packages
-# Only what the current crates need; later operators add theirs here (libopencv-dev, libudev-dev, ...).
-debs=(pkg-config)
+# pkg-config: native library discovery; libopencv-dev + clang + libclang-dev: the `opencv`
+# crate (bindings generated with libclang against Debian's OpenCV 4.6); libudev-dev: serial port
+# enumeration (`serialport`); libhdf5-dev: reading the authors' reskin_sensor_values.h5.
+debs=(pkg-config libopencv-dev clang libclang-dev libudev-dev libhdf5-dev)
 missing=()
 for p in "${debs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

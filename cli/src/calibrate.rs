@@ -69,7 +69,10 @@ pub enum CalibrateCommand {
 }
 
 fn read_image(path: &Path) -> anyhow::Result<Mat> {
-    let m = feelforce_vision::opencv::imgcodecs::imread(path, feelforce_vision::opencv::imgcodecs::IMREAD_COLOR)?;
+    let m = feelforce_vision::opencv::imgcodecs::imread(
+        path,
+        feelforce_vision::opencv::imgcodecs::IMREAD_COLOR,
+    )?;
     if m.empty() {
         bail!("{}: not an image OpenCV can read", path.display());
     }
@@ -85,9 +88,12 @@ fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
                 .flatten()
                 .map(|e| e.path())
                 .filter(|f| {
-                    f.extension()
-                        .and_then(|e| e.to_str())
-                        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg" | "bmp" | "tif" | "tiff"))
+                    f.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                        matches!(
+                            e.to_ascii_lowercase().as_str(),
+                            "png" | "jpg" | "jpeg" | "bmp" | "tif" | "tiff"
+                        )
+                    })
                 })
                 .collect();
             v.sort();
@@ -99,13 +105,22 @@ fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
         }
     }
     if out.is_empty() {
-        bail!("no images found in {}", paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+        bail!(
+            "no images found in {}",
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     Ok(out)
 }
 
 fn parse_squares(s: &str) -> anyhow::Result<(u32, u32)> {
-    let (a, b) = s.split_once(['x', 'X']).with_context(|| format!("--squares `{s}`: expected COLSxROWS, e.g. 9x7"))?;
+    let (a, b) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--squares `{s}`: expected COLSxROWS, e.g. 9x7"))?;
     let (a, b): (u32, u32) = (a.trim().parse()?, b.trim().parse()?);
     if a < 3 || b < 3 {
         bail!("--squares `{s}`: a board needs at least 3x3 squares");
@@ -117,17 +132,33 @@ fn load_or_new(path: &Path) -> anyhow::Result<Calibration> {
     if path.exists() {
         Ok(Calibration::load(path)?)
     } else {
-        Ok(Calibration { frame_id: "base".into(), cameras: Default::default() })
+        Ok(Calibration {
+            frame_id: "base".into(),
+            cameras: Default::default(),
+        })
     }
 }
 
 /// Run a calibrate subcommand; `Ok(false)` = refused (threshold exceeded).
 pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
     match cmd {
-        CalibrateCommand::Intrinsics { camera, board, squares, square_mm, marker_mm, max_rms_px, out, images } => {
+        CalibrateCommand::Intrinsics {
+            camera,
+            board,
+            squares,
+            square_mm,
+            marker_mm,
+            max_rms_px,
+            out,
+            images,
+        } => {
             let (sx, sy) = parse_squares(&squares)?;
             let board = match board {
-                BoardKind::Checkerboard => Board::Checkerboard { squares_x: sx, squares_y: sy, square_m: square_mm / 1000.0 },
+                BoardKind::Checkerboard => Board::Checkerboard {
+                    squares_x: sx,
+                    squares_y: sy,
+                    square_m: square_mm / 1000.0,
+                },
                 BoardKind::Charuco => Board::Charuco {
                     squares_x: sx,
                     squares_y: sy,
@@ -136,9 +167,18 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
                 },
             };
             let files = expand(&images)?;
-            let mats = files.iter().map(|f| read_image(f)).collect::<anyhow::Result<Vec<_>>>()?;
+            let mats = files
+                .iter()
+                .map(|f| read_image(f))
+                .collect::<anyhow::Result<Vec<_>>>()?;
             let r = calibrate_intrinsics(&mats, board)?;
-            println!("camera {camera}: {}x{}, board found in {} of {} images", r.width, r.height, r.per_view_px.len(), files.len());
+            println!(
+                "camera {camera}: {}x{}, board found in {} of {} images",
+                r.width,
+                r.height,
+                r.per_view_px.len(),
+                files.len()
+            );
             for i in &r.skipped {
                 println!("  skipped (no board found): {}", files[*i].display());
             }
@@ -151,9 +191,16 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
                 r.k[(1, 1)],
                 r.k[(0, 2)],
                 r.k[(1, 2)],
-                r.dist.iter().map(|d| format!("{d:.5}")).collect::<Vec<_>>().join(", ")
+                r.dist
+                    .iter()
+                    .map(|d| format!("{d:.5}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
-            println!("RMS reprojection error: {:.3} px (limit {max_rms_px} px)", r.rms_px);
+            println!(
+                "RMS reprojection error: {:.3} px (limit {max_rms_px} px)",
+                r.rms_px
+            );
             if !(r.rms_px <= max_rms_px) {
                 eprintln!(
                     "feelforce: refusing this calibration: RMS {:.3} px exceeds --max-rms-px {max_rms_px}. \
@@ -163,36 +210,77 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
                 return Ok(false);
             }
             let mut cal = load_or_new(&out)?;
-            let base_from_camera = cal.cameras.get(&camera).map(|c| c.base_from_camera).unwrap_or_else(Isometry3::identity);
-            let mut cam = PinholeCamera::new(camera.clone(), r.width, r.height, r.k, &r.dist, base_from_camera)?;
+            let base_from_camera = cal
+                .cameras
+                .get(&camera)
+                .map(|c| c.base_from_camera)
+                .unwrap_or_else(Isometry3::identity);
+            let mut cam = PinholeCamera::new(
+                camera.clone(),
+                r.width,
+                r.height,
+                r.k,
+                &r.dist,
+                base_from_camera,
+            )?;
             cam.reprojection_error_px = Some(r.rms_px);
             cal.cameras.insert(camera.clone(), cam);
-            std::fs::write(&out, cal.to_yaml()).with_context(|| format!("writing {}", out.display()))?;
-            println!("wrote {} (camera {camera}; run `feelforce calibrate extrinsics` next if its pose is new)", out.display());
+            std::fs::write(&out, cal.to_yaml())
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!(
+                "wrote {} (camera {camera}; run `feelforce calibrate extrinsics` next if its pose is new)",
+                out.display()
+            );
             Ok(true)
         }
-        CalibrateCommand::Extrinsics { camera, calibration, session, max_rms_px } => {
+        CalibrateCommand::Extrinsics {
+            camera,
+            calibration,
+            session,
+            max_rms_px,
+        } => {
             let mut cal = Calibration::load(&calibration)?;
             let cam = cal.camera(&camera)?.clone();
-            let text = std::fs::read_to_string(&session).with_context(|| format!("reading {}", session.display()))?;
-            let s: Session = serde_yaml::from_str(&text).with_context(|| format!("{}: not an extrinsics session file", session.display()))?;
+            let text = std::fs::read_to_string(&session)
+                .with_context(|| format!("reading {}", session.display()))?;
+            let s: Session = serde_yaml::from_str(&text).with_context(|| {
+                format!("{}: not an extrinsics session file", session.display())
+            })?;
             let base = session.parent().unwrap_or(Path::new("."));
-            let ee_from_marker = iso(&s.ee_from_marker).with_context(|| format!("{}: ee_from_marker", session.display()))?;
+            let ee_from_marker = iso(&s.ee_from_marker)
+                .with_context(|| format!("{}: ee_from_marker", session.display()))?;
             let mut views = Vec::new();
             for (i, v) in s.views.iter().enumerate() {
                 views.push(MarkerView {
                     image: read_image(&base.join(&v.image))?,
-                    base_from_ee: iso(&v.base_from_ee).with_context(|| format!("{}: view {i}: base_from_ee", session.display()))?,
+                    base_from_ee: iso(&v.base_from_ee).with_context(|| {
+                        format!("{}: view {i}: base_from_ee", session.display())
+                    })?,
                 });
             }
-            let r = calibrate_extrinsics(&cam, &views, s.marker_id, s.marker_side_m, &ee_from_marker)?;
+            let r =
+                calibrate_extrinsics(&cam, &views, s.marker_id, s.marker_side_m, &ee_from_marker)?;
             for i in &r.skipped {
-                println!("  skipped (marker {} not found): {}", s.marker_id, s.views[*i].image.display());
+                println!(
+                    "  skipped (marker {} not found): {}",
+                    s.marker_id,
+                    s.views[*i].image.display()
+                );
             }
             let t = r.base_from_camera.translation.vector;
-            println!("camera {camera}: marker found in {} of {} views", r.used.len(), views.len());
-            println!("base_from_camera translation [{:.4}, {:.4}, {:.4}] m", t.x, t.y, t.z);
-            println!("RMS reprojection error: {:.3} px (limit {max_rms_px} px)", r.rms_px);
+            println!(
+                "camera {camera}: marker found in {} of {} views",
+                r.used.len(),
+                views.len()
+            );
+            println!(
+                "base_from_camera translation [{:.4}, {:.4}, {:.4}] m",
+                t.x, t.y, t.z
+            );
+            println!(
+                "RMS reprojection error: {:.3} px (limit {max_rms_px} px)",
+                r.rms_px
+            );
             if !(r.rms_px <= max_rms_px) {
                 eprintln!(
                     "feelforce: refusing these extrinsics: RMS {:.3} px exceeds --max-rms-px {max_rms_px}. \
@@ -204,7 +292,8 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
             let mut updated = cam.clone();
             updated.base_from_camera = r.base_from_camera;
             cal.cameras.insert(camera.clone(), updated);
-            std::fs::write(&calibration, cal.to_yaml()).with_context(|| format!("writing {}", calibration.display()))?;
+            std::fs::write(&calibration, cal.to_yaml())
+                .with_context(|| format!("writing {}", calibration.display()))?;
             println!("wrote {}", calibration.display());
             Ok(true)
         }
@@ -234,7 +323,8 @@ fn iso(m: &[[f64; 4]; 4]) -> anyhow::Result<Isometry3<f64>> {
 
 /// `feelforce force-calibration`: fit sensor norm -> N from a CSV of `sensor_norm,newtons`.
 pub fn force_calibration(pairs: &Path, degree: usize, out: &Path) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(pairs).with_context(|| format!("reading {}", pairs.display()))?;
+    let text =
+        std::fs::read_to_string(pairs).with_context(|| format!("reading {}", pairs.display()))?;
     let mut v = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -243,7 +333,11 @@ pub fn force_calibration(pairs: &Path, degree: usize, out: &Path) -> anyhow::Res
         }
         let mut it = line.split([',', '\t', ' ']).filter(|s| !s.is_empty());
         let (Some(a), Some(b), None) = (it.next(), it.next(), it.next()) else {
-            bail!("{}:{}: expected `sensor_norm,newtons`", pairs.display(), n + 1);
+            bail!(
+                "{}:{}: expected `sensor_norm,newtons`",
+                pairs.display(),
+                n + 1
+            );
         };
         match (a.parse::<f64>(), b.parse::<f64>()) {
             (Ok(x), Ok(y)) => v.push((x, y)),

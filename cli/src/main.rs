@@ -13,6 +13,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
 
+mod calibrate;
+
 #[derive(Debug, Parser)]
 #[command(
     name = "feelforce",
@@ -53,6 +55,24 @@ enum Command {
         #[arg(long, default_value_t = 480)]
         height: u32,
     },
+    /// Camera calibration with OpenCV: intrinsics from board views, extrinsics from an ArUco
+    /// marker on the gripper. Prints the reprojection error; refuses (exit 1) above the limit.
+    Calibrate {
+        #[command(subcommand)]
+        command: calibrate::CalibrateCommand,
+    },
+    /// Fit the AnySkin sensor-norm -> newton calibration from a CSV of `sensor_norm,newtons`
+    /// pairs (press the skin on a scale at several forces) and write it as YAML.
+    ForceCalibration {
+        /// CSV with one `sensor_norm,newtons` pair per line (a header line is allowed).
+        pairs: PathBuf,
+        /// Polynomial degree (1-3).
+        #[arg(long, default_value_t = 1)]
+        degree: usize,
+        /// Output YAML (give it to glove-source as FF_GLOVE_CALIBRATION).
+        #[arg(long, default_value = "force_calibration.yml")]
+        out: PathBuf,
+    },
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -90,6 +110,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { file, show_meta } => inspect(&file, show_meta),
+        Command::Calibrate { command } => Ok(if calibrate::run(command)? {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        }),
+        Command::ForceCalibration { pairs, degree, out } => {
+            calibrate::force_calibration(&pairs, degree, &out)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::ImportCalibNpy {
             file,
             out,
