@@ -6,7 +6,7 @@
 # replay (examples/data/demo.mcap) --camera_1, camera_2, glove, force--> recorder (out/replayed.mcap)
 nodes:
   - id: replay
-    build: cargo build -p feelforce-replay
+    build: cargo build --workspace --bins
     path: ff-replay
     env:
       FF_REPLAY_PATH: ../examples/data/demo.mcap
@@ -21,7 +21,7 @@ nodes:
       camera_2: std/core/v1/UInt8
 
   - id: recorder
-    build: cargo build -p feelforce-recorder
+    build: cargo build --workspace --bins
     path: ff-recorder
     env:
       FF_RECORDER_PATH: out/replayed.mcap

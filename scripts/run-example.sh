@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The main job on the bundled example data (no hardware): synthesise the example recording if
-# it is missing, run the record/replay dataflow over it with dora, and summarise the result.
+# The main job on the bundled example data (no hardware): synthesise the example recording and
+# videos if missing, run the record/replay dataflow and the file-sourced human collection
+# dataflow (video files + an emulated AnySkin glove on a pty) with dora, and summarise both.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -8,6 +9,11 @@ cd "$root"
 # shellcheck disable=SC1091
 . ./.env.sh
 cargo build -q --workspace --bins
-[ -f examples/data/demo.mcap ] || feelforce example-data --out examples/data/demo.mcap
+if [ ! -f examples/data/demo.mcap ] || [ ! -f examples/data/cam_1.avi ] || [ ! -f examples/data/cam_2.avi ]; then
+    feelforce example-data --out examples/data/demo.mcap
+fi
+mkdir -p dataflows/out
 dora run dataflows/record-replay.yml --stop-after 120s
 feelforce inspect dataflows/out/replayed.mcap
+dora run dataflows/collect-human-files.yml --stop-after 120s
+feelforce inspect dataflows/out/human-files.mcap

@@ -74,8 +74,23 @@ impl Flow {
 }
 
 /// A `dora` command (from PATH; `. ./.env.sh` puts the venv's dora there).
+///
+/// The `CARGO_*` variables `cargo test` gives the test process are removed: a dataflow's
+/// `build: cargo build ...` line would otherwise see them, and build scripts that watch the
+/// environment would rebuild (and invalidate the outer build) every run.
 pub fn dora() -> Command {
-    Command::new("dora")
+    let mut cmd = Command::new("dora");
+    for (key, _) in std::env::vars_os() {
+        let k = key.to_string_lossy();
+        if (k.starts_with("CARGO_") && k != "CARGO_TARGET_DIR" && k != "CARGO_HOME")
+            || k == "CARGO"
+            || k == "OUT_DIR"
+            || k.starts_with("RUSTC")
+        {
+            cmd.env_remove(&key);
+        }
+    }
+    cmd
 }
 
 /// Stdout and stderr of a finished command as one string, for assertion messages.

@@ -162,3 +162,131 @@ nodes:
         "{t}"
     );
 }
+
+/// `dataflows/collect-human-files.yml` as shipped: two video files and the emulated glove into
+/// one recording, which then replays through the recorder intact.
+#[test]
+fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_owned();
+    let data = root.join("examples/data");
+    if !data.join("cam_1.avi").exists() || !data.join("cam_2.avi").exists() {
+        let out = std::process::Command::new(feelforce_tests::node_bin("feelforce"))
+            .args(["example-data", "--out"])
+            .arg(data.join("demo.mcap"))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+    }
+    std::fs::create_dir_all(root.join("dataflows/out")).unwrap();
+    let out = feelforce_tests::dora()
+        .args([
+            "run",
+            "dataflows/collect-human-files.yml",
+            "--stop-after",
+            "120s",
+        ])
+        .current_dir(&root)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let file = root.join("dataflows/out/human-files.mcap");
+    let (rec, problems) = read_recording(&file);
+    assert!(problems.is_empty(), "{problems:?}");
+    // Every frame of both videos, numbered, stamped at capture, decoded exactly as OpenCV does.
+    for cam in ["camera_1", "camera_2"] {
+        let images: Vec<feelforce_schemas::Image> = decode_all(&rec[cam]);
+        assert_eq!(images.len(), 120, "{cam}");
+        assert!(
+            images
+                .iter()
+                .enumerate()
+                .all(|(i, im)| im.header.seq == Some(i as i64) && im.header.frame_id == cam)
+        );
+        assert!(
+            images
+                .windows(2)
+                .all(|w| w[0].header.stamp_ns < w[1].header.stamp_ns)
+        );
+        let video = data.join(format!("cam_{}.avi", &cam[7..]));
+        let mut cap = feelforce_vision::capture::Capture::open(
+            &feelforce_vision::capture::SourceSpec::Video(video),
+            Default::default(),
+        )
+        .unwrap();
+        let first = cap.read().unwrap().unwrap();
+        use feelforce_vision::opencv::prelude::*;
+        assert_eq!(
+            images[0].data,
+            first.data_bytes().unwrap(),
+            "{cam}: frame 0 bytes"
+        );
+        // Paced at the file's 30 fps: 120 frames take about 4 s.
+        let span = (images[119].header.stamp_ns - images[0].header.stamp_ns) as f64 / 1e9;
+        assert!((3.5..5.0).contains(&span), "{cam}: {span} s");
+    }
+    let raw: Vec<AnySkinFrame> = decode_all(&rec["glove"]);
+    assert_eq!(raw.len(), 800);
+    assert!(
+        raw.iter()
+            .enumerate()
+            .all(|(i, f)| f.magnetometers == emulated_frame(i as u64, 5))
+    );
+    assert_eq!(rec["force"].len(), 795);
+
+    // The recording replays: replay -> recorder keeps every message.
+    let flow = Flow::new(&format!(
+        r#"
+nodes:
+  - id: replay
+    path: {{bin:ff-replay}}
+    env: {{ FF_REPLAY_PATH: "{}", FF_REPLAY_SPEED: "0" }}
+    outputs: [camera_1, camera_2, glove, force]
+  - id: recorder
+    path: {{bin:ff-recorder}}
+    env: {{ FF_RECORDER_PATH: "{{dir}}/again.mcap" }}
+    inputs:
+      camera_1: {{ source: replay/camera_1, queue_size: 200, queue_policy: backpressure }}
+      camera_2: {{ source: replay/camera_2, queue_size: 200, queue_policy: backpressure }}
+      glove: {{ source: replay/glove, queue_size: 1000, queue_policy: backpressure }}
+      force: {{ source: replay/force, queue_size: 1000, queue_policy: backpressure }}
+"#,
+        file.display()
+    ));
+    let out = flow.run(120);
+    assert!(out.status.success(), "{}", text(&out));
+    let (again, problems) = read_recording(&flow.path("again.mcap"));
+    assert!(problems.is_empty());
+    for topic in ["camera_1", "camera_2", "glove", "force"] {
+        assert_eq!(again[topic].len(), rec[topic].len(), "{topic}");
+        assert!(
+            again[topic]
+                .iter()
+                .zip(&rec[topic])
+                .all(|(a, b)| a.data == b.data),
+            "{topic}: payloads differ"
+        );
+    }
+}
+
+#[test]
+fn a_missing_camera_is_a_clear_error_naming_it() {
+    let flow = Flow::new(
+        r#"
+nodes:
+  - id: cam
+    path: {bin:ff-camera-source}
+    env: { FF_CAMERA_SOURCE: "/dev/video93" }
+    outputs: [image]
+"#,
+    );
+    let out = flow.run(60);
+    assert!(!out.status.success());
+    let t = text(&out);
+    assert!(
+        t.contains("/dev/video93") && t.contains("missing or busy"),
+        "{t}"
+    );
+}

@@ -107,6 +107,20 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             let n = feelforce_synth::write_demo(&out, &spec, WriteOptions::default())?;
             println!("wrote {} ({n} messages, {seconds} s)", out.display());
+            // The same camera views as video files, for the file-sourced collection dataflow.
+            let dir = out
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(std::path::Path::new("."));
+            let frames = (seconds * 30.0).round() as u64;
+            for cam in 1..=2usize {
+                let path = dir.join(format!("cam_{cam}.avi"));
+                write_video(&path, cam, frames)?;
+                println!(
+                    "wrote {} ({frames} frames, 640x480 MJPG, 30 fps)",
+                    path.display()
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { file, show_meta } => inspect(&file, show_meta),
@@ -137,6 +151,20 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn write_video(path: &std::path::Path, cam: usize, frames: u64) -> anyhow::Result<()> {
+    use feelforce_vision::opencv::core::{CV_8UC3, Mat, Scalar};
+    use feelforce_vision::opencv::prelude::*;
+    let mut sink = feelforce_vision::capture::VideoSink::create(path, 640, 480, 30.0, *b"MJPG")?;
+    let mut m = Mat::new_rows_cols_with_default(480, 640, CV_8UC3, Scalar::all(0.0))?;
+    for i in 0..frames {
+        m.data_bytes_mut()?
+            .copy_from_slice(&feelforce_synth::camera_frame(cam - 1, i, 640, 480));
+        sink.write(&m)?;
+    }
+    sink.finish()?;
+    Ok(())
 }
 
 #[derive(Default)]

@@ -206,3 +206,84 @@ impl CameraSource {
         }))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use feelforce_vision::capture::VideoSink;
+    use feelforce_vision::opencv::core::{CV_8UC3, Mat, Scalar};
+
+    fn video(frames: i32) -> (tempfile::TempDir, std::path::PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("v.avi");
+        let mut sink = VideoSink::create(&path, 64, 48, 25.0, *b"MJPG").unwrap();
+        for i in 0..frames {
+            sink.write(
+                &Mat::new_rows_cols_with_default(48, 64, CV_8UC3, Scalar::all(f64::from(i * 20)))
+                    .unwrap(),
+            )
+            .unwrap();
+        }
+        sink.finish().unwrap();
+        (dir, path)
+    }
+
+    fn cfg(path: &std::path::Path, extra: &[&str]) -> Config {
+        let mut args = vec![
+            "ff-camera-source",
+            "--source",
+            path.to_str().unwrap(),
+            "--pace",
+            "unpaced",
+        ];
+        args.extend_from_slice(extra);
+        Config::parse_from(args)
+    }
+
+    #[test]
+    fn a_file_ends_or_loops_and_seq_continues_across_loops() {
+        let (_d, path) = video(5);
+        let mut src = CameraSource::open(cfg(&path, &[])).unwrap();
+        let mut n = 0;
+        while let Some(f) = src.next(|| 42).unwrap() {
+            assert_eq!(f.image.header.seq, Some(n));
+            assert_eq!((f.image.width, f.image.height), (64, 48));
+            assert_eq!(f.dropped_total, 0);
+            n += 1;
+        }
+        assert_eq!(n, 5);
+        let mut src =
+            CameraSource::open(cfg(&path, &["--loop", "true", "--max-frames", "12"])).unwrap();
+        let mut seqs = Vec::new();
+        while let Some(f) = src.next(|| 0).unwrap() {
+            seqs.push(f.image.header.seq.unwrap());
+        }
+        assert_eq!(seqs, (0..12).collect::<Vec<_>>());
+        assert_eq!(src.loops(), 2);
+    }
+
+    #[test]
+    fn realtime_pacing_follows_the_file_rate_and_encodings_convert() {
+        let (_d, path) = video(6);
+        let mut c = cfg(&path, &["--encoding", "rgb8"]);
+        c.pace = Pace::Realtime;
+        let mut src = CameraSource::open(c).unwrap();
+        let t = Instant::now();
+        let mut count = 0;
+        while let Some(f) = src.next(|| 0).unwrap() {
+            assert_eq!(f.image.encoding, feelforce_schemas::ImageEncoding::Rgb8);
+            count += 1;
+        }
+        assert_eq!(count, 6);
+        // 6 frames at 25 fps: 5 periods of 40 ms between the first and the last.
+        assert!(
+            t.elapsed() >= Duration::from_millis(195),
+            "{:?}",
+            t.elapsed()
+        );
+        let mut src = CameraSource::open(cfg(&path, &["--encoding", "jpeg"])).unwrap();
+        let f = src.next(|| 0).unwrap().unwrap();
+        assert_eq!(&f.image.data[..2], &[0xff, 0xd8]);
+        assert!(CameraSource::open(cfg(&path, &["--encoding", "yuv"])).is_err());
+    }
+}
