@@ -52,6 +52,7 @@ py_pins=(
     "lz4"
     "pyarrow"
     "numpy"
+    "h5py"
 )
 stamp=".venv/.feelforce-pins"
 want="$(printf '%s\n' "${py_pins[@]}")"

@@ -73,6 +73,20 @@ enum Command {
         #[arg(long, default_value = "force_calibration.yml")]
         out: PathBuf,
     },
+    /// Import the authors' demonstration folders (cam_<n>_rgb_video.avi + .metadata,
+    /// reskin_sensor_values.h5) as feelforce MCAP recordings, one file per folder. A folder
+    /// holding `demonstration_*` folders imports each of them.
+    ImportAuthors {
+        /// Demonstration folders, or folders of them.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the recordings go (`<folder name>.mcap`).
+        #[arg(long, default_value = "imported")]
+        out_dir: PathBuf,
+        /// Magnetometers per AnySkin frame.
+        #[arg(long, default_value_t = 5)]
+        magnetometers: usize,
+    },
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -129,6 +143,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } else {
             ExitCode::from(1)
         }),
+        Command::ImportAuthors {
+            dirs,
+            out_dir,
+            magnetometers,
+        } => import_authors(&dirs, &out_dir, magnetometers),
         Command::ForceCalibration { pairs, degree, out } => {
             calibrate::force_calibration(&pairs, degree, &out)?;
             Ok(ExitCode::SUCCESS)
@@ -151,6 +170,84 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn import_authors(
+    dirs: &[PathBuf],
+    out_dir: &std::path::Path,
+    magnetometers: usize,
+) -> anyhow::Result<ExitCode> {
+    let mut demos = Vec::new();
+    for d in dirs {
+        let has_video = std::fs::read_dir(d)
+            .with_context(|| format!("reading {}", d.display()))?
+            .flatten()
+            .any(|e| e.file_name().to_string_lossy().ends_with("_rgb_video.avi"));
+        if has_video {
+            demos.push(d.clone());
+        } else {
+            let mut sub: Vec<PathBuf> = std::fs::read_dir(d)?
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.is_dir())
+                .collect();
+            sub.sort();
+            if sub.is_empty() {
+                anyhow::bail!(
+                    "{}: neither a demonstration folder nor a folder of them",
+                    d.display()
+                );
+            }
+            demos.extend(sub);
+        }
+    }
+    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let opts = feelforce_import::ImportOptions {
+        magnetometers,
+        ..Default::default()
+    };
+    let mut failed = 0;
+    for (i, demo) in demos.iter().enumerate() {
+        let name = demo
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| format!("demo_{i}"));
+        let out = out_dir.join(format!("{name}.mcap"));
+        match feelforce_import::import_demo(demo, &out, &opts) {
+            Ok(r) => {
+                let cams: Vec<String> = r.frames.iter().map(|(t, n)| format!("{t} {n}")).collect();
+                println!(
+                    "[{}/{}] {} -> {}: {}, glove {}, force {}",
+                    i + 1,
+                    demos.len(),
+                    demo.display(),
+                    out.display(),
+                    cams.join(", "),
+                    r.glove_frames,
+                    r.force_samples
+                );
+                for (t, n) in r.unmatched.iter().filter(|(_, n)| **n != 0) {
+                    println!(
+                        "    warning: {t}: {n} frames without a timestamp (negative: timestamps without a frame); not imported"
+                    );
+                }
+            }
+            Err(e) => {
+                failed += 1;
+                eprintln!(
+                    "[{}/{}] {}: FAILED: {e}",
+                    i + 1,
+                    demos.len(),
+                    demo.display()
+                );
+            }
+        }
+    }
+    Ok(if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 fn write_video(path: &std::path::Path, cam: usize, frames: u64) -> anyhow::Result<()> {
