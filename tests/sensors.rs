@@ -1,7 +1,7 @@
 //! Sensor operators in real dataflows: the AnySkin emulator writes real frames into a pty,
 //! glove-source reads them over the serial API, the recorder writes MCAP.
 
-use feelforce_anyskin::emulator::{Fault, Script, crlf_float, emulated_frame, press_depth};
+use feelforce_anyskin::emulator::{Script, crlf_float, emulated_frame, press_depth};
 use feelforce_anyskin::parser::WireFormat;
 use feelforce_schemas::{AnySkinFrame, ForceSample, ForceUnit, MetaValue};
 use feelforce_tests::{Flow, decode_all, read_recording, text};
@@ -288,5 +288,48 @@ nodes:
     assert!(
         t.contains("/dev/video93") && t.contains("missing or busy"),
         "{t}"
+    );
+}
+
+/// The `rezero` input re-takes the baseline: a re-zero that lands mid-stream costs
+/// `FF_GLOVE_BASELINE_FRAMES` force samples (the frames that go into the new baseline); one that
+/// lands while a baseline is being taken restarts it (costing the frames already in it).
+#[test]
+fn the_rezero_input_retakes_the_force_baseline() {
+    let flow = Flow::new(
+        r#"
+nodes:
+  - id: board
+    path: {bin:ff-anyskin-emulator}
+    env: { FF_EMULATOR_LINK: "{dir}/anyskin0", FF_EMULATOR_FRAMES: "600", FF_EMULATOR_HZ: "200" }
+  - id: button
+    path: {bin:ff-synthetic-source}
+    env: { FF_SYNTH_KIND: force, FF_SYNTH_HZ: "2", FF_SYNTH_COUNT: "4" }
+    outputs: [out]
+  - id: glove
+    path: {bin:ff-glove-source}
+    env: { FF_GLOVE_PORT: "{dir}/anyskin0", FF_GLOVE_END_AFTER_DISCONNECT_S: "2" }
+    inputs:
+      rezero: button/out
+    outputs: [raw, force]
+  - id: recorder
+    path: {bin:ff-recorder}
+    env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
+    inputs:
+      raw: { source: glove/raw, queue_size: 1000, queue_policy: backpressure }
+      force: { source: glove/force, queue_size: 1000, queue_policy: backpressure }
+"#,
+    );
+    let out = flow.run(120);
+    assert!(out.status.success(), "{}", text(&out));
+    let (rec, _) = read_recording(&flow.path("out.mcap"));
+    let raw = rec["raw"].len();
+    let force = rec["force"].len();
+    assert_eq!(raw, 600);
+    let lost = raw - 5 - force;
+    // Four presses, at least one mid-stream; at most 5 frames each plus the first baseline.
+    assert!(
+        (5..=25).contains(&lost),
+        "{force} force samples for {raw} frames"
     );
 }

@@ -201,7 +201,7 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
                 "RMS reprojection error: {:.3} px (limit {max_rms_px} px)",
                 r.rms_px
             );
-            if !(r.rms_px <= max_rms_px) {
+            if r.rms_px.is_nan() || r.rms_px > max_rms_px {
                 eprintln!(
                     "feelforce: refusing this calibration: RMS {:.3} px exceeds --max-rms-px {max_rms_px}. \
                      Drop the worst views above, keep the board flat and sharp, cover the whole image, and retry.",
@@ -281,7 +281,7 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
                 "RMS reprojection error: {:.3} px (limit {max_rms_px} px)",
                 r.rms_px
             );
-            if !(r.rms_px <= max_rms_px) {
+            if r.rms_px.is_nan() || r.rms_px > max_rms_px {
                 eprintln!(
                     "feelforce: refusing these extrinsics: RMS {:.3} px exceeds --max-rms-px {max_rms_px}. \
                      Check ee_from_marker and the marker side, and that the poses match the images.",

@@ -50,6 +50,10 @@ impl Pty {
                 return Err(last_os("posix_openpt"));
             }
             let master = File::from(OwnedFd::from_raw_fd(fd));
+            let flags = libc::fcntl(fd, libc::F_GETFL);
+            if flags < 0 || libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) != 0 {
+                return Err(last_os("making the pty master non-blocking"));
+            }
             if libc::grantpt(fd) != 0 || libc::unlockpt(fd) != 0 {
                 return Err(last_os("grantpt/unlockpt"));
             }
@@ -124,11 +128,35 @@ impl Pty {
         Ok(())
     }
 
-    /// Write bytes to the reader.
-    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
-        self.master
-            .write_all(bytes)
-            .map_err(io("writing to the pty"))
+    /// Write bytes to the reader; an error when the reader stops taking them for
+    /// [`STALL`] (a full pty buffer would otherwise block the emulator forever).
+    pub fn write_all(&mut self, mut bytes: &[u8]) -> Result<()> {
+        while !bytes.is_empty() {
+            let mut p = libc::pollfd {
+                fd: self.master.as_raw_fd(),
+                events: libc::POLLOUT,
+                revents: 0,
+            };
+            // SAFETY: one valid pollfd.
+            let n = unsafe { libc::poll(&mut p, 1, STALL.as_millis() as libc::c_int) };
+            if n == 0 {
+                return Err(AnySkinError::Io {
+                    what: format!("writing to {}", self.link.display()),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::TimedOut,
+                        "the reader stopped reading",
+                    ),
+                });
+            }
+            match self.master.write(bytes) {
+                Ok(k) => bytes = &bytes[k..],
+                Err(e)
+                    if e.kind() == std::io::ErrorKind::WouldBlock
+                        || e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(io("writing to the pty")(e)),
+            }
+        }
+        Ok(())
     }
 
     /// Unplug: close the master (the reader sees a hang-up) and remove the link.
@@ -242,6 +270,9 @@ pub struct Report {
     /// Times the port was unplugged and replugged.
     pub replugs: u64,
 }
+
+/// How long a write may wait for the reader before the emulator gives up.
+pub const STALL: Duration = Duration::from_secs(3);
 
 /// Time the reader gets to drain the pty before it is closed.
 const DRAIN: Duration = Duration::from_millis(250);

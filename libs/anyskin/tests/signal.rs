@@ -42,7 +42,6 @@ fn baseline_is_the_mean_and_rezero_retakes_it() {
     assert_eq!(est.push(&m(5.0, 6.0, 4.0)).unwrap(), None);
     assert_eq!(est.push(&m(5.0, 6.0, 4.0)).unwrap(), None);
     assert_eq!(est.push(&m(5.0, 6.0, 4.0)).unwrap(), Some(0.0));
-    let e = est.clone();
     assert!(
         ForceEstimator::new(3, 5)
             .unwrap()
@@ -50,7 +49,6 @@ fn baseline_is_the_mean_and_rezero_retakes_it() {
             .is_err()
     );
     assert!(ForceEstimator::new(0, 0).is_err());
-    drop(e);
 }
 
 fn feed(agg: &mut RateAggregator, samples: &[(u64, f64)]) -> Vec<Aggregated> {

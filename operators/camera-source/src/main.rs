@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Parser;
 use feelforce_camera_source::{CameraSource, Config};
-use feelforce_dora::dora_node_api::{DoraNode, Event};
+use feelforce_dora::dora_node_api::{DoraNode, Event, StopCause};
 use feelforce_schemas::{ArrowMessage, MetaValue};
 
 fn main() -> ExitCode {
@@ -21,7 +21,7 @@ fn run() -> anyhow::Result<()> {
     tracing::info!(source = %source.spec(), camera = %cfg.camera_id, "capturing");
     let mut sent = 0u64;
     loop {
-        if let Ok(Event::Stop(_)) = events.try_recv() {
+        if let Ok(Event::Stop(StopCause::Manual)) = events.try_recv() {
             break;
         }
         let Some(frame) = source.next(feelforce_dora::monotonic_ns)? else {
@@ -37,7 +37,7 @@ fn run() -> anyhow::Result<()> {
         );
         feelforce_dora::send_array(&mut node, "image", array, &meta)?;
         sent += 1;
-        if sent % 300 == 0 {
+        if sent.is_multiple_of(300) {
             tracing::info!(camera = %cfg.camera_id, frames = sent, dropped = frame.dropped_total, "camera");
         }
     }

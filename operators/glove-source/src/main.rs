@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
-use feelforce_dora::dora_node_api::{DoraNode, Event};
+use feelforce_dora::dora_node_api::{DoraNode, Event, StopCause};
 use feelforce_glove_source::{Config, GloveError, GloveProcessor, PortEvent, PortReader};
 use feelforce_schemas::{ArrowMessage, MetaValue};
 
@@ -66,6 +66,10 @@ fn run() -> anyhow::Result<()> {
                 Event::Input { id, .. } if id.as_str() == "rezero" => {
                     proc.rezero();
                     tracing::info!("re-zeroing the force baseline");
+                }
+                // The rezero input closing is no reason to stop reading the glove.
+                Event::Stop(StopCause::AllInputsClosed) => {
+                    tracing::debug!("inputs closed; still reading")
                 }
                 Event::Stop(_) => stop = true,
                 _ => {}
