@@ -135,7 +135,7 @@ pub enum Event {
     IterationCap,
     /// The measured force exceeded the ceiling; backed off.
     Ceiling,
-    /// The closure hit its limit with the force still short of the target.
+    /// The closure hit its limit with the force still short of the target (once per episode).
     Saturated,
     /// The gripper was opened.
     Opened,
@@ -334,7 +334,11 @@ impl Controller {
                 let delta = (c.kp * err + c.kd * derr).clamp(-c.max_step, c.max_step);
                 let want = self.closure + delta;
                 let next = want.clamp(c.min_closure, c.max_closure);
-                let saturated = next != want && err > 0.0 && next >= c.max_closure;
+                // Reported once, when the closure first reaches its limit short of the target.
+                let saturated = next != want
+                    && err > 0.0
+                    && next >= c.max_closure
+                    && self.closure < c.max_closure;
                 self.closure = next;
                 Step {
                     closure: Some(next),

@@ -137,7 +137,14 @@ fn no_object_saturates_then_times_out_and_holds() {
         ..GripperModel::default()
     };
     let r = run(cfg, model, 80.0, 6.0, 4);
-    assert!(r.events.iter().any(|(_, e)| *e == Event::Saturated));
+    assert_eq!(
+        r.events
+            .iter()
+            .filter(|(_, e)| *e == Event::Saturated)
+            .count(),
+        1,
+        "reported once"
+    );
     let (t, _) = *r
         .events
         .iter()
