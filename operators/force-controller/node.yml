@@ -1,0 +1,31 @@
+# Contract of the ff-force-controller node (and its test companion ff-gripper-model).
+id: ff-force-controller
+description: >
+  The paper's force-feedback gripper control with limits: on a grasp decision, close until the
+  fingertip force is within eps of the predicted force (g <- g + kp (F_hat - F) + kd dE/dt, g the
+  closure 0-1), averaging settle samples per iteration, at most max_step per iteration, ending an
+  episode at the iteration cap or the timeout (closure held), and backing off above a hard force
+  ceiling checked on every sample. Opens at once on any non-grasp decision.
+inputs:
+  policy: {type: feelforce-schemas `gripper_command`, doc: "grasp = close to force_n (unit of the force stream); move/stop/homing = open"}
+  force: {type: feelforce-schemas `force`, doc: the fingertip AnySkin (glove-source with FF_GLOVE_SENSOR robot_finger)}
+outputs:
+  gripper: {type: feelforce-schemas `gripper_command`, doc: "move to width_m = (1 - g) * FF_FORCE_MAX_WIDTH_M"}
+  events: {type: feelforce-schemas `controller_event`, doc: "converged, timeout, iteration_cap, ceiling, saturated (once), opened; trace per iteration with FF_FORCE_TRACE"}
+env:
+  FF_FORCE_KP: {type: float, default: 0.001, doc: paper}
+  FF_FORCE_KD: {type: float, default: 0, doc: "paper calls it PD; the authors' code is P only"}
+  FF_FORCE_EPS: {type: float, default: 5, doc: paper, sensor units}
+  FF_FORCE_CEILING: {type: float, default: 250}
+  FF_FORCE_BACKOFF: {type: float, default: 0.05}
+  FF_FORCE_MAX_STEP: {type: float, default: 0.02}
+  FF_FORCE_SETTLE_SAMPLES: {type: int, default: 10, doc: "the authors' code averages 200 readings per iteration"}
+  FF_FORCE_MAX_ITERATIONS: {type: int, default: 300}
+  FF_FORCE_TIMEOUT_S: {type: float, default: 8}
+  FF_FORCE_MAX_WIDTH_M: {type: float, default: 0.08}
+  FF_FORCE_SPEED_M_S: {type: float, default: 0.05}
+  FF_FORCE_TRACE: {type: bool, default: false}
+gripper_model:
+  id: ff-gripper-model
+  description: A gripper squeezing a spring-like object; sends one grasp, then the fingertip force at 200 Hz; opens and ends after FF_MODEL_SECONDS.
+  env: {FF_MODEL_TARGET: 80, FF_MODEL_STIFFNESS: 8000, FF_MODEL_OBJECT_WIDTH_M: 0.05, FF_MODEL_NOISE: 1, FF_MODEL_HZ: 200, FF_MODEL_SECONDS: 4}

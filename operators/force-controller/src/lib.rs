@@ -1,0 +1,282 @@
+//! # force-controller: policy decision + fingertip force -> gripper opening
+//!
+//! Input `policy` (`gripper_command`): `grasp` = close until the fingertip force reaches
+//! `force_n` (the predicted force, in the unit of the force stream: raw norm unless
+//! glove-source is calibrated); `move`, `stop` or `homing` = open. Input `force` (`force`, the
+//! fingertip AnySkin through glove-source): each sample steps [`feelforce_control::Controller`].
+//! Output `gripper` (`gripper_command`, `move` to an opening within the gripper's range, at a
+//! fixed speed) and `events` (`controller_event`: converged, timeout, iteration_cap, ceiling,
+//! saturated, opened; plus a `trace` event per iteration when `trace` is on, for plotting
+//! (F_hat, F, g)). Time is the force samples' stamps.
+#![warn(missing_docs)]
+
+use clap::Parser;
+use feelforce_control::{ControlError, Controller, ControllerConfig, Event};
+use feelforce_schemas::{
+    ControllerEvent, ControllerEventKind, ForceSample, ForceUnit, GripperAction, GripperCommand,
+    Header,
+};
+
+/// Configuration (env `FF_FORCE_*`; defaults from the paper where it gives them).
+#[derive(Debug, Clone, Parser)]
+#[command(name = "ff-force-controller")]
+pub struct Config {
+    /// Proportional gain, closure (0-1) per force unit (paper 0.001).
+    #[arg(long, env = "FF_FORCE_KP", default_value_t = 0.001)]
+    pub kp: f64,
+    /// Derivative gain (the authors' code: 0).
+    #[arg(long, env = "FF_FORCE_KD", default_value_t = 0.0)]
+    pub kd: f64,
+    /// Converged within this many force units (paper 5).
+    #[arg(long, env = "FF_FORCE_EPS", default_value_t = 5.0)]
+    pub eps: f64,
+    /// Hard force ceiling: above it, stop closing and back off.
+    #[arg(long, env = "FF_FORCE_CEILING", default_value_t = 250.0)]
+    pub ceiling: f64,
+    /// Closure removed at the ceiling.
+    #[arg(long, env = "FF_FORCE_BACKOFF", default_value_t = 0.05)]
+    pub backoff: f64,
+    /// Largest closure change per iteration (rate limit).
+    #[arg(long, env = "FF_FORCE_MAX_STEP", default_value_t = 0.02)]
+    pub max_step: f64,
+    /// Force samples per iteration (the later half is averaged).
+    #[arg(long, env = "FF_FORCE_SETTLE_SAMPLES", default_value_t = 10)]
+    pub settle_samples: u32,
+    /// Iterations per closing episode.
+    #[arg(long, env = "FF_FORCE_MAX_ITERATIONS", default_value_t = 300)]
+    pub max_iterations: u32,
+    /// Seconds per closing episode.
+    #[arg(long, env = "FF_FORCE_TIMEOUT_S", default_value_t = 8.0)]
+    pub timeout_s: f64,
+    /// Fully open width, metres (Franka Hand 0.08).
+    #[arg(long, env = "FF_FORCE_MAX_WIDTH_M", default_value_t = 0.08)]
+    pub max_width_m: f64,
+    /// Finger speed of the commands, m/s.
+    #[arg(long, env = "FF_FORCE_SPEED_M_S", default_value_t = 0.05)]
+    pub speed_m_s: f64,
+    /// Emit a `trace` event per iteration.
+    #[arg(long, env = "FF_FORCE_TRACE", default_value_t = false, action = clap::ArgAction::Set)]
+    pub trace: bool,
+}
+
+/// What the node sends.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// To the gripper.
+    Gripper(GripperCommand),
+    /// To the events output.
+    Event(ControllerEvent),
+}
+
+/// The node's logic, dora-free.
+#[derive(Debug)]
+pub struct ForceController {
+    cfg: Config,
+    ctrl: Controller,
+    unit: ForceUnit,
+    last_force: f64,
+    seq: i64,
+}
+
+impl ForceController {
+    /// Build from the configuration.
+    pub fn new(cfg: Config) -> Result<Self, ControlError> {
+        if !(cfg.max_width_m.is_finite()
+            && cfg.max_width_m > 0.0
+            && cfg.speed_m_s.is_finite()
+            && cfg.speed_m_s > 0.0)
+        {
+            return Err(ControlError::Config {
+                name: "max_width_m",
+                why: "max_width_m and speed_m_s must be > 0".into(),
+            });
+        }
+        let ctrl = Controller::new(ControllerConfig {
+            kp: cfg.kp,
+            kd: cfg.kd,
+            eps: cfg.eps,
+            ceiling: cfg.ceiling,
+            backoff: cfg.backoff,
+            max_step: cfg.max_step,
+            settle_samples: cfg.settle_samples,
+            max_iterations: cfg.max_iterations,
+            timeout_s: cfg.timeout_s,
+            min_closure: 0.0,
+            max_closure: 1.0,
+        })?;
+        Ok(Self {
+            cfg,
+            ctrl,
+            unit: ForceUnit::RawNorm,
+            last_force: 0.0,
+            seq: 0,
+        })
+    }
+
+    fn gripper(&mut self, stamp_ns: i64, closure: f64) -> Output {
+        self.seq += 1;
+        Output::Gripper(GripperCommand {
+            header: Header {
+                stamp_ns,
+                frame_id: "gripper".into(),
+                seq: Some(self.seq),
+            },
+            action: GripperAction::Move,
+            width_m: ((1.0 - closure) * self.cfg.max_width_m).clamp(0.0, self.cfg.max_width_m),
+            speed_m_s: self.cfg.speed_m_s,
+            force_n: 0.0,
+        })
+    }
+
+    fn event(&self, stamp_ns: i64, kind: ControllerEventKind, detail: String) -> Output {
+        Output::Event(ControllerEvent {
+            header: Header {
+                stamp_ns,
+                frame_id: "gripper".into(),
+                seq: None,
+            },
+            event: kind,
+            target_force: self.ctrl.target(),
+            measured_force: self.last_force,
+            gripper_width_m: (1.0 - self.ctrl.closure()) * self.cfg.max_width_m,
+            iteration: self.ctrl.iteration(),
+            force_unit: self.unit,
+            detail,
+        })
+    }
+
+    fn outputs(&mut self, stamp_ns: i64, step: feelforce_control::Step) -> Vec<Output> {
+        let mut out = Vec::new();
+        if let Some(c) = step.closure {
+            out.push(self.gripper(stamp_ns, c));
+            if self.cfg.trace {
+                out.push(self.event(stamp_ns, ControllerEventKind::Trace, String::new()));
+            }
+        }
+        if let Some(e) = step.event {
+            let (kind, detail) = match e {
+                Event::Converged => (
+                    ControllerEventKind::Converged,
+                    "force within eps of the target",
+                ),
+                Event::Timeout => (
+                    ControllerEventKind::Timeout,
+                    "closing took longer than FF_FORCE_TIMEOUT_S; holding",
+                ),
+                Event::IterationCap => (
+                    ControllerEventKind::IterationCap,
+                    "FF_FORCE_MAX_ITERATIONS reached; holding",
+                ),
+                Event::Ceiling => (
+                    ControllerEventKind::Ceiling,
+                    "force above FF_FORCE_CEILING; backed off",
+                ),
+                Event::Saturated => (
+                    ControllerEventKind::Saturated,
+                    "fully closed and still short of the target",
+                ),
+                Event::Opened => (ControllerEventKind::Opened, "policy says open"),
+            };
+            out.push(self.event(stamp_ns, kind, detail.into()));
+        }
+        out
+    }
+
+    /// A policy decision.
+    pub fn on_policy(&mut self, cmd: &GripperCommand, now_ns: i64) -> Vec<Output> {
+        let closed = cmd.action == GripperAction::Grasp;
+        let step = self
+            .ctrl
+            .on_policy(now_ns as f64 * 1e-9, closed, cmd.force_n);
+        self.outputs(now_ns, step)
+    }
+
+    /// A fingertip force sample.
+    pub fn on_force(&mut self, f: &ForceSample) -> Vec<Output> {
+        self.unit = f.unit;
+        if f.force.is_finite() {
+            self.last_force = f.force;
+        }
+        let step = self.ctrl.on_force(f.header.stamp_ns as f64 * 1e-9, f.force);
+        self.outputs(f.header.stamp_ns, step)
+    }
+
+    /// The underlying controller.
+    pub fn controller(&self) -> &Controller {
+        &self.ctrl
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use feelforce_control::model::{GripperModel, Plant};
+
+    fn cfg() -> Config {
+        Config::parse_from(["ff-force-controller"])
+    }
+
+    #[test]
+    fn closes_on_grasp_converges_on_the_model_and_opens_on_move() {
+        let mut node = ForceController::new(cfg()).unwrap();
+        let mut plant = Plant::new(GripperModel::default(), 9);
+        let grasp = GripperCommand {
+            header: Header {
+                stamp_ns: 0,
+                frame_id: "policy".into(),
+                seq: None,
+            },
+            action: GripperAction::Grasp,
+            width_m: 0.0,
+            speed_m_s: 0.05,
+            force_n: 60.0,
+        };
+        assert!(node.on_policy(&grasp, 0).is_empty());
+        let mut width = 0.08;
+        let mut events = Vec::new();
+        for i in 0..1200 {
+            let t = i * 5_000_000;
+            let reading = plant.step(0.005, 1.0 - width / 0.08);
+            let f = ForceSample {
+                header: Header {
+                    stamp_ns: t,
+                    frame_id: "robot_finger".into(),
+                    seq: None,
+                },
+                force: reading,
+                unit: ForceUnit::RawNorm,
+            };
+            for o in node.on_force(&f) {
+                match o {
+                    Output::Gripper(g) => {
+                        assert!((0.0..=0.08).contains(&g.width_m));
+                        width = g.width_m;
+                    }
+                    Output::Event(e) => events.push(e.event),
+                }
+            }
+        }
+        assert!(
+            events.contains(&ControllerEventKind::Converged),
+            "{events:?}"
+        );
+        assert!((plant.true_force() - 60.0).abs() < 10.0);
+        let open = GripperCommand {
+            action: GripperAction::Move,
+            ..grasp
+        };
+        let out = node.on_policy(&open, 6_000_000_000);
+        assert!(matches!(&out[0], Output::Gripper(g) if g.width_m == 0.08));
+        assert!(matches!(&out[1], Output::Event(e) if e.event == ControllerEventKind::Opened));
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let mut c = cfg();
+        c.max_width_m = 0.0;
+        assert!(ForceController::new(c).is_err());
+        let mut c = cfg();
+        c.ceiling = 1.0;
+        assert!(ForceController::new(c).is_err());
+    }
+}
