@@ -8,7 +8,9 @@ use feelforce_control::model::{GripperModel, Plant};
 use feelforce_control::{Controller, ControllerConfig, Event};
 
 fn lcg(s: &mut u64) -> f64 {
-    *s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    *s = s
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     (*s >> 11) as f64 / (1u64 << 53) as f64
 }
 
@@ -18,7 +20,9 @@ fn main() {
     // Loop rate: controller steps per second (plant excluded), and the plant alone as baseline.
     let n = 2_000_000;
     let mut plant = Plant::new(GripperModel::default(), 1);
-    let readings: Vec<f64> = (0..1000).map(|i| plant.step(dt, (i as f64 / 1000.0).min(0.6))).collect();
+    let readings: Vec<f64> = (0..1000)
+        .map(|i| plant.step(dt, (i as f64 / 1000.0).min(0.6)))
+        .collect();
     let mut c = Controller::new(cfg).unwrap();
     c.on_policy(0.0, true, 80.0);
     let t = Instant::now();
@@ -70,8 +74,17 @@ fn main() {
     println!("|---|---|");
     println!("| controller steps/s (one step per force sample) | {ctrl_rate:.0} |");
     println!("| model steps/s (baseline) | {plant_rate:.0} |");
-    println!("| controller cost vs model step | {:.2}x |", plant_rate / ctrl_rate);
+    println!(
+        "| controller cost vs model step | {:.2}x |",
+        plant_rate / ctrl_rate
+    );
     println!("| x the 200 Hz sensor rate | {:.0} |", ctrl_rate / 200.0);
-    println!("| convergence time p50 / p90 / p99 / max (s, 1000 objects) | {:.2} / {:.2} / {:.2} / {:.2} |", q(0.5), q(0.9), q(0.99), q(1.0));
+    println!(
+        "| convergence time p50 / p90 / p99 / max (s, 1000 objects) | {:.2} / {:.2} / {:.2} / {:.2} |",
+        q(0.5),
+        q(0.9),
+        q(0.99),
+        q(1.0)
+    );
     println!("| trials not converged in 10 s | {failed} |");
 }
