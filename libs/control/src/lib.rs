@@ -17,6 +17,7 @@
 #![warn(missing_docs)]
 
 pub mod model;
+pub mod safety;
 
 /// Errors of the controller.
 #[derive(Debug, thiserror::Error, PartialEq)]
