@@ -5,21 +5,20 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use feelforce_geometry::PinholeCamera;
 use feelforce_geometry::retarget::{HandLayout, RetargetConfig, Retargeter};
 use feelforce_geometry::triangulate::{Observation, TriangulateOptions, triangulate};
-use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
+use feelforce_geometry::{PinholeCamera, base_from_camera_looking_at};
+use nalgebra::{Matrix3, Point3, Vector3};
 
 fn camera(eye: Point3<f64>, id: &str) -> PinholeCamera {
     let target = Point3::new(0.45, 0.0, 0.1);
-    let rot = UnitQuaternion::face_towards(&(target - eye), &Vector3::new(0.0, 0.0, -1.0));
     PinholeCamera::new(
         id,
         640,
         480,
         Matrix3::new(615.0, 0.0, 320.0, 0.0, 612.0, 240.0, 0.0, 0.0, 1.0),
         &[0.1, -0.2, 0.001, 0.0005, 0.05],
-        Isometry3::from_parts(Translation3::from(eye.coords), rot),
+        base_from_camera_looking_at(eye, target, Vector3::z()),
     )
     .expect("valid camera")
 }

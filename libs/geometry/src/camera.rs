@@ -5,9 +5,23 @@
 //! Distortion coefficients follow OpenCV's order `k1 k2 p1 p2 [k3 [k4 k5 k6]]` (radial,
 //! tangential, rational); thin-prism and tilt terms (12/14 coefficients) are refused.
 
-use nalgebra::{Isometry3, Matrix3, Matrix3x4, Point2, Point3, Vector2};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix3x4, Point2, Point3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
 
 use crate::{GeometryError, Result};
+
+/// A camera pose (`base_from_camera`, optical frame: z forward, x right, y down) at `eye`
+/// looking at `target`, with the image's "up" as close as possible to `up` (base frame).
+pub fn base_from_camera_looking_at(
+    eye: Point3<f64>,
+    target: Point3<f64>,
+    up: Vector3<f64>,
+) -> Isometry3<f64> {
+    // face_towards puts z along the view and y along its `up` argument: image y points down.
+    let rot = UnitQuaternion::face_towards(&(target - eye), &(-up));
+    Isometry3::from_parts(Translation3::from(eye.coords), rot)
+}
 
 /// A calibrated camera.
 #[derive(Debug, Clone, PartialEq)]

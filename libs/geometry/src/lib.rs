@@ -24,6 +24,6 @@ pub mod rotation;
 pub mod triangulate;
 
 pub use calibration::Calibration;
-pub use camera::PinholeCamera;
+pub use camera::{PinholeCamera, base_from_camera_looking_at};
 pub use error::{GeometryError, Result};
 pub use npy::import_calib_npy;

@@ -180,18 +180,16 @@ pub fn triangulate(obs: &[Observation<'_>], opts: TriangulateOptions) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
     use proptest::prelude::*;
 
     fn looking_at(eye: Point3<f64>, target: Point3<f64>, dist: &[f64], id: &str) -> PinholeCamera {
-        let rot = UnitQuaternion::face_towards(&(target - eye), &Vector3::new(0.0, 0.0, -1.0));
         PinholeCamera::new(
             id,
             640,
             480,
             Matrix3::new(615.0, 0.0, 320.0, 0.0, 612.0, 240.0, 0.0, 0.0, 1.0),
             dist,
-            Isometry3::from_parts(Translation3::from(eye.coords), rot),
+            crate::base_from_camera_looking_at(eye, target, Vector3::z()),
         )
         .unwrap()
     }

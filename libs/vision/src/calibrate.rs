@@ -17,7 +17,7 @@
 //! this frame: (0,0,0), (s,0,0), (s,s,0), (0,s,0) for a marker of side s.
 
 use feelforce_geometry::PinholeCamera;
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Point2f, Point3f, Ptr, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 
@@ -196,6 +196,16 @@ pub fn calibrate_intrinsics(images: &[Mat], board: Board) -> Result<Intrinsics> 
     let mut charuco_ids = Vector::<Mat>::new();
     let mut used = Vec::new();
     let mut skipped = Vec::new();
+    // The ChArUco board (and its corner layout), built once for detection, calibration and errors.
+    let charuco = match board {
+        Board::Charuco {
+            squares_x,
+            squares_y,
+            square_m,
+            marker_m,
+        } => Some(charuco_board(squares_x, squares_y, square_m, marker_m)?),
+        Board::Checkerboard { .. } => None,
+    };
     for (i, img) in images.iter().enumerate() {
         if img.size()? != size {
             return Err(VisionError::Calibration(format!(
@@ -236,13 +246,8 @@ pub fn calibrate_intrinsics(images: &[Mat], board: Board) -> Result<Intrinsics> 
                     None => skipped.push(i),
                 }
             }
-            Board::Charuco {
-                squares_x,
-                squares_y,
-                square_m,
-                marker_m,
-            } => {
-                let b = charuco_board(squares_x, squares_y, square_m, marker_m)?;
+            Board::Charuco { .. } => {
+                let b = charuco.as_ref().expect("built above for a ChArUco board");
                 let g = gray(img)?;
                 let mut corners = Vector::<Vector<Point2f>>::new();
                 let mut ids = Vector::<i32>::new();
@@ -254,7 +259,7 @@ pub fn calibrate_intrinsics(images: &[Mat], board: Board) -> Result<Intrinsics> 
                 let mut cc = Mat::default();
                 let mut ci = Mat::default();
                 let n = opencv::aruco::interpolate_corners_charuco_def(
-                    &corners, &ids, &g, &b, &mut cc, &mut ci,
+                    &corners, &ids, &g, b, &mut cc, &mut ci,
                 )?;
                 if n < 6 {
                     skipped.push(i);
@@ -291,17 +296,12 @@ pub fn calibrate_intrinsics(images: &[Mat], board: Board) -> Result<Intrinsics> 
             0,
             crit,
         )?,
-        Board::Charuco {
-            squares_x,
-            squares_y,
-            square_m,
-            marker_m,
-        } => {
-            let b = charuco_board(squares_x, squares_y, square_m, marker_m)?;
+        Board::Charuco { .. } => {
+            let b = charuco.as_ref().expect("built above for a ChArUco board");
             opencv::aruco::calibrate_camera_charuco(
                 &charuco_corners,
                 &charuco_ids,
-                &b,
+                b,
                 size,
                 &mut k,
                 &mut d,
@@ -315,24 +315,14 @@ pub fn calibrate_intrinsics(images: &[Mat], board: Board) -> Result<Intrinsics> 
     let k = mat3(&k)?;
     let dist = dist5(&d)?;
     // Per-view errors by reprojection.
-    let mut per_view_px = Vec::new();
-    let kcv = Mat::from_slice_2d(&[
-        [k[(0, 0)], k[(0, 1)], k[(0, 2)]],
-        [k[(1, 0)], k[(1, 1)], k[(1, 2)]],
-        [0.0, 0.0, 1.0],
-    ])?;
+    let kcv = k_mat(&k)?;
     let dcv = Mat::from_slice(&dist)?.try_clone()?;
+    let all_corners = charuco.as_ref().map(|b| b.chessboard_corners());
+    let mut per_view_px = Vec::new();
     for (n, &view) in used.iter().enumerate() {
-        let (obj, img): (Vector<Point3f>, Vector<Point2f>) = match board {
-            Board::Checkerboard { .. } => (object_points.get(n)?, image_points.get(n)?),
-            Board::Charuco {
-                squares_x,
-                squares_y,
-                square_m,
-                marker_m,
-            } => {
-                let b = charuco_board(squares_x, squares_y, square_m, marker_m)?;
-                let all = b.chessboard_corners();
+        let (obj, img): (Vector<Point3f>, Vector<Point2f>) = match &all_corners {
+            None => (object_points.get(n)?, image_points.get(n)?),
+            Some(all) => {
                 let ids = charuco_ids.get(n)?;
                 let corners = charuco_corners.get(n)?;
                 let mut obj = Vector::new();
@@ -345,21 +335,8 @@ pub fn calibrate_intrinsics(images: &[Mat], board: Board) -> Result<Intrinsics> 
                 (obj, img)
             }
         };
-        let mut proj = Vector::<Point2f>::new();
-        opencv::calib3d::project_points_def(
-            &obj,
-            &rvecs.get(n)?,
-            &tvecs.get(n)?,
-            &kcv,
-            &dcv,
-            &mut proj,
-        )?;
-        let se: f64 = proj
-            .iter()
-            .zip(img.iter())
-            .map(|(a, b)| f64::from((a.x - b.x).powi(2) + (a.y - b.y).powi(2)))
-            .sum();
-        per_view_px.push((view, (se / proj.len().max(1) as f64).sqrt()));
+        let rms = reprojection_rms_px(&obj, &img, &rvecs.get(n)?, &tvecs.get(n)?, &kcv, &dcv)?;
+        per_view_px.push((view, rms));
     }
     Ok(Intrinsics {
         k,
@@ -398,8 +375,7 @@ pub fn find_marker(image: &Mat, id: i32) -> Result<Option<[Point2f; 4]>> {
     let g = gray(image)?;
     let mut corners = Vector::<Vector<Point2f>>::new();
     let mut ids = Vector::<i32>::new();
-    let params = opencv::aruco::DetectorParameters::create()?;
-    let mut params = params;
+    let mut params = opencv::aruco::DetectorParameters::create()?;
     params.set_corner_refinement_method(
         opencv::aruco::CornerRefineMethod::CORNER_REFINE_SUBPIX as i32,
     );
@@ -421,13 +397,32 @@ pub fn find_marker(image: &Mat, id: i32) -> Result<Option<[Point2f; 4]>> {
     Ok(None)
 }
 
-fn rvec_tvec(iso: &Isometry3<f64>) -> Result<(Mat, Mat)> {
-    let rv = iso.rotation.scaled_axis();
-    let t = iso.translation.vector;
-    Ok((
-        Mat::from_slice(&[rv.x, rv.y, rv.z])?.try_clone()?,
-        Mat::from_slice(&[t.x, t.y, t.z])?.try_clone()?,
-    ))
+/// K as an OpenCV matrix (the last row forced to 0 0 1).
+fn k_mat(k: &Matrix3<f64>) -> Result<Mat> {
+    Ok(Mat::from_slice_2d(&[
+        [k[(0, 0)], k[(0, 1)], k[(0, 2)]],
+        [k[(1, 0)], k[(1, 1)], k[(1, 2)]],
+        [0.0, 0.0, 1.0],
+    ])?)
+}
+
+/// RMS distance, pixels, between `img` and `obj` projected with the pose and the camera.
+fn reprojection_rms_px(
+    obj: &Vector<Point3f>,
+    img: &Vector<Point2f>,
+    rvec: &Mat,
+    tvec: &Mat,
+    k: &Mat,
+    dist: &Mat,
+) -> Result<f64> {
+    let mut proj = Vector::<Point2f>::new();
+    opencv::calib3d::project_points_def(obj, rvec, tvec, k, dist, &mut proj)?;
+    let se: f64 = proj
+        .iter()
+        .zip(img.iter())
+        .map(|(a, b)| f64::from((a.x - b.x).powi(2) + (a.y - b.y).powi(2)))
+        .sum();
+    Ok((se / proj.len().max(1) as f64).sqrt())
 }
 
 fn iso_from(rvec: &Mat, tvec: &Mat) -> Result<Isometry3<f64>> {
@@ -487,12 +482,7 @@ pub fn calibrate_extrinsics(
             views.len()
         )));
     }
-    let k = camera.k;
-    let kcv = Mat::from_slice_2d(&[
-        [k[(0, 0)], k[(0, 1)], k[(0, 2)]],
-        [k[(1, 0)], k[(1, 1)], k[(1, 2)]],
-        [0.0, 0.0, 1.0],
-    ])?;
+    let kcv = k_mat(&camera.k)?;
     let dcv = Mat::from_slice(&camera.dist)?.try_clone()?;
     let mut rvec = Mat::default();
     let mut tvec = Mat::default();
@@ -519,15 +509,7 @@ pub fn calibrate_extrinsics(
         criteria(100, 1e-12)?,
     )?;
     let camera_from_base = iso_from(&rvec, &tvec)?;
-    let mut proj = Vector::<Point2f>::new();
-    let (rv, tv) = rvec_tvec(&camera_from_base)?;
-    opencv::calib3d::project_points_def(&obj, &rv, &tv, &kcv, &dcv, &mut proj)?;
-    let se: f64 = proj
-        .iter()
-        .zip(img.iter())
-        .map(|(a, b)| f64::from((a.x - b.x).powi(2) + (a.y - b.y).powi(2)))
-        .sum();
-    let rms_px = (se / proj.len() as f64).sqrt();
+    let rms_px = reprojection_rms_px(&obj, &img, &rvec, &tvec, &kcv, &dcv)?;
     Ok(Extrinsics {
         base_from_camera: camera_from_base.inverse(),
         rms_px,
@@ -536,19 +518,4 @@ pub fn calibrate_extrinsics(
     })
 }
 
-/// A camera pose looking from `eye` at `target` with image "up" roughly along `up`
-/// (optical frame: z forward, x right, y down). For examples and tests.
-pub fn base_from_camera_looking_at(
-    eye: Point3<f64>,
-    target: Point3<f64>,
-    up: Vector3<f64>,
-) -> Isometry3<f64> {
-    let z = (target - eye).normalize();
-    let x = (-up).cross(&z).normalize();
-    let y = z.cross(&x);
-    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(
-        Translation3::from(eye.coords),
-        UnitQuaternion::from_rotation_matrix(&r),
-    )
-}
+pub use feelforce_geometry::base_from_camera_looking_at;
