@@ -139,6 +139,19 @@ fn load_or_new(path: &Path) -> anyhow::Result<Calibration> {
     }
 }
 
+/// Print the RMS error against its limit; false (with the refusal and `advice` on stderr) when
+/// it is above the limit or not a number.
+fn within_limit(rms_px: f64, max_rms_px: f64, what: &str, advice: &str) -> bool {
+    println!("RMS reprojection error: {rms_px:.3} px (limit {max_rms_px} px)");
+    if rms_px.is_nan() || rms_px > max_rms_px {
+        eprintln!(
+            "feelforce: refusing {what}: RMS {rms_px:.3} px exceeds --max-rms-px {max_rms_px}. {advice}"
+        );
+        return false;
+    }
+    true
+}
+
 /// Run a calibrate subcommand; `Ok(false)` = refused (threshold exceeded).
 pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
     match cmd {
@@ -197,16 +210,12 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
                     .collect::<Vec<_>>()
                     .join(", ")
             );
-            println!(
-                "RMS reprojection error: {:.3} px (limit {max_rms_px} px)",
-                r.rms_px
-            );
-            if r.rms_px.is_nan() || r.rms_px > max_rms_px {
-                eprintln!(
-                    "feelforce: refusing this calibration: RMS {:.3} px exceeds --max-rms-px {max_rms_px}. \
-                     Drop the worst views above, keep the board flat and sharp, cover the whole image, and retry.",
-                    r.rms_px
-                );
+            if !within_limit(
+                r.rms_px,
+                max_rms_px,
+                "this calibration",
+                "Drop the worst views above, keep the board flat and sharp, cover the whole image, and retry.",
+            ) {
                 return Ok(false);
             }
             let mut cal = load_or_new(&out)?;
@@ -277,16 +286,12 @@ pub fn run(cmd: CalibrateCommand) -> anyhow::Result<bool> {
                 "base_from_camera translation [{:.4}, {:.4}, {:.4}] m",
                 t.x, t.y, t.z
             );
-            println!(
-                "RMS reprojection error: {:.3} px (limit {max_rms_px} px)",
-                r.rms_px
-            );
-            if r.rms_px.is_nan() || r.rms_px > max_rms_px {
-                eprintln!(
-                    "feelforce: refusing these extrinsics: RMS {:.3} px exceeds --max-rms-px {max_rms_px}. \
-                     Check ee_from_marker and the marker side, and that the poses match the images.",
-                    r.rms_px
-                );
+            if !within_limit(
+                r.rms_px,
+                max_rms_px,
+                "these extrinsics",
+                "Check ee_from_marker and the marker side, and that the poses match the images.",
+            ) {
                 return Ok(false);
             }
             let mut updated = cam.clone();
