@@ -27,7 +27,9 @@ log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 # pkg-config: native library discovery; libopencv-dev + clang + libclang-dev: the `opencv`
 # crate (bindings generated with libclang against Debian's OpenCV 4.6); libudev-dev: serial port
 # enumeration (`serialport`); libhdf5-dev: reading the authors' reskin_sensor_values.h5.
-debs=(pkg-config libopencv-dev clang libclang-dev libudev-dev libhdf5-dev)
+# protobuf-compiler: candle-onnx compiles the ONNX protobuf schema (policy ONNX export).
+# fonts-dejavu-core: the font of the PNG plots (training curves).
+debs=(pkg-config libopencv-dev clang libclang-dev libudev-dev libhdf5-dev protobuf-compiler fonts-dejavu-core)
 missing=()
 for p in "${debs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

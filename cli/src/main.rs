@@ -14,6 +14,8 @@ use clap::{Parser, Subcommand};
 use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
 
 mod calibrate;
+mod plot;
+mod train;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -87,6 +89,17 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         magnetometers: usize,
     },
+    /// Train the FTF policy on a LeRobot v3 dataset; writes a checkpoint folder with the ONNX
+    /// export and the training curves.
+    Train(train::TrainArgs),
+    /// Export `policy.onnx` (opset 17) from a checkpoint folder.
+    ExportPolicy {
+        /// Checkpoint folder written by `feelforce train`.
+        checkpoint: PathBuf,
+        /// Output file (default: <checkpoint>/policy.onnx).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -138,6 +151,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { file, show_meta } => inspect(&file, show_meta),
+        Command::Train(args) => {
+            train::run(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::ExportPolicy { checkpoint, out } => {
+            train::export(&checkpoint, out)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Calibrate { command } => Ok(if calibrate::run(command)? {
             ExitCode::SUCCESS
         } else {

@@ -1,0 +1,108 @@
+//! PNG plots (plotters, bitmap backend). Text uses DejaVu Sans (Debian `fonts-dejavu-core`,
+//! installed by set-up); without it the plot is drawn without labels and says so once.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use anyhow::Context;
+use plotters::prelude::*;
+
+const FONT_PATHS: [&str; 2] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+];
+
+/// Registers the font once; false when none is available.
+fn font_ready() -> bool {
+    static READY: OnceLock<bool> = OnceLock::new();
+    *READY.get_or_init(|| {
+        for p in FONT_PATHS {
+            if let Ok(bytes) = std::fs::read(p) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        eprintln!(
+            "feelforce: no DejaVu Sans font (Debian fonts-dejavu-core): plots have no labels"
+        );
+        false
+    })
+}
+
+/// Named series of (x, y) points.
+pub struct Series<'a> {
+    pub name: &'a str,
+    pub points: &'a [(f64, f64)],
+    pub color: RGBColor,
+}
+
+/// A line chart with a log-scale y axis (for losses).
+pub fn log_lines(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+) -> anyhow::Result<()> {
+    let text = font_ready();
+    let pts = || {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|(_, y)| y.is_finite() && *y > 0.0)
+    };
+    let x_max = pts().map(|p| p.0).fold(1.0f64, f64::max);
+    let y_min = pts().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let y_max = pts().map(|p| p.1).fold(0.0f64, f64::max);
+    if !y_min.is_finite() {
+        anyhow::bail!("nothing to plot in {}", path.display());
+    }
+    let (y_min, y_max) = (y_min * 0.8, (y_max * 1.25).max(y_min * 1.01));
+    let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
+    let draw = || -> Result<(), Box<dyn std::error::Error>> {
+        root.fill(&WHITE)?;
+        let mut b = ChartBuilder::on(&root);
+        b.margin(16)
+            .x_label_area_size(if text { 40 } else { 8 })
+            .y_label_area_size(if text { 70 } else { 8 });
+        if text {
+            b.caption(title, ("sans-serif", 22));
+        }
+        let mut chart = b.build_cartesian_2d(0f64..x_max, (y_min..y_max).log_scale())?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc(x_label).y_desc(y_label);
+        } else {
+            mesh.disable_x_axis().disable_y_axis();
+        }
+        mesh.draw()?;
+        for s in series {
+            let line = s
+                .points
+                .iter()
+                .copied()
+                .filter(|(_, y)| y.is_finite() && *y > 0.0);
+            let drawn = chart.draw_series(LineSeries::new(line, s.color.stroke_width(2)))?;
+            if text {
+                let c = s.color;
+                drawn.label(s.name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            }
+        }
+        if text {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        }
+        root.present()?;
+        Ok(())
+    };
+    draw()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .with_context(|| format!("drawing {}", path.display()))
+}

@@ -1,0 +1,148 @@
+//! LeRobotDataset v3.0, written and read without Python.
+//!
+//! Layout (LeRobot's `lerobot/datasets/utils.py`, checked against lerobot 0.4.4 loading our files):
+//! `meta/info.json`, `meta/stats.json`, `meta/tasks.parquet` (task strings as the pandas index,
+//! with the `pandas` schema metadata that LeRobot needs to get the strings back),
+//! `meta/episodes/chunk-000/file-000.parquet` and `data/chunk-XXX/file-YYY.parquet`. The loader
+//! takes column types from `info.json`: shape-[1] features are plain scalar columns, vectors
+//! `fixed_size_list<float>[n]`; extra columns make it fail, so the data files hold exactly the
+//! declared features plus the five automatic ones.
+
+mod error;
+mod reader;
+mod stats;
+mod writer;
+
+pub use error::{LeRobotError, Result};
+pub use reader::{Dataset, EpisodeInfo};
+pub use stats::FeatureStats;
+pub use writer::{DatasetWriter, EpisodeFrames};
+
+use serde::{Deserialize, Serialize};
+
+/// The layout version this crate writes and reads.
+pub const CODEBASE_VERSION: &str = "v3.0";
+/// Data file path template (chunk, file).
+pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet";
+/// Video file path template (LeRobot's; this crate writes no videos).
+pub const VIDEO_PATH: &str = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4";
+/// LeRobot's defaults.
+pub const CHUNKS_SIZE: u64 = 1000;
+pub const DATA_FILES_SIZE_IN_MB: u64 = 100;
+pub const VIDEO_FILES_SIZE_IN_MB: u64 = 200;
+/// The features LeRobot adds to every dataset.
+pub const DEFAULT_FEATURES: [&str; 5] = [
+    "timestamp",
+    "frame_index",
+    "episode_index",
+    "index",
+    "task_index",
+];
+
+/// One feature of `info.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Feature {
+    pub dtype: String,
+    pub shape: Vec<usize>,
+    pub names: Option<Vec<String>>,
+}
+
+impl Feature {
+    /// A float32 vector feature (`shape [n]`).
+    pub fn float32(names: Vec<String>) -> Self {
+        Feature {
+            dtype: "float32".into(),
+            shape: vec![names.len()],
+            names: Some(names),
+        }
+    }
+
+    /// Number of values per frame.
+    pub fn width(&self) -> usize {
+        self.shape.iter().product()
+    }
+}
+
+/// `meta/info.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Info {
+    pub codebase_version: String,
+    pub robot_type: Option<String>,
+    pub total_episodes: u64,
+    pub total_frames: u64,
+    pub total_tasks: u64,
+    pub chunks_size: u64,
+    pub data_files_size_in_mb: u64,
+    pub video_files_size_in_mb: u64,
+    pub fps: u32,
+    pub splits: std::collections::BTreeMap<String, String>,
+    pub data_path: String,
+    pub video_path: Option<String>,
+    pub features: indexmap_like::OrderedFeatures,
+}
+
+/// Feature maps keep their insertion order in `info.json` (LeRobot's own files list the user
+/// features first, then the automatic ones).
+pub mod indexmap_like {
+    use serde::de::{MapAccess, Visitor};
+    use serde::ser::SerializeMap;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use super::Feature;
+
+    #[derive(Debug, Clone, PartialEq, Default)]
+    pub struct OrderedFeatures(pub Vec<(String, Feature)>);
+
+    impl OrderedFeatures {
+        pub fn get(&self, name: &str) -> Option<&Feature> {
+            self.0.iter().find(|(n, _)| n == name).map(|(_, f)| f)
+        }
+
+        pub fn names(&self) -> impl Iterator<Item = &str> {
+            self.0.iter().map(|(n, _)| n.as_str())
+        }
+    }
+
+    impl Serialize for OrderedFeatures {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            let mut m = s.serialize_map(Some(self.0.len()))?;
+            for (k, v) in &self.0 {
+                m.serialize_entry(k, v)?;
+            }
+            m.end()
+        }
+    }
+
+    impl<'de> Deserialize<'de> for OrderedFeatures {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl<'de> Visitor<'de> for V {
+                type Value = OrderedFeatures;
+                fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                    f.write_str("a map of features")
+                }
+                fn visit_map<A: MapAccess<'de>>(self, mut a: A) -> Result<Self::Value, A::Error> {
+                    let mut out = Vec::new();
+                    while let Some((k, v)) = a.next_entry::<String, Feature>()? {
+                        out.push((k, v));
+                    }
+                    Ok(OrderedFeatures(out))
+                }
+            }
+            d.deserialize_map(V)
+        }
+    }
+}
+
+/// The file of `data_path` for a chunk and file index.
+pub fn data_file(chunk: u64, file: u64) -> String {
+    format!("data/chunk-{chunk:03}/file-{file:03}.parquet")
+}
+
+/// The episodes metadata file for a chunk and file index.
+pub fn episodes_file(chunk: u64, file: u64) -> String {
+    format!("meta/episodes/chunk-{chunk:03}/file-{file:03}.parquet")
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,334 @@
+//! The policy node's logic: observation history -> ONNX policy -> temporal aggregation ->
+//! end-effector pose (rigid fit of the predicted keypoints) and a gripper command.
+//!
+//! Action spaces: `ftf` sends `grasp` with the predicted force (the force controller closes until
+//! the fingertip reads it); `binary_gripper` sends `grasp` with a fixed force; the continuous
+//! baseline sends `move` to the predicted opening. Closing and opening of the binary channel go
+//! through the hysteresis.
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use feelforce_geometry::retarget::{default_keypoint_offsets, pose_from_keypoints};
+use feelforce_policy::aggregate::{GripperHysteresis, TemporalAggregator};
+use feelforce_policy::runtime::{ObservationHistory, OrtPolicy};
+use feelforce_policy::{ActionSpace, PolicyCard};
+use feelforce_schemas::{
+    ActionChunk, ActionStep, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header,
+    Points3d, RobotState,
+};
+use nalgebra::{Point3, Vector3};
+
+/// Configuration (command line or `FF_POLICY_*` environment variables from the YAML `env:`).
+#[derive(Debug, Clone, Parser)]
+#[command(name = "ff-policy")]
+pub struct Config {
+    /// The exported policy (`policy.onnx` from `feelforce train`).
+    #[arg(long, env = "FF_POLICY_MODEL")]
+    pub model: PathBuf,
+    /// ONNX Runtime intra-op threads.
+    #[arg(long, env = "FF_POLICY_THREADS", default_value_t = 1)]
+    pub threads: usize,
+    /// Temporal aggregation constant k in exp(-k i) (paper 0.01).
+    #[arg(long, env = "FF_POLICY_TEMPORAL_K", default_value_t = 0.01)]
+    pub temporal_k: f64,
+    /// Gripper closes when the aggregated value rises above this (paper -0.3).
+    #[arg(long, env = "FF_POLICY_CLOSE_ABOVE", default_value_t = -0.3, allow_hyphen_values = true)]
+    pub close_above: f64,
+    /// Gripper opens when the aggregated value falls below this (paper -0.5).
+    #[arg(long, env = "FF_POLICY_OPEN_BELOW", default_value_t = -0.5, allow_hyphen_values = true)]
+    pub open_below: f64,
+    /// Opening sent with `move` when the gripper opens, metres (Franka Hand 0.08).
+    #[arg(long, env = "FF_POLICY_OPEN_WIDTH_M", default_value_t = 0.08)]
+    pub open_width_m: f64,
+    /// Finger speed of gripper commands, m/s.
+    #[arg(long, env = "FF_POLICY_GRIPPER_SPEED_M_S", default_value_t = 0.1)]
+    pub gripper_speed_m_s: f64,
+    /// Largest force target passed on (predictions are clamped to [0, this]).
+    #[arg(long, env = "FF_POLICY_MAX_FORCE", default_value_t = 200.0)]
+    pub max_force: f64,
+    /// Grasp force of the binary-gripper baseline (it closes as hard as it can), newtons.
+    #[arg(long, env = "FF_POLICY_BINARY_FORCE_N", default_value_t = 70.0)]
+    pub binary_force_n: f64,
+    /// Robot keypoints as offsets in the end-effector frame, `x,y,z;x,y,z;...` metres; must be
+    /// the ones the training data used (default: the authors' 9 points).
+    #[arg(long, env = "FF_POLICY_KEYPOINT_OFFSETS")]
+    pub keypoint_offsets: Option<String>,
+    /// What triggers a policy step: every `robot_state`, or a `tick` input (a dora timer).
+    #[arg(long, env = "FF_POLICY_TRIGGER", default_value = "robot_state")]
+    pub trigger: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error(transparent)]
+    Policy(#[from] feelforce_policy::PolicyError),
+    #[error("config: {0}")]
+    Config(String),
+    #[error("observation: {0}")]
+    Observation(String),
+}
+
+/// What one step emits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Action {
+    pub pose: EePose,
+    pub gripper: GripperCommand,
+    pub chunk: ActionChunk,
+}
+
+fn parse_offsets(s: &str) -> Result<Vec<Vector3<f64>>, NodeError> {
+    s.split(';')
+        .filter(|p| !p.trim().is_empty())
+        .map(|p| {
+            let v: Vec<f64> = p
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|e| NodeError::Config(format!("keypoint offset {p:?}: {e}")))?;
+            match v.as_slice() {
+                [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(*x, *y, *z)),
+                _ => Err(NodeError::Config(format!(
+                    "keypoint offset {p:?}: need three finite numbers x,y,z"
+                ))),
+            }
+        })
+        .collect()
+}
+
+/// The node state.
+pub struct PolicyNode {
+    cfg: Config,
+    policy: OrtPolicy,
+    card: PolicyCard,
+    offsets: Vec<Vector3<f64>>,
+    history: ObservationHistory,
+    aggregator: TemporalAggregator,
+    hysteresis: GripperHysteresis,
+    state: Option<RobotState>,
+    objects: Vec<Option<[f32; 3]>>,
+    fingertip: Option<ForceSample>,
+    step: u64,
+}
+
+impl PolicyNode {
+    pub fn new(cfg: Config) -> Result<Self, NodeError> {
+        if !["robot_state", "tick"].contains(&cfg.trigger.as_str()) {
+            return Err(NodeError::Config(format!(
+                "trigger {:?}: use robot_state or tick",
+                cfg.trigger
+            )));
+        }
+        if !(cfg.open_below <= cfg.close_above) {
+            return Err(NodeError::Config(format!(
+                "open_below ({}) must not exceed close_above ({})",
+                cfg.open_below, cfg.close_above
+            )));
+        }
+        let policy = OrtPolicy::load(&cfg.model, cfg.threads)?;
+        let card = policy.card().clone();
+        let offsets = match &cfg.keypoint_offsets {
+            Some(s) => parse_offsets(s)?,
+            None => default_keypoint_offsets(),
+        };
+        if offsets.len() != card.model.robot_points {
+            return Err(NodeError::Config(format!(
+                "{} predicts {} robot keypoints but {} keypoint offsets are configured (FF_POLICY_KEYPOINT_OFFSETS must match the training data)",
+                cfg.model.display(),
+                card.model.robot_points,
+                offsets.len()
+            )));
+        }
+        Ok(PolicyNode {
+            history: ObservationHistory::new(card.model.history),
+            aggregator: TemporalAggregator::new(cfg.temporal_k),
+            hysteresis: GripperHysteresis::new(cfg.close_above, cfg.open_below),
+            objects: vec![None; card.model.object_points],
+            card,
+            offsets,
+            policy,
+            state: None,
+            fingertip: None,
+            step: 0,
+            cfg,
+        })
+    }
+
+    pub fn card(&self) -> &PolicyCard {
+        &self.card
+    }
+
+    pub fn triggered_by_state(&self) -> bool {
+        self.cfg.trigger == "robot_state"
+    }
+
+    /// Latest object points; an invalid point keeps its last valid position.
+    pub fn on_object_points(&mut self, p: &Points3d) -> Result<(), NodeError> {
+        if p.points.len() != self.objects.len() {
+            return Err(NodeError::Observation(format!(
+                "object_points has {} points, the policy was trained on {}",
+                p.points.len(),
+                self.objects.len()
+            )));
+        }
+        for (slot, o) in self.objects.iter_mut().zip(&p.points) {
+            let q = o.position_m;
+            if o.valid && q.coords.iter().all(|c| c.is_finite()) {
+                *slot = Some([q.x as f32, q.y as f32, q.z as f32]);
+            }
+        }
+        Ok(())
+    }
+
+    /// Fingertip force (replaces the robot state's force channel when present).
+    pub fn on_force(&mut self, f: &ForceSample) {
+        if f.force.is_finite() {
+            self.fingertip = Some(f.clone());
+        }
+    }
+
+    /// Robot state; steps the policy when the trigger is `robot_state`.
+    pub fn on_robot_state(&mut self, s: &RobotState) -> Result<Option<Action>, NodeError> {
+        if s.keypoints.len() != self.card.model.robot_points {
+            return Err(NodeError::Observation(format!(
+                "robot_state has {} keypoints, the policy was trained on {}",
+                s.keypoints.len(),
+                self.card.model.robot_points
+            )));
+        }
+        self.state = Some(s.clone());
+        if self.triggered_by_state() {
+            self.step(s.header.stamp_ns)
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// One policy step at `stamp_ns`: `None` until a robot state (and, if the model uses them,
+    /// every object point) has been seen.
+    pub fn step(&mut self, stamp_ns: i64) -> Result<Option<Action>, NodeError> {
+        let Some(state) = &self.state else {
+            return Ok(None);
+        };
+        let Some(objects) = self
+            .objects
+            .iter()
+            .copied()
+            .collect::<Option<Vec<[f32; 3]>>>()
+        else {
+            return Ok(None);
+        };
+        let robot: Vec<f32> = state
+            .keypoints
+            .iter()
+            .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
+            .collect();
+        let gripper = match self.card.model.action_space {
+            ActionSpace::ContinuousGripper => state.gripper_width_m as f32,
+            _ => {
+                if state.gripper_closed {
+                    1.0
+                } else {
+                    -1.0
+                }
+            }
+        };
+        let (force, unit) = match &self.fingertip {
+            Some(f) => (f.force, f.unit),
+            None => (state.force, state.force_unit),
+        };
+        self.history
+            .push(robot, objects.concat(), gripper, force as f32);
+        let Some(window) = self.history.window() else {
+            return Ok(None);
+        };
+        let chunk = self.policy.predict(&window)?;
+        let steps = chunk.steps(&self.card, 0);
+        let blended = self
+            .aggregator
+            .push(self.step, steps.clone())
+            .ok_or_else(|| NodeError::Observation("empty action chunk".into()))?;
+        self.step += 1;
+        let points: Vec<Point3<f64>> = blended
+            .robot_points
+            .iter()
+            .map(|p| Point3::new(p[0], p[1], p[2]))
+            .collect();
+        let base_from_ee = pose_from_keypoints(&points, &self.offsets)
+            .map_err(|e| NodeError::Observation(format!("pose from predicted keypoints: {e}")))?;
+        let header = Header {
+            stamp_ns,
+            frame_id: "base".into(),
+            seq: Some(self.step as i64),
+        };
+        let cfg = &self.cfg;
+        let command = |action, width_m: f64, force_n: f64| GripperCommand {
+            header: header.clone(),
+            action,
+            width_m,
+            speed_m_s: cfg.gripper_speed_m_s,
+            force_n,
+        };
+        let gripper = match self.card.model.action_space {
+            ActionSpace::ContinuousGripper => command(
+                GripperAction::Move,
+                blended.gripper.clamp(0.0, cfg.open_width_m),
+                0.0,
+            ),
+            space => {
+                if self.hysteresis.update(blended.gripper) {
+                    let force = if space == ActionSpace::Ftf {
+                        blended.force.clamp(0.0, cfg.max_force)
+                    } else {
+                        cfg.binary_force_n
+                    };
+                    command(GripperAction::Grasp, 0.0, force)
+                } else {
+                    command(GripperAction::Move, cfg.open_width_m, 0.0)
+                }
+            }
+        };
+        let chunk = ActionChunk {
+            header: header.clone(),
+            force_unit: unit,
+            steps: steps
+                .into_iter()
+                .map(|s| ActionStep {
+                    robot_points: s
+                        .robot_points
+                        .iter()
+                        .map(|p| Point3::new(p[0], p[1], p[2]))
+                        .collect(),
+                    gripper: s.gripper,
+                    force: s.force,
+                })
+                .collect(),
+        };
+        Ok(Some(Action {
+            pose: EePose {
+                header,
+                child_frame_id: "ee".into(),
+                base_from_ee,
+            },
+            gripper,
+            chunk,
+        }))
+    }
+
+    /// Forgets history and votes (a new episode).
+    pub fn reset(&mut self) {
+        self.history.clear();
+        self.aggregator.reset();
+        self.hysteresis = GripperHysteresis::new(self.cfg.close_above, self.cfg.open_below);
+        self.step = 0;
+    }
+
+    pub fn force_unit(&self) -> ForceUnit {
+        self.fingertip
+            .as_ref()
+            .map_or(ForceUnit::RawNorm, |f| f.unit)
+    }
+}
+
+#[cfg(test)]
+mod tests;

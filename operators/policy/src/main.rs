@@ -1,0 +1,84 @@
+//! `ff-policy`: the dora node around [`feelforce_policy_node::PolicyNode`].
+//!
+//! Inputs: `robot_state` (RobotState), `object_points` (Points3d, when the model has object
+//! points), `force` (fingertip ForceSample, optional), `tick` (optional timer when
+//! FF_POLICY_TRIGGER=tick), `reset` (any message: new episode). Outputs: `ee_pose` (EePose),
+//! `gripper_command` (GripperCommand), `chunk` (ActionChunk, the raw prediction).
+
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use feelforce_dora::dora_node_api::{DoraNode, Event, StopCause};
+use feelforce_policy_node::{Config, PolicyNode};
+use feelforce_schemas::{ForceSample, Points3d, RobotState};
+
+fn main() -> ExitCode {
+    feelforce_dora::node_main("ff-policy", run)
+}
+
+fn run() -> anyhow::Result<()> {
+    let mut policy = PolicyNode::new(Config::parse())?;
+    let card = policy.card().clone();
+    tracing::info!(
+        action_space = card.model.action_space.name(),
+        robot_points = card.model.robot_points,
+        object_points = card.model.object_points,
+        history = card.model.history,
+        chunk = card.model.chunk,
+        step = card.step,
+        "policy loaded"
+    );
+    let (mut node, mut events) = DoraNode::init_from_env().context("connecting to dora")?;
+    while let Some(event) = events.recv() {
+        let action = match event {
+            Event::Input { id, metadata, data } => {
+                let result = match id.as_str() {
+                    "robot_state" => feelforce_dora::decode::<RobotState>(&id, &metadata, &data)
+                        .map_err(anyhow::Error::from)
+                        .and_then(|s| Ok(policy.on_robot_state(&s)?)),
+                    "object_points" => feelforce_dora::decode::<Points3d>(&id, &metadata, &data)
+                        .map_err(anyhow::Error::from)
+                        .and_then(|p| Ok(policy.on_object_points(&p).map(|_| None)?)),
+                    "force" => feelforce_dora::decode::<ForceSample>(&id, &metadata, &data)
+                        .map(|f| {
+                            policy.on_force(&f);
+                            None
+                        })
+                        .map_err(anyhow::Error::from),
+                    "tick" => Ok(policy.step(feelforce_dora::monotonic_ns())?),
+                    "reset" => {
+                        policy.reset();
+                        tracing::info!("policy reset: history and votes cleared");
+                        Ok(None)
+                    }
+                    other => {
+                        tracing::warn!(
+                            input = other,
+                            "unknown input ignored (expected robot_state, object_points, force, tick, reset)"
+                        );
+                        Ok(None)
+                    }
+                };
+                match result {
+                    Ok(a) => a,
+                    // A bad observation is reported and skipped; nothing is sent for it.
+                    Err(e) => {
+                        tracing::error!("{e:#}; skipped");
+                        None
+                    }
+                }
+            }
+            // Optional inputs (tick, reset, force) may close first; keep going until dora stops us.
+            Event::Stop(StopCause::AllInputsClosed) => break,
+            Event::Stop(_) => break,
+            _ => None,
+        };
+        if let Some(a) = action {
+            feelforce_dora::send(&mut node, "ee_pose", &a.pose)?;
+            feelforce_dora::send(&mut node, "gripper_command", &a.gripper)?;
+            feelforce_dora::send(&mut node, "chunk", &a.chunk)?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,194 @@
+use super::*;
+use feelforce_geometry::retarget::keypoints_from_pose;
+use feelforce_policy::config::{Normalization, PolicyConfig, Range};
+use feelforce_policy::model::PolicyModel;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+fn target_pose() -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(0.5, -0.1, 0.3),
+        UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.1, 0.3),
+    )
+}
+
+/// A policy whose heads are constant: it always predicts the keypoints of `target_pose`, the
+/// given gripper value (in [-1, 1]) and force (in [0, 50]).
+fn constant_policy(dir: &std::path::Path, gripper: f64, force: f64, space: ActionSpace) -> PathBuf {
+    let offsets = default_keypoint_offsets();
+    let kp: Vec<f64> = keypoints_from_pose(&target_pose(), &offsets)
+        .iter()
+        .flat_map(|p| [p.x, p.y, p.z])
+        .collect();
+    let cfg = PolicyConfig {
+        history: 3,
+        chunk: 4,
+        robot_points: offsets.len(),
+        object_points: 1,
+        width: 16,
+        layers: 1,
+        heads: 2,
+        projector_hidden: 16,
+        head_hidden: 8,
+        action_space: space,
+        ..PolicyConfig::default()
+    };
+    let norm = Normalization {
+        robot_points: Range::new(kp.clone(), kp.iter().map(|v| v + 1.0).collect()),
+        object_points: Range::new(vec![0.0; 3], vec![1.0; 3]),
+        gripper: Range::new(vec![-1.0], vec![1.0]),
+        force: Range::new(vec![0.0], vec![50.0]),
+    };
+    let model = PolicyModel::new(cfg, norm, 1).unwrap();
+    for (name, value) in [
+        ("head.points.1", 0.0),
+        ("head.gripper.1", (gripper + 1.0) / 2.0),
+        ("head.force.1", force / 50.0),
+    ] {
+        let w = &model.params()[&format!("{name}.w")];
+        w.set(&w.as_tensor().zeros_like().unwrap()).unwrap();
+        let b = &model.params()[&format!("{name}.b")];
+        b.set(&(b.as_tensor().ones_like().unwrap() * value).unwrap())
+            .unwrap();
+    }
+    let path = dir.join(format!("policy-{gripper}-{}.onnx", space.name()));
+    feelforce_policy::onnx::export(&model, 0, &path).unwrap();
+    path
+}
+
+fn config(model: PathBuf) -> Config {
+    Config::parse_from(["ff-policy", "--model", model.to_str().unwrap()])
+}
+
+fn state(t: i64) -> RobotState {
+    let pose = Isometry3::translation(0.4, 0.0, 0.4)
+        * UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
+    RobotState {
+        header: Header::new(t, "base"),
+        base_from_ee: pose,
+        gripper_closed: false,
+        gripper_width_m: 0.08,
+        force: 0.0,
+        force_unit: ForceUnit::RawNorm,
+        keypoints: keypoints_from_pose(&pose, &default_keypoint_offsets()),
+    }
+}
+
+fn objects() -> Points3d {
+    Points3d {
+        header: Header::new(0, "base"),
+        point_set: "scene".into(),
+        points: vec![feelforce_schemas::Point3dObs {
+            position_m: Point3::new(0.5, 0.0, 0.05),
+            valid: true,
+            reprojection_error_px: None,
+        }],
+    }
+}
+
+#[test]
+fn pose_follows_predicted_keypoints_and_gripper_carries_the_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut node = PolicyNode::new(config(constant_policy(
+        dir.path(),
+        0.8,
+        30.0,
+        ActionSpace::Ftf,
+    )))
+    .unwrap();
+    // no object points yet: nothing to do
+    assert!(node.on_robot_state(&state(1)).unwrap().is_none());
+    node.on_object_points(&objects()).unwrap();
+    let a = node.on_robot_state(&state(2)).unwrap().unwrap();
+    let err = (a.pose.base_from_ee.translation.vector - target_pose().translation.vector).norm();
+    assert!(err < 1e-4, "position error {err}");
+    assert!(
+        a.pose
+            .base_from_ee
+            .rotation
+            .angle_to(&target_pose().rotation)
+            < 1e-3
+    );
+    assert_eq!(a.gripper.action, GripperAction::Grasp);
+    assert!(
+        (a.gripper.force_n - 30.0).abs() < 1e-3,
+        "{}",
+        a.gripper.force_n
+    );
+    assert_eq!(a.chunk.steps.len(), 4);
+    // a wrong-sized observation is an error, not a panic
+    let mut bad = state(3);
+    bad.keypoints.pop();
+    assert!(
+        node.on_robot_state(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("keypoints")
+    );
+}
+
+#[test]
+fn open_predictions_open_and_baselines_use_their_own_channel() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut node = PolicyNode::new(config(constant_policy(
+        dir.path(),
+        -0.9,
+        30.0,
+        ActionSpace::Ftf,
+    )))
+    .unwrap();
+    node.on_object_points(&objects()).unwrap();
+    let a = node.on_robot_state(&state(2)).unwrap().unwrap();
+    assert_eq!(
+        (a.gripper.action, a.gripper.width_m),
+        (GripperAction::Move, 0.08)
+    );
+
+    let mut binary = PolicyNode::new(config(constant_policy(
+        dir.path(),
+        0.9,
+        5.0,
+        ActionSpace::BinaryGripper,
+    )))
+    .unwrap();
+    binary.on_object_points(&objects()).unwrap();
+    let a = binary.on_robot_state(&state(2)).unwrap().unwrap();
+    assert_eq!(
+        (a.gripper.action, a.gripper.force_n),
+        (GripperAction::Grasp, 70.0)
+    );
+
+    // continuous: the gripper value is an opening in metres, clamped to the hand's range
+    let mut cont = PolicyNode::new(config(constant_policy(
+        dir.path(),
+        0.5,
+        5.0,
+        ActionSpace::ContinuousGripper,
+    )))
+    .unwrap();
+    cont.on_object_points(&objects()).unwrap();
+    let a = cont.on_robot_state(&state(2)).unwrap().unwrap();
+    assert_eq!(a.gripper.action, GripperAction::Move);
+    assert!((a.gripper.width_m - 0.08).abs() < 1e-9);
+}
+
+#[test]
+fn config_errors_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = PolicyNode::new(config(dir.path().join("nope.onnx")))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        missing.contains("nope.onnx") && missing.contains("feelforce train"),
+        "{missing}"
+    );
+    let corrupt = dir.path().join("corrupt.onnx");
+    std::fs::write(&corrupt, b"\x08\x07garbage").unwrap();
+    let e = PolicyNode::new(config(corrupt)).err().unwrap().to_string();
+    assert!(e.contains("corrupt.onnx"), "{e}");
+    let model = constant_policy(dir.path(), 0.0, 0.0, ActionSpace::Ftf);
+    let mut c = config(model);
+    c.keypoint_offsets = Some("0,0,0;0,0,0.1".into());
+    let e = PolicyNode::new(c).err().unwrap().to_string();
+    assert!(e.contains("keypoint offsets"), "{e}");
+}
