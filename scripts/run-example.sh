@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job on the bundled example data (no hardware): synthesise the example recording and
 # videos if missing, run the record/replay dataflow and the file-sourced human collection
-# dataflow (video files + an emulated AnySkin glove on a pty) with dora, and summarise both.
+# dataflow (video files + an emulated AnySkin glove on a pty) with dora, and summarise both;
+# then write a synthetic training dataset and train a small policy on it.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -17,3 +18,10 @@ dora run dataflows/record-replay.yml --stop-after 120s
 feelforce inspect dataflows/out/replayed.mcap
 dora run dataflows/collect-human-files.yml --stop-after 120s
 feelforce inspect dataflows/out/human-files.mcap
+# Policy: a synthetic LeRobot v3 dataset, a small FTF policy trained on it (ONNX export and
+# training curves in examples/data/policy), then a real `ff-policy` node can load policy.onnx.
+if [ ! -f examples/data/dataset/meta/info.json ]; then
+    feelforce example-dataset --out examples/data/dataset
+fi
+rm -rf examples/data/policy
+feelforce train examples/data/dataset --config examples/policy-small.yml --out examples/data/policy

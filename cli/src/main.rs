@@ -42,6 +42,19 @@ enum Command {
         #[arg(long, default_value_t = 7)]
         seed: u64,
     },
+    /// Write a synthetic training dataset (LeRobot v3: reach-and-grasp demos in the robot frame,
+    /// 9 robot keypoints, one object point, gripper and force) to try `feelforce train` on.
+    ExampleDataset {
+        /// Output folder (must not hold a dataset).
+        #[arg(long, default_value = "examples/data/dataset")]
+        out: PathBuf,
+        #[arg(long, default_value_t = 24)]
+        episodes: usize,
+        #[arg(long, default_value_t = 40)]
+        frames: usize,
+        #[arg(long, default_value_t = 5)]
+        seed: u64,
+    },
     /// Convert the authors' `calib.npy` ({camera: {int, dist_coeff, ext}}) to feelforce's
     /// calibration YAML.
     ImportCalibNpy {
@@ -151,6 +164,26 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { file, show_meta } => inspect(&file, show_meta),
+        Command::ExampleDataset {
+            out,
+            episodes,
+            frames,
+            seed,
+        } => {
+            let spec = feelforce_synth::dataset::ReachGraspSpec {
+                episodes,
+                frames,
+                seed,
+                ..Default::default()
+            };
+            let n = feelforce_synth::dataset::write_reach_grasp(&out, &spec)?;
+            println!(
+                "wrote {} ({episodes} episodes, {n} frames at {} fps, LeRobot v3.0)",
+                out.display(),
+                spec.fps
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Train(args) => {
             train::run(args)?;
             Ok(ExitCode::SUCCESS)

@@ -36,6 +36,8 @@ pub struct Series<'a> {
     pub name: &'a str,
     pub points: &'a [(f64, f64)],
     pub color: RGBColor,
+    /// Draw a dot at every point (sparse series such as validation losses).
+    pub markers: bool,
 }
 
 /// A line chart with a log-scale y axis (for losses).
@@ -73,7 +75,10 @@ pub fn log_lines(
         let mut chart = b.build_cartesian_2d(0f64..x_max, (y_min..y_max).log_scale())?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc(x_label).y_desc(y_label);
+            mesh.x_desc(x_label)
+                .y_desc(y_label)
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| format!("{v:.3}"));
         } else {
             mesh.disable_x_axis().disable_y_axis();
         }
@@ -84,7 +89,12 @@ pub fn log_lines(
                 .iter()
                 .copied()
                 .filter(|(_, y)| y.is_finite() && *y > 0.0);
-            let drawn = chart.draw_series(LineSeries::new(line, s.color.stroke_width(2)))?;
+            let c = s.color;
+            let drawn = if s.markers {
+                chart.draw_series(LineSeries::new(line, c.stroke_width(2)).point_size(3))?
+            } else {
+                chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?
+            };
             if text {
                 let c = s.color;
                 drawn.label(s.name).legend(move |(x, y)| {

@@ -66,6 +66,7 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     };
     let space = ActionSpace::parse(&a.action_space)?;
     let names = file.features.unwrap_or_default();
+    let file_validate_every = file.train.as_ref().map(|t| t.validate_every);
     let data = load(&a.dataset, &names, space)?;
     println!(
         "dataset {}: {} episodes, {} frames at {} fps, {} robot + {} object points, tasks: {}",
@@ -107,6 +108,10 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         }
         if let Some(s) = a.seed {
             tc.seed = s;
+        }
+        if file_validate_every.is_none() {
+            // about 20 validation points over the run unless the config says otherwise
+            tc.validate_every = tc.validate_every.min((tc.steps / 20).max(1));
         }
         let (tr, va) = split_episodes(data.episodes.len(), a.val_fraction);
         println!(
@@ -190,14 +195,16 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
 
 fn plot_curves(path: &Path, s: &train::TrainState) -> anyhow::Result<()> {
     let train: Vec<(f64, f64)> = s.train_loss.iter().map(|&(x, y)| (x as f64, y)).collect();
-    // a running mean keeps the curve readable
-    let mut smooth = Vec::with_capacity(train.len());
-    let mut acc: Option<f64> = None;
-    for &(x, y) in &train {
-        let v = acc.map_or(y, |a| 0.95 * a + 0.05 * y);
-        acc = Some(v);
-        smooth.push((x, v));
-    }
+    // a trailing mean over 20 steps keeps the curve readable without lagging much
+    let smooth: Vec<(f64, f64)> = (0..train.len())
+        .map(|i| {
+            let w = &train[i.saturating_sub(19)..=i];
+            (
+                train[i].0,
+                w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64,
+            )
+        })
+        .collect();
     let val: Vec<(f64, f64)> = s.val_loss.iter().map(|&(x, y)| (x as f64, y)).collect();
     log_lines(
         path,
@@ -209,16 +216,19 @@ fn plot_curves(path: &Path, s: &train::TrainState) -> anyhow::Result<()> {
                 name: "train",
                 points: &train,
                 color: plotters::style::RGBColor(190, 200, 230),
+                markers: false,
             },
             Series {
-                name: "train (smoothed)",
+                name: "train (running mean of 20)",
                 points: &smooth,
                 color: plotters::style::RGBColor(30, 80, 200),
+                markers: false,
             },
             Series {
-                name: "validation",
+                name: "validation (held-out episodes)",
                 points: &val,
                 color: plotters::style::RGBColor(220, 60, 30),
+                markers: true,
             },
         ],
     )

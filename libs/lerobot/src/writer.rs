@@ -435,25 +435,12 @@ impl DatasetWriter {
         let names: Vec<String> = eps[0].stats.iter().map(|(n, _)| n.clone()).collect();
         for (k, name) in names.iter().enumerate() {
             let integer = eps[0].stats[k].1.integer;
-            let mut stat_cols: Vec<(&str, Box<dyn Fn(&FeatureStats) -> Vec<f64>>, bool)> = vec![
-                ("min", Box::new(|s: &FeatureStats| s.min.clone()), integer),
-                ("max", Box::new(|s: &FeatureStats| s.max.clone()), integer),
-                ("mean", Box::new(|s: &FeatureStats| s.mean.clone()), false),
-                ("std", Box::new(|s: &FeatureStats| s.std.clone()), false),
-                (
-                    "count",
-                    Box::new(|s: &FeatureStats| vec![s.count as f64]),
-                    true,
-                ),
-            ];
-            for (qi, (_, qname)) in QUANTILES.iter().enumerate() {
-                stat_cols.push((
-                    qname,
-                    Box::new(move |s: &FeatureStats| s.quantiles[qi].clone()),
-                    false,
-                ));
-            }
-            for (stat, get, as_int) in stat_cols {
+            let stat_names = ["min", "max", "mean", "std", "count"]
+                .into_iter()
+                .chain(QUANTILES.iter().map(|(_, n)| *n));
+            for stat in stat_names {
+                let as_int = stat == "count" || (integer && (stat == "min" || stat == "max"));
+                let get = |s: &FeatureStats| stat_values(s, stat);
                 let col: ArrayRef = if as_int {
                     let mut b = ListBuilder::new(arrow::array::Int64Builder::new());
                     for e in eps {
@@ -487,6 +474,22 @@ impl DatasetWriter {
         }
         let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?;
         write_parquet(&self.root.join(episodes_file(0, 0)), &batch)
+    }
+}
+
+/// One statistic of a feature by its stats.json name.
+fn stat_values(s: &FeatureStats, stat: &str) -> Vec<f64> {
+    match stat {
+        "min" => s.min.clone(),
+        "max" => s.max.clone(),
+        "mean" => s.mean.clone(),
+        "std" => s.std.clone(),
+        "count" => vec![s.count as f64],
+        q => QUANTILES
+            .iter()
+            .position(|(_, n)| *n == q)
+            .map(|i| s.quantiles[i].clone())
+            .unwrap_or_default(),
     }
 }
 

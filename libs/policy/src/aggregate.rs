@@ -2,7 +2,8 @@
 //! Algorithm "FTF Policy Inference").
 //!
 //! The chunk predicted at policy step `s` holds the actions for steps `s, s+1, ..., s+C-1`
-//! (row 0 is the action to execute now). At step `t` every stored chunk that covers `t` votes
+//! (row 0 is the action to send after the observation of step `s`, i.e. the target of the next
+//! frame, as in training). At step `t` every stored chunk that covers `t` votes
 //! with weight `exp(-k i)`, `i = 0` for the oldest, and the weights are normalised.
 
 use std::collections::VecDeque;

@@ -109,7 +109,7 @@ impl PolicyConfig {
                 "robot_points must be at least 1 (they are what the policy predicts)".into(),
             );
         }
-        if self.width == 0 || self.heads == 0 || self.width % self.heads != 0 {
+        if self.width == 0 || self.heads == 0 || !self.width.is_multiple_of(self.heads) {
             return bad(format!(
                 "width ({}) must be a positive multiple of heads ({})",
                 self.width, self.heads

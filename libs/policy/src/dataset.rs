@@ -66,14 +66,14 @@ pub fn load(root: &Path, names: &FeatureNames, action_space: ActionSpace) -> Res
         })
     };
     let rw = need(&names.robot_points)?;
-    if rw % 3 != 0 || rw == 0 {
+    if !rw.is_multiple_of(3) || rw == 0 {
         return Err(PolicyError::Dataset(format!(
             "{} has {rw} values per frame: not xyz points",
             names.robot_points
         )));
     }
     let ow = width_of(&ds, &names.object_points).unwrap_or(0);
-    if ow % 3 != 0 {
+    if !ow.is_multiple_of(3) {
         return Err(PolicyError::Dataset(format!(
             "{} has {ow} values per frame: not xyz points",
             names.object_points

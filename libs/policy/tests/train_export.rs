@@ -1,11 +1,11 @@
-//! Training on a small synthetic LeRobot dataset, held-out reproduction, exact resume, and ONNX
+//! Training on a small synthetic LeRobot dataset (feelforce-synth's reach-and-grasp demos: the
+//! end effector reaches a random object, closes, and the force ramps to a level set by the
+//! object's height), held-out reproduction, exact resume, and ONNX
 //! parity (candle vs ONNX Runtime) on random and real inputs.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use candle_core::Device;
-use feelforce_lerobot::{DatasetWriter, EpisodeFrames, Feature};
 use feelforce_policy::data::{Sample, Windows};
 use feelforce_policy::dataset::{FeatureNames, load};
 use feelforce_policy::model::obs_batch;
@@ -15,91 +15,17 @@ use feelforce_policy::rng::Rng;
 use feelforce_policy::runtime::{FlatObs, OrtPolicy};
 use feelforce_policy::train::{TrainConfig, Trainer, split_episodes};
 use feelforce_policy::{ActionSpace, PolicyConfig};
+use feelforce_synth::dataset::{ReachGraspSpec, write_reach_grasp};
 
-const ROBOT: usize = 3;
-const FRAMES: usize = 40;
+const ROBOT: usize = 9;
 
-/// Reach-and-grasp demos: the gripper's three keypoints move from a start pose to the object with
-/// a smooth profile, close at 70% of the episode, and the force ramps to a level that grows with
-/// the object's height (something the policy can read from the object token).
 fn write_dataset(root: &Path, episodes: usize, seed: u64) {
-    let names = |n: usize| {
-        (0..n)
-            .flat_map(|i| ["x", "y", "z"].map(|a| format!("p{i}.{a}")))
-            .collect::<Vec<_>>()
+    let spec = ReachGraspSpec {
+        episodes,
+        seed,
+        ..ReachGraspSpec::default()
     };
-    let features = vec![
-        (
-            "observation.robot_points".to_string(),
-            Feature::float32(names(ROBOT)),
-        ),
-        (
-            "observation.object_points".to_string(),
-            Feature::float32(names(1)),
-        ),
-        (
-            "observation.gripper".to_string(),
-            Feature::float32(vec!["closed".into()]),
-        ),
-        (
-            "observation.gripper_width".to_string(),
-            Feature::float32(vec!["width_m".into()]),
-        ),
-        (
-            "observation.force".to_string(),
-            Feature::float32(vec!["force_n".into()]),
-        ),
-    ];
-    let mut w = DatasetWriter::create(root, 6, Some("franka"), features).unwrap();
-    let mut rng = Rng::new(seed);
-    let offsets = [[0.0, 0.0, 0.0], [0.0, 0.04, 0.1], [0.0, -0.04, 0.1]];
-    for _ in 0..episodes {
-        let start = [0.45, 0.0, 0.45];
-        let obj = [
-            0.35 + 0.2 * rng.uniform(),
-            -0.2 + 0.4 * rng.uniform(),
-            0.05 + 0.1 * rng.uniform(),
-        ];
-        let target_force = 4.0 + 40.0 * (obj[2] - 0.05);
-        let mut f: BTreeMap<String, Vec<f32>> = BTreeMap::new();
-        for t in 0..FRAMES {
-            let s = (t as f64 / (0.6 * FRAMES as f64)).min(1.0);
-            let s = s * s * (3.0 - 2.0 * s);
-            let ee: Vec<f64> = (0..3).map(|a| start[a] + (obj[a] - start[a]) * s).collect();
-            let closed = t as f64 >= 0.7 * FRAMES as f64;
-            let grip_t = (t as f64 - 0.7 * FRAMES as f64).max(0.0);
-            let width = if closed {
-                0.08 - (0.02 * grip_t).min(0.05)
-            } else {
-                0.08
-            };
-            let rp = f.entry("observation.robot_points".into()).or_default();
-            for o in offsets {
-                for a in 0..3 {
-                    rp.push((ee[a] + o[a] * if a == 1 { width / 0.08 } else { 1.0 }) as f32);
-                }
-            }
-            f.entry("observation.object_points".into())
-                .or_default()
-                .extend(obj.map(|v| v as f32));
-            f.entry("observation.gripper".into())
-                .or_default()
-                .push(if closed { 1.0 } else { -1.0 });
-            f.entry("observation.gripper_width".into())
-                .or_default()
-                .push(width as f32);
-            f.entry("observation.force".into())
-                .or_default()
-                .push((target_force * (grip_t / 4.0).min(1.0)) as f32);
-        }
-        w.add_episode(&EpisodeFrames {
-            len: FRAMES,
-            task: "reach and grasp".into(),
-            features: f,
-        })
-        .unwrap();
-    }
-    w.finish().unwrap();
+    write_reach_grasp(root, &spec).unwrap();
 }
 
 fn small_config(robot: usize, object: usize) -> PolicyConfig {

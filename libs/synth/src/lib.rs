@@ -7,6 +7,8 @@
 //! Used for the bundled example data and as test fixtures, so nothing binary is committed.
 #![warn(missing_docs)]
 
+pub mod dataset;
+
 use std::path::Path;
 
 use feelforce_mcap::{LogWriter, WriteOptions};

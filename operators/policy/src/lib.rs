@@ -119,9 +119,10 @@ impl PolicyNode {
                 cfg.trigger
             )));
         }
-        if !(cfg.open_below <= cfg.close_above) {
+        let ordered = cfg.open_below <= cfg.close_above;
+        if !ordered || !cfg.open_below.is_finite() || !cfg.close_above.is_finite() {
             return Err(NodeError::Config(format!(
-                "open_below ({}) must not exceed close_above ({})",
+                "open_below ({}) must be finite and not exceed close_above ({})",
                 cfg.open_below, cfg.close_above
             )));
         }

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
-use feelforce_dora::dora_node_api::{DoraNode, Event, StopCause};
+use feelforce_dora::dora_node_api::{DoraNode, Event};
 use feelforce_policy_node::{Config, PolicyNode};
 use feelforce_schemas::{ForceSample, Points3d, RobotState};
 
@@ -69,9 +69,9 @@ fn run() -> anyhow::Result<()> {
                     }
                 }
             }
-            // Optional inputs (tick, reset, force) may close first; keep going until dora stops us.
-            Event::Stop(StopCause::AllInputsClosed) => break,
-            Event::Stop(_) => break,
+            // dora may announce the stop before the queued inputs are delivered: drain them,
+            // the loop ends when the event stream does.
+            Event::Stop(_) => None,
             _ => None,
         };
         if let Some(a) = action {
