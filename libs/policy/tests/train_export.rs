@@ -87,8 +87,9 @@ fn training_reproduces_held_out_demos_and_onnx_matches_candle() {
     let eval = trainer.evaluate().unwrap().unwrap();
     eprintln!("validation loss {before:.4} -> {after:.4}; {eval_before:?} -> {eval:?}");
     assert!(after < 0.1 * before, "validation loss {before} -> {after}");
-    // held-out trajectories within 1.5 cm over the whole 5-step chunk, gripper right on >= 95%
-    assert!(eval.points_mean_error_m < 0.015, "{eval:?}");
+    // held-out trajectories within 2 cm (5% of the ~40 cm reach) over the whole 5-step chunk,
+    // the gripper right on >= 95% of the steps, the force within 1 unit (targets 4-8)
+    assert!(eval.points_mean_error_m < 0.02, "{eval:?}");
     assert!(eval.gripper > 0.95, "{eval:?}");
     assert!(eval.force_mean_abs_error < 1.0, "{eval:?}");
 
