@@ -129,7 +129,8 @@ impl PolicyModel {
         let device = Device::Cpu;
         let mut rng = Rng::new(seed);
         let mut params = BTreeMap::new();
-        for (name, shape) in parameter_shapes(&cfg) {
+        let shapes = parameter_shapes(&cfg);
+        for (name, shape) in shapes.iter().cloned() {
             let n: usize = shape.iter().product();
             let values: Vec<f32> = if name == "pos" {
                 (0..n).map(|_| (0.02 * rng.normal()) as f32).collect()
@@ -140,7 +141,7 @@ impl PolicyModel {
                     shape[0]
                 } else {
                     // a bias: the fan-in of its weight
-                    parameter_shapes(&cfg)
+                    shapes
                         .iter()
                         .find(|(w, _)| *w == name.replace(".b", ".w"))
                         .map(|(_, s)| s[0])

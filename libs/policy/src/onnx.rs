@@ -249,7 +249,7 @@ impl Exporter<'_> {
         out.into()
     }
 
-    fn build(mut self) -> Result<onnx::ModelProto> {
+    fn build(mut self, step: u64) -> Result<onnx::ModelProto> {
         let cfg = self.m.config().clone();
         let norm = self.m.normalization().clone();
         let (h, c, nr, no) = (cfg.history, cfg.chunk, cfg.robot_points, cfg.object_points);
@@ -351,7 +351,7 @@ impl Exporter<'_> {
         let card = PolicyCard {
             model: cfg,
             normalization: norm,
-            step: 0,
+            step,
         };
         let card_yaml = serde_yaml::to_string(&card)
             .map_err(|e| PolicyError::Config(format!("cannot serialise the policy card: {e}")))?;
@@ -382,7 +382,7 @@ impl Exporter<'_> {
 
 /// The exported model as an ONNX `ModelProto`.
 pub fn to_onnx(model: &PolicyModel, step: u64) -> Result<onnx::ModelProto> {
-    let mut proto = Exporter {
+    Exporter {
         m: model,
         g: Graph {
             nodes: Vec::new(),
@@ -390,18 +390,7 @@ pub fn to_onnx(model: &PolicyModel, step: u64) -> Result<onnx::ModelProto> {
             counter: 0,
         },
     }
-    .build()?;
-    // record the training step in the card
-    if let Some(p) = proto.metadata_props.iter_mut().find(|p| p.key == CARD_KEY) {
-        let card = PolicyCard {
-            model: model.config().clone(),
-            normalization: model.normalization().clone(),
-            step,
-        };
-        p.value = serde_yaml::to_string(&card)
-            .map_err(|e| PolicyError::Config(format!("cannot serialise the policy card: {e}")))?;
-    }
-    Ok(proto)
+    .build(step)
 }
 
 /// Writes the model to `path` (`.onnx`).
