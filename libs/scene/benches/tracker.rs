@@ -46,12 +46,19 @@ fn main() {
     for (c, cam) in cams.iter().enumerate() {
         seqs.push(
             (0..=frames)
-                .map(|i| render_scene(cam, (&bg, &bg_pose), &[(&obj, pose(i, c))], &[]).expect("render"))
+                .map(|i| {
+                    render_scene(cam, (&bg, &bg_pose), &[(&obj, pose(i, c))], &[]).expect("render")
+                })
                 .collect(),
         );
     }
     let starts: Vec<Vec<Point2<f64>>> = (0..2)
-        .map(|c| plane_pts.iter().map(|p| project(&cams[c], &pose(0, c), *p).expect("visible")).collect())
+        .map(|c| {
+            plane_pts
+                .iter()
+                .map(|p| project(&cams[c], &pose(0, c), *p).expect("visible"))
+                .collect()
+        })
         .collect();
 
     // Baseline: one bare forward pyramidal LK pass per frame and camera on grey frames.
@@ -61,7 +68,8 @@ fn main() {
             s.iter()
                 .map(|m| {
                     let mut g = Mat::default();
-                    opencv::imgproc::cvt_color_def(m, &mut g, opencv::imgproc::COLOR_BGR2GRAY).expect("grey");
+                    opencv::imgproc::cvt_color_def(m, &mut g, opencv::imgproc::COLOR_BGR2GRAY)
+                        .expect("grey");
                     g
                 })
                 .collect()
@@ -70,13 +78,25 @@ fn main() {
     let crit = TermCriteria::new(3, 40, 0.005).expect("criteria");
     let t = Instant::now();
     for c in 0..2 {
-        let mut pts: Vector<Point2f> = starts[c].iter().map(|p| Point2f::new(p.x as f32, p.y as f32)).collect();
+        let mut pts: Vector<Point2f> = starts[c]
+            .iter()
+            .map(|p| Point2f::new(p.x as f32, p.y as f32))
+            .collect();
         for i in 1..=frames {
             let mut next = Vector::<Point2f>::new();
             let (mut st, mut err) = (Vector::<u8>::new(), Vector::<f32>::new());
             opencv::video::calc_optical_flow_pyr_lk(
-                &greys[c][i - 1], &greys[c][i], &pts, &mut next, &mut st, &mut err,
-                Size::new(21, 21), 3, crit, 0, 1e-4,
+                &greys[c][i - 1],
+                &greys[c][i],
+                &pts,
+                &mut next,
+                &mut st,
+                &mut err,
+                Size::new(21, 21),
+                3,
+                crit,
+                0,
+                1e-4,
             )
             .expect("lk");
             pts = black_box(next);
@@ -86,7 +106,8 @@ fn main() {
 
     let t = Instant::now();
     for c in 0..2 {
-        let mut tr = LkTracker::new(TrackerConfig::default(), &seqs[c][0], &starts[c]).expect("tracker");
+        let mut tr =
+            LkTracker::new(TrackerConfig::default(), &seqs[c][0], &starts[c]).expect("tracker");
         for frame in &seqs[c][1..] {
             black_box(tr.track(frame).expect("track"));
         }
@@ -97,14 +118,27 @@ fn main() {
     let reps = if quick { 2 } else { 6 };
     let t = Instant::now();
     for r in 0..reps {
-        black_box(prop.propagate(&seqs[0][0], &starts[0], &seqs[0][frames / 2 + r]).expect("propagate"));
+        black_box(
+            prop.propagate(&seqs[0][0], &starts[0], &seqs[0][frames / 2 + r])
+                .expect("propagate"),
+        );
     }
     let prop_ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
 
     println!("| stage (10 points x 2 cameras, 640x480) | ms per frame | ratio to bare LK |");
     println!("|---|---|---|");
-    println!("| bare pyramidal LK, forward only (baseline, incl. BGR->grey: no) | {base_ms:.2} | 1.00 |");
-    println!("| LkTracker (fb check, appearance check, BGR->grey) | {ours_ms:.2} | {:.2} |", ours_ms / base_ms);
-    println!("| propagation, SIFT + local RANSAC + refinement (1 camera, 10 points) | {prop_ms:.1} | {:.1} |", prop_ms / base_ms);
-    println!("\n{frames} frames per camera; 30 fps needs <= 33 ms per frame for both cameras together.");
+    println!(
+        "| bare pyramidal LK, forward only (baseline, incl. BGR->grey: no) | {base_ms:.2} | 1.00 |"
+    );
+    println!(
+        "| LkTracker (fb check, appearance check, BGR->grey) | {ours_ms:.2} | {:.2} |",
+        ours_ms / base_ms
+    );
+    println!(
+        "| propagation, SIFT + local RANSAC + refinement (1 camera, 10 points) | {prop_ms:.1} | {:.1} |",
+        prop_ms / base_ms
+    );
+    println!(
+        "\n{frames} frames per camera; 30 fps needs <= 33 ms per frame for both cameras together."
+    );
 }

@@ -89,7 +89,9 @@ impl Annotation {
     pub fn from_yaml(text: &str, origin: &Path) -> Result<Self> {
         let a: Self = serde_yaml::from_str(text).map_err(|e| SceneError::Annotation {
             path: origin.to_path_buf(),
-            reason: format!("{e} (see feelforce-scene's annotation format; `feelforce annotate` writes it)"),
+            reason: format!(
+                "{e} (see feelforce-scene's annotation format; `feelforce annotate` writes it)"
+            ),
         })?;
         a.validate().map_err(|reason| SceneError::Annotation {
             path: origin.to_path_buf(),
@@ -102,7 +104,9 @@ impl Annotation {
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| SceneError::Annotation {
             path: path.to_path_buf(),
-            reason: format!("cannot read: {e} (make one with `feelforce annotate RECORDING --out FILE`)"),
+            reason: format!(
+                "cannot read: {e} (make one with `feelforce annotate RECORDING --out FILE`)"
+            ),
         })?;
         Self::from_yaml(&text, path)
     }
@@ -148,7 +152,10 @@ impl Annotation {
                     return Err(format!("camera {cam}: a point without a name"));
                 }
                 if !seen.insert(p.name.as_str()) {
-                    return Err(format!("camera {cam}: point name {:?} is used twice", p.name));
+                    return Err(format!(
+                        "camera {cam}: point name {:?} is used twice",
+                        p.name
+                    ));
                 }
                 let inside = p.u_px.is_finite()
                     && p.v_px.is_finite()
@@ -165,7 +172,10 @@ impl Annotation {
                 if let Some(conf) = p.confidence
                     && !(0.0..=1.0).contains(&conf)
                 {
-                    return Err(format!("camera {cam}: point {:?} has confidence {conf}", p.name));
+                    return Err(format!(
+                        "camera {cam}: point {:?} has confidence {conf}",
+                        p.name
+                    ));
                 }
             }
         }
@@ -215,7 +225,10 @@ impl Annotation {
         if img.empty() {
             return Err(SceneError::Annotation {
                 path: yaml.to_path_buf(),
-                reason: format!("the annotated frame {} of camera {camera} cannot be read", path.display()),
+                reason: format!(
+                    "the annotated frame {} of camera {camera} cannot be read",
+                    path.display()
+                ),
             });
         }
         if img.cols() as u32 != c.width || img.rows() as u32 != c.height {
@@ -245,7 +258,10 @@ mod tests {
     fn round_trips_and_orders_names_by_first_appearance() {
         let a = Annotation::from_yaml(GOOD, Path::new("x.yml")).expect("valid");
         assert_eq!(a.point_names(), ["a", "b", "c"]);
-        assert_eq!(a.needs_review(), [("camera_1".to_string(), "b".to_string())]);
+        assert_eq!(
+            a.needs_review(),
+            [("camera_1".to_string(), "b".to_string())]
+        );
         let back = Annotation::from_yaml(&a.to_yaml(), Path::new("y.yml")).expect("round trip");
         assert_eq!(a, back);
     }
@@ -254,14 +270,25 @@ mod tests {
     fn bad_files_name_the_problem() {
         let cases = [
             (GOOD.replace("version: 1", "version: 7"), "version 7"),
-            (GOOD.replace("u_px: 30.5", "u_px: 900"), "outside the 640x480"),
+            (
+                GOOD.replace("u_px: 30.5", "u_px: 900"),
+                "outside the 640x480",
+            ),
             (GOOD.replace("name: c", "name: a"), "used twice"),
             (GOOD.replace("name: c", "name: ''"), "without a name"),
-            (GOOD.replace("width: 640\n    height: 480\n    points:\n      - {name: c", "widht: 640\n    height: 480\n    points:\n      - {name: c"), "widht"),
+            (
+                GOOD.replace(
+                    "width: 640\n    height: 480\n    points:\n      - {name: c",
+                    "widht: 640\n    height: 480\n    points:\n      - {name: c",
+                ),
+                "widht",
+            ),
             ("cameras: [".to_string(), "x.yml"),
         ];
         for (text, want) in cases {
-            let e = Annotation::from_yaml(&text, Path::new("x.yml")).expect_err(want).to_string();
+            let e = Annotation::from_yaml(&text, Path::new("x.yml"))
+                .expect_err(want)
+                .to_string();
             assert!(e.contains(want) && e.contains("x.yml"), "{e} lacks {want}");
         }
     }

@@ -29,8 +29,16 @@ use crate::{Result, SceneError};
 const HINT: &str = "the learned backends take a model file you export yourself; leave the model unset for the OpenCV default";
 
 fn dims(session: &Session, input: bool, idx: usize) -> Option<Vec<i64>> {
-    let outlets = if input { session.inputs() } else { session.outputs() };
-    outlets.get(idx)?.dtype().tensor_shape().map(|s| s.iter().copied().collect())
+    let outlets = if input {
+        session.inputs()
+    } else {
+        session.outputs()
+    };
+    outlets
+        .get(idx)?
+        .dtype()
+        .tensor_shape()
+        .map(|s| s.iter().copied().collect())
 }
 
 /// Resizes (when `size` is given) and converts a BGR/grey frame to planar RGB float, `scale`
@@ -46,10 +54,21 @@ fn planar_rgb(image: &Mat, size: Option<(i32, i32)>, scale: f32) -> Result<(Vec<
         && (w != bgr.cols() || h != bgr.rows())
     {
         let mut r = Mat::default();
-        opencv::imgproc::resize(&bgr, &mut r, Size::new(w, h), 0.0, 0.0, opencv::imgproc::INTER_AREA)?;
+        opencv::imgproc::resize(
+            &bgr,
+            &mut r,
+            Size::new(w, h),
+            0.0,
+            0.0,
+            opencv::imgproc::INTER_AREA,
+        )?;
         bgr = r;
     }
-    let bgr = if bgr.is_continuous() { bgr } else { bgr.try_clone()? };
+    let bgr = if bgr.is_continuous() {
+        bgr
+    } else {
+        bgr.try_clone()?
+    };
     let (w, h) = (bgr.cols(), bgr.rows());
     let n = (w * h) as usize;
     let bytes = bgr.data_bytes()?;
@@ -144,7 +163,11 @@ impl FeatureMap {
         let (bx, by) = (bi % self.w, bi / self.w);
         let fit = |a: f32, b: f32, c: f32| {
             let d = a - 2.0 * b + c;
-            if d.abs() < 1e-9 { 0.0 } else { f64::from((0.5 * (a - c) / d).clamp(-0.5, 0.5)) }
+            if d.abs() < 1e-9 {
+                0.0
+            } else {
+                f64::from((0.5 * (a - c) / d).clamp(-0.5, 0.5))
+            }
         };
         let dx = if bx > 0 && bx + 1 < self.w {
             fit(sim[by * self.w + bx - 1], bv, sim[by * self.w + bx + 1])
@@ -174,7 +197,10 @@ impl OnnxFeatures {
             reason,
         };
         let input_dims = dims(&session, true, 0).ok_or_else(|| bad("no tensor input".into()))?;
-        if session.inputs().len() != 1 || input_dims.len() != 4 || (input_dims[1] != 3 && input_dims[1] > 0) {
+        if session.inputs().len() != 1
+            || input_dims.len() != 4
+            || (input_dims[1] != 3 && input_dims[1] > 0)
+        {
             return Err(bad(format!(
                 "a feature extractor takes one input [1, 3, H, W]; this model takes {} input(s), the first {:?}",
                 session.inputs().len(),
@@ -183,7 +209,9 @@ impl OnnxFeatures {
         }
         let out_dims = dims(&session, false, 0).ok_or_else(|| bad("no tensor output".into()))?;
         if out_dims.len() != 4 {
-            return Err(bad(format!("the feature output must be [1, C, h, w], not {out_dims:?}")));
+            return Err(bad(format!(
+                "the feature output must be [1, C, h, w], not {out_dims:?}"
+            )));
         }
         let size = match (fixed(input_dims[3]), fixed(input_dims[2])) {
             (Some(w), Some(h)) => Some((w, h)),
@@ -204,7 +232,8 @@ impl OnnxFeatures {
             path: path.clone(),
             reason: e.to_string(),
         };
-        let t = TensorRef::from_array_view(([1usize, 3, h as usize, w as usize], data.as_slice())).map_err(rt.clone())?;
+        let t = TensorRef::from_array_view(([1usize, 3, h as usize, w as usize], data.as_slice()))
+            .map_err(rt.clone())?;
         let outputs = self
             .session
             .run(feelforce_ort::ort::inputs![self.input.as_str() => t])
@@ -277,7 +306,9 @@ impl OnnxOnlineTracker {
         let vi = names.iter().position(|n| *n == "video").unwrap_or(0);
         let vd = dims(&session, true, vi).unwrap_or_default();
         if vd.len() != 5 {
-            return Err(bad(format!("video must be [1, T, 3, H, W], the model declares {vd:?}")));
+            return Err(bad(format!(
+                "video must be [1, T, 3, H, W], the model declares {vd:?}"
+            )));
         }
         let window = fixed(vd[1]).unwrap_or(16).max(1) as usize;
         let size = match (fixed(vd[4]), fixed(vd[3])) {
@@ -334,7 +365,11 @@ impl PointTracker for OnnxOnlineTracker {
                 self.image.1
             )));
         }
-        let last: Vec<Point2<f64>> = self.points.iter().map(|p| Point2::new(p.u_px, p.v_px)).collect();
+        let last: Vec<Point2<f64>> = self
+            .points
+            .iter()
+            .map(|p| Point2::new(p.u_px, p.v_px))
+            .collect();
         self.push(image, last)?;
         let (t, n) = (self.window, self.points.len());
         let (w, h) = self.fed;
@@ -358,27 +393,45 @@ impl PointTracker for OnnxOnlineTracker {
             path: path.clone(),
             reason: e.to_string(),
         };
-        let v = TensorRef::from_array_view(([1usize, t, 3, h as usize, w as usize], video.as_slice())).map_err(rt.clone())?;
-        let q = TensorRef::from_array_view(([1usize, n, 3], queries.as_slice())).map_err(rt.clone())?;
+        let v =
+            TensorRef::from_array_view(([1usize, t, 3, h as usize, w as usize], video.as_slice()))
+                .map_err(rt.clone())?;
+        let q =
+            TensorRef::from_array_view(([1usize, n, 3], queries.as_slice())).map_err(rt.clone())?;
         let outputs = self
             .session
             .run(feelforce_ort::ort::inputs!["video" => v, "queries" => q])
             .map_err(rt.clone())?;
-        let (ts, tracks) = outputs["tracks"].try_extract_tensor::<f32>().map_err(rt.clone())?;
-        let (vs, vis) = outputs["visibility"].try_extract_tensor::<f32>().map_err(rt)?;
+        let (ts, tracks) = outputs["tracks"]
+            .try_extract_tensor::<f32>()
+            .map_err(rt.clone())?;
+        let (vs, vis) = outputs["visibility"]
+            .try_extract_tensor::<f32>()
+            .map_err(rt)?;
         let want_t: Vec<i64> = vec![1, t as i64, n as i64, 2];
         let want_v: Vec<i64> = vec![1, t as i64, n as i64];
-        if ts.iter().copied().collect::<Vec<_>>() != want_t || vs.iter().copied().collect::<Vec<_>>() != want_v {
+        if ts.iter().copied().collect::<Vec<_>>() != want_t
+            || vs.iter().copied().collect::<Vec<_>>() != want_v
+        {
             return Err(SceneError::Model {
                 path: self.path.clone(),
-                reason: format!("outputs tracks {ts:?} / visibility {vs:?}, expected {want_t:?} / {want_v:?}"),
+                reason: format!(
+                    "outputs tracks {ts:?} / visibility {vs:?}, expected {want_t:?} / {want_v:?}"
+                ),
             });
         }
         let base = (t - 1) * n;
         for (i, p) in self.points.iter_mut().enumerate() {
-            let (x, y) = (f64::from(tracks[2 * (base + i)]) / sx, f64::from(tracks[2 * (base + i) + 1]) / sy);
+            let (x, y) = (
+                f64::from(tracks[2 * (base + i)]) / sx,
+                f64::from(tracks[2 * (base + i) + 1]) / sy,
+            );
             let raw = vis[base + i];
-            let prob = if (0.0..=1.0).contains(&raw) { raw } else { 1.0 / (1.0 + (-raw).exp()) };
+            let prob = if (0.0..=1.0).contains(&raw) {
+                raw
+            } else {
+                1.0 / (1.0 + (-raw).exp())
+            };
             let was_visible = p.visible;
             p.reacquired = false;
             if prob >= 0.5 && x.is_finite() && y.is_finite() {
@@ -393,7 +446,11 @@ impl PointTracker for OnnxOnlineTracker {
             }
         }
         if let Some(back) = self.frames.back_mut() {
-            back.1 = self.points.iter().map(|p| Point2::new(p.u_px, p.v_px)).collect();
+            back.1 = self
+                .points
+                .iter()
+                .map(|p| Point2::new(p.u_px, p.v_px))
+                .collect();
         }
         Ok(self.points.clone())
     }

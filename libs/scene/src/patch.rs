@@ -162,7 +162,10 @@ mod tests {
             .expect("search")
             .expect("window inside");
         assert!(score > 0.95, "score {score}");
-        assert!((found - truth).norm() < 0.33, "found {found}, truth {truth}");
+        assert!(
+            (found - truth).norm() < 0.33,
+            "found {found}, truth {truth}"
+        );
     }
 
     #[test]

@@ -2,9 +2,9 @@
 //!
 //! Default (OpenCV only): SIFT (or ORB) features of both frames and ratio-test matches, split
 //! into motion groups by sequential RANSAC (objects move independently between demos, so one
-//! global transform is not enough). Each point takes the group most of its nearest matches
-//! belong to, and an affine transform fitted to that group's matches near it is the prior (a
-//! global homography is the fallback).
+//! global transform is not enough). For each point, the groups among its nearest matches (and a
+//! global homography) each give a prior, an affine transform fitted to that group's matches near
+//! the point; the prior whose refined patch matches best wins.
 //! The prior is then refined by searching the reference patch, warped by that local transform,
 //! around the prior (normalised cross-correlation, sub-pixel peak). The confidence combines the
 //! patch score and the support of the local fit; below `min_confidence` a point is flagged
@@ -41,7 +41,9 @@ impl std::str::FromStr for FeatureKind {
         match s.to_ascii_lowercase().as_str() {
             "sift" => Ok(Self::Sift),
             "orb" => Ok(Self::Orb),
-            _ => Err(SceneError::Config(format!("features {s:?}: use sift or orb"))),
+            _ => Err(SceneError::Config(format!(
+                "features {s:?}: use sift or orb"
+            ))),
         }
     }
 }
@@ -179,7 +181,10 @@ impl Propagator {
                 d.detect_and_compute(gray, &opencv::core::no_array(), &mut kps, &mut desc, false)?;
             }
         }
-        let points = kps.iter().map(|k| Point2::new(f64::from(k.pt().x), f64::from(k.pt().y))).collect();
+        let points = kps
+            .iter()
+            .map(|k| Point2::new(f64::from(k.pt().x), f64::from(k.pt().y)))
+            .collect();
         Ok(Features {
             points,
             descriptors: desc,
@@ -204,7 +209,10 @@ impl Propagator {
             }
             let (m0, m1) = (m.get(0)?, m.get(1)?);
             if f64::from(m0.distance) < self.cfg.ratio * f64::from(m1.distance) {
-                out.push((a.points[m0.query_idx as usize], b.points[m0.train_idx as usize]));
+                out.push((
+                    a.points[m0.query_idx as usize],
+                    b.points[m0.train_idx as usize],
+                ));
             }
         }
         Ok(out)
@@ -257,14 +265,13 @@ impl Propagator {
         Ok(group)
     }
 
-    /// The transform of the object the point lies on: the motion group that holds most of the
-    /// point's nearest grouped matches, refitted (full affine) to that group's matches near it.
-    fn local_prior(
+    /// The motion groups among the point's nearest grouped matches, most votes first.
+    fn candidate_groups(
         &self,
         p: Point2<f64>,
         matches: &[(Point2<f64>, Point2<f64>)],
         groups: &[Option<usize>],
-    ) -> Result<Option<Prior>> {
+    ) -> Vec<usize> {
         let mut near: Vec<(f64, usize)> = matches
             .iter()
             .enumerate()
@@ -272,29 +279,43 @@ impl Propagator {
             .map(|(i, (a, _))| ((a - p).norm(), i))
             .collect();
         near.sort_by(|x, y| x.0.total_cmp(&y.0));
-        let vote = self.cfg.min_inliers.max(8).min(near.len());
-        if vote < self.cfg.min_inliers {
-            return Ok(None);
-        }
-        let mut counts = std::collections::BTreeMap::<usize, f64>::new();
-        for &(d, i) in &near[..vote] {
+        let mut votes = std::collections::BTreeMap::<usize, f64>::new();
+        for &(d, i) in near.iter().take(16) {
             if let Some(g) = groups[i] {
-                *counts.entry(g).or_default() += 1.0 / (1.0 + d / 20.0);
+                *votes.entry(g).or_default() += 1.0 / (1.0 + d / 20.0);
             }
         }
-        let Some((&g, _)) = counts.iter().max_by(|a, b| a.1.total_cmp(b.1)) else {
-            return Ok(None);
-        };
+        let mut v: Vec<(usize, f64)> = votes.into_iter().collect();
+        v.sort_by(|a, b| b.1.total_cmp(&a.1));
+        v.into_iter().map(|(g, _)| g).take(4).collect()
+    }
+
+    /// The transform of group `g` near the point: a full affine fitted to the group's matches
+    /// within `neighbourhood_px` (or its nearest 40).
+    fn local_prior(
+        &self,
+        p: Point2<f64>,
+        matches: &[(Point2<f64>, Point2<f64>)],
+        groups: &[Option<usize>],
+        g: usize,
+    ) -> Result<Option<Prior>> {
+        let mut near: Vec<(f64, usize)> = matches
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| groups[*i] == Some(g))
+            .map(|(i, (a, _))| ((a - p).norm(), i))
+            .collect();
+        near.sort_by(|x, y| x.0.total_cmp(&y.0));
         let members: Vec<usize> = near
             .iter()
-            .filter(|&&(d, i)| groups[i] == Some(g) && d <= self.cfg.neighbourhood_px)
+            .filter(|&&(d, _)| d <= self.cfg.neighbourhood_px)
             .map(|&(_, i)| i)
             .take(40)
             .collect();
         let members = if members.len() >= self.cfg.min_inliers {
             members
         } else {
-            near.iter().filter(|&&(_, i)| groups[i] == Some(g)).map(|&(_, i)| i).take(40).collect()
+            near.iter().map(|&(_, i)| i).take(40).collect()
         };
         if members.len() < self.cfg.min_inliers {
             return Ok(None);
@@ -329,10 +350,22 @@ impl Propagator {
         if matches.len() < 8 {
             return Ok(None);
         }
-        let from: Vector<Point2f> = matches.iter().map(|(a, _)| Point2f::new(a.x as f32, a.y as f32)).collect();
-        let to: Vector<Point2f> = matches.iter().map(|(_, b)| Point2f::new(b.x as f32, b.y as f32)).collect();
+        let from: Vector<Point2f> = matches
+            .iter()
+            .map(|(a, _)| Point2f::new(a.x as f32, a.y as f32))
+            .collect();
+        let to: Vector<Point2f> = matches
+            .iter()
+            .map(|(_, b)| Point2f::new(b.x as f32, b.y as f32))
+            .collect();
         let mut inl = Mat::default();
-        let h = opencv::calib3d::find_homography(&from, &to, &mut inl, opencv::calib3d::RANSAC, self.cfg.ransac_px)?;
+        let h = opencv::calib3d::find_homography(
+            &from,
+            &to,
+            &mut inl,
+            opencv::calib3d::RANSAC,
+            self.cfg.ransac_px,
+        )?;
         let Some(h) = mat3_from_cv(&h)? else {
             return Ok(None);
         };
@@ -365,7 +398,13 @@ impl Propagator {
         Ok(f)
     }
 
-    fn refine(&self, ref_gray: &Mat, tgt_gray: &Mat, p: Point2<f64>, prior: &Prior) -> Result<Propagated> {
+    fn refine(
+        &self,
+        ref_gray: &Mat,
+        tgt_gray: &Mat,
+        p: Point2<f64>,
+        prior: &Prior,
+    ) -> Result<Propagated> {
         let guess = prior.apply(p);
         let review = |u: f64, v: f64, conf: f32, why: String| Propagated {
             u_px: u,
@@ -377,7 +416,12 @@ impl Propagator {
         let (w, h) = (f64::from(tgt_gray.cols()), f64::from(tgt_gray.rows()));
         if !(guess.x >= 0.0 && guess.y >= 0.0 && guess.x <= w - 1.0 && guess.y <= h - 1.0) {
             let (u, v) = (guess.x.clamp(0.0, w - 1.0), guess.y.clamp(0.0, h - 1.0));
-            return Ok(review(u, v, 0.0, "the point maps outside the target frame".into()));
+            return Ok(review(
+                u,
+                v,
+                0.0,
+                "the point maps outside the target frame".into(),
+            ));
         }
         let template = self.warped_template(ref_gray, prior, guess)?;
         if contrast(&template)? < 3.0 {
@@ -389,16 +433,27 @@ impl Propagator {
             ));
         }
         let Some((found, score)) = search(tgt_gray, &template, guess, self.cfg.refine_px)? else {
-            return Ok(review(guess.x, guess.y, 0.0, "the refinement window leaves the frame".into()));
+            return Ok(review(
+                guess.x,
+                guess.y,
+                0.0,
+                "the refinement window leaves the frame".into(),
+            ));
         };
-        let support = (prior.inliers as f32 / (2 * self.cfg.min_inliers) as f32).min(1.0);
+        let support = (prior.inliers as f32 / self.cfg.min_inliers as f32).min(1.0);
         let conf = (score.clamp(0.0, 1.0) as f32) * support;
         let edge = (found - guess).norm() >= f64::from(self.cfg.refine_px) - 0.5;
         if conf < self.cfg.min_confidence || edge {
             let why = if edge {
-                format!("the best patch match lies at the edge of the search ({:.1} px from the prior)", (found - guess).norm())
+                format!(
+                    "the best patch match lies at the edge of the search ({:.1} px from the prior)",
+                    (found - guess).norm()
+                )
             } else {
-                format!("patch score {score:.2} with {} supporting matches (occluded or changed?)", prior.inliers)
+                format!(
+                    "patch score {score:.2} with {} supporting matches (occluded or changed?)",
+                    prior.inliers
+                )
             };
             return Ok(review(found.x, found.y, conf, why));
         }
@@ -412,7 +467,12 @@ impl Propagator {
     }
 
     /// Finds `points` (placed on `reference`) in `target`.
-    pub fn propagate(&mut self, reference: &Mat, points: &[Point2<f64>], target: &Mat) -> Result<Vec<Propagated>> {
+    pub fn propagate(
+        &mut self,
+        reference: &Mat,
+        points: &[Point2<f64>],
+        target: &Mat,
+    ) -> Result<Vec<Propagated>> {
         let (rg, tg) = (to_gray(reference)?, to_gray(target)?);
         if points.is_empty() {
             return Ok(Vec::new());
@@ -425,7 +485,7 @@ impl Propagator {
                 let h = Matrix3::new(1.0, 0.0, q.x - p.x, 0.0, 1.0, q.y - p.y, 0.0, 0.0, 1.0);
                 let prior = Prior {
                     h,
-                    inliers: 2 * self.cfg.min_inliers,
+                    inliers: self.cfg.min_inliers,
                 };
                 let mut r = self.refine(&rg, &tg, *p, &prior)?;
                 r.confidence = r.confidence.min(sim.clamp(0.0, 1.0));
@@ -443,12 +503,28 @@ impl Propagator {
         let groups = self.motion_groups(&matches)?;
         let mut out = Vec::with_capacity(points.len());
         for p in points {
-            let prior = match self.local_prior(*p, &matches, &groups)? {
-                Some(l) => Some(l),
-                None => global,
-            };
-            match prior {
-                Some(prior) => out.push(self.refine(&rg, &tg, *p, &prior)?),
+            // Each candidate motion (the objects near the point, then the global fit) is tried;
+            // the one whose warped patch matches best wins.
+            let mut priors = Vec::new();
+            for g in self.candidate_groups(*p, &matches, &groups) {
+                if let Some(l) = self.local_prior(*p, &matches, &groups, g)? {
+                    priors.push(l);
+                }
+            }
+            priors.extend(global);
+            let mut best: Option<Propagated> = None;
+            for prior in &priors {
+                let r = self.refine(&rg, &tg, *p, prior)?;
+                let better = match &best {
+                    None => true,
+                    Some(b) => (r.needs_review, -r.confidence) < (b.needs_review, -b.confidence),
+                };
+                if better {
+                    best = Some(r);
+                }
+            }
+            match best {
+                Some(r) => out.push(r),
                 None => out.push(Propagated {
                     u_px: p.x,
                     v_px: p.y,
@@ -492,10 +568,16 @@ impl Propagator {
             let Some(reference) = annotation.load_image(annotation_path, cam)? else {
                 return Err(SceneError::Annotation {
                     path: annotation_path.to_path_buf(),
-                    reason: format!("camera {cam} has no `image:`; propagation needs the annotated frame"),
+                    reason: format!(
+                        "camera {cam} has no `image:`; propagation needs the annotated frame"
+                    ),
                 });
             };
-            let pts: Vec<Point2<f64>> = ca.points.iter().map(|p| Point2::new(p.u_px, p.v_px)).collect();
+            let pts: Vec<Point2<f64>> = ca
+                .points
+                .iter()
+                .map(|p| Point2::new(p.u_px, p.v_px))
+                .collect();
             let found = self.propagate(&reference, &pts, target)?;
             ca.points = ca
                 .points

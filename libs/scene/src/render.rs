@@ -51,7 +51,12 @@ fn random_layer(rng: &mut SplitMix, w: i32, h: i32, cell: i32) -> Result<Mat> {
 
 /// A `width_px` x `height_px` BGR texture of seeded multi-scale noise with blobs (rich in
 /// corners at every scale, like printed packaging), `px_per_m` texture pixels per metre.
-pub fn noise_texture(seed: u64, width_px: i32, height_px: i32, px_per_m: f64) -> Result<PlaneTexture> {
+pub fn noise_texture(
+    seed: u64,
+    width_px: i32,
+    height_px: i32,
+    px_per_m: f64,
+) -> Result<PlaneTexture> {
     if width_px < 8 || height_px < 8 || !(px_per_m > 0.0) {
         return Err(SceneError::Config(format!(
             "texture of {width_px}x{height_px} px at {px_per_m} px/m"
@@ -69,7 +74,12 @@ pub fn noise_texture(seed: u64, width_px: i32, height_px: i32, px_per_m: f64) ->
             (rng.unit() * f64::from(height_px)) as i32,
         );
         let r = 2 + (rng.unit() * 9.0) as i32;
-        let colour = Scalar::new(rng.unit() * 255.0, rng.unit() * 255.0, rng.unit() * 255.0, 0.0);
+        let colour = Scalar::new(
+            rng.unit() * 255.0,
+            rng.unit() * 255.0,
+            rng.unit() * 255.0,
+            0.0,
+        );
         opencv::imgproc::circle(&mut img, c, r, colour, -1, opencv::imgproc::LINE_AA, 0)?;
     }
     Ok(PlaneTexture {
@@ -101,7 +111,11 @@ pub fn project(
     Some(Point2::new(q.x / q.z, q.y / q.z))
 }
 
-fn homography_2x(camera: &PinholeCamera, tex: &PlaneTexture, camera_from_plane: &Isometry3<f64>) -> Result<Mat> {
+fn homography_2x(
+    camera: &PinholeCamera,
+    tex: &PlaneTexture,
+    camera_from_plane: &Isometry3<f64>,
+) -> Result<Mat> {
     let s2 = Matrix3::new(2.0, 0.0, 0.5, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0);
     let r = camera_from_plane.rotation.to_rotation_matrix();
     let t = camera_from_plane.translation.vector;
@@ -131,7 +145,8 @@ pub fn render_scene(
     }
     let size2 = Size::new(2 * w, 2 * h);
     let mut canvas = Mat::new_rows_cols_with_default(2 * h, 2 * w, CV_8UC3, Scalar::all(128.0))?;
-    let layers = std::iter::once((background.0, *background.1)).chain(objects.iter().map(|(t, p)| (*t, *p)));
+    let layers =
+        std::iter::once((background.0, *background.1)).chain(objects.iter().map(|(t, p)| (*t, *p)));
     for (tex, pose) in layers {
         if tex.image.typ() != CV_8UC3 {
             return Err(SceneError::Input("textures must be 8-bit BGR".into()));
@@ -148,9 +163,23 @@ pub fn render_scene(
         )?;
     }
     let mut out = Mat::default();
-    opencv::imgproc::resize(&canvas, &mut out, Size::new(w, h), 0.0, 0.0, opencv::imgproc::INTER_AREA)?;
+    opencv::imgproc::resize(
+        &canvas,
+        &mut out,
+        Size::new(w, h),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )?;
     for o in occluders {
-        opencv::imgproc::rectangle(&mut out, o.rect, Scalar::all(o.grey), -1, opencv::imgproc::LINE_8, 0)?;
+        opencv::imgproc::rectangle(
+            &mut out,
+            o.rect,
+            Scalar::all(o.grey),
+            -1,
+            opencv::imgproc::LINE_8,
+            0,
+        )?;
     }
     Ok(out)
 }
@@ -176,7 +205,9 @@ mod tests {
     fn a_texture_pixel_lands_where_project_says() {
         // A single bright texel on a dark plane: its rendered centroid is its projection.
         let mut tex = noise_texture(1, 64, 64, 400.0).expect("texture");
-        tex.image.set_to(&Scalar::all(0.0), &opencv::core::no_array()).expect("clear");
+        tex.image
+            .set_to(&Scalar::all(0.0), &opencv::core::no_array())
+            .expect("clear");
         opencv::imgproc::rectangle(
             &mut tex.image,
             Rect::new(30, 20, 4, 4),
@@ -194,7 +225,8 @@ mod tests {
         );
         let img = render_scene(&cam(), (&bg, &bg_pose), &[(&tex, pose)], &[]).expect("render");
         let gray = crate::patch::to_gray(&img).expect("grey");
-        let truth = project(&cam(), &pose, Point2::new(32.0 / 400.0, 22.0 / 400.0)).expect("in front");
+        let truth =
+            project(&cam(), &pose, Point2::new(32.0 / 400.0, 22.0 / 400.0)).expect("in front");
         let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
         for v in (truth.y as i32 - 8)..(truth.y as i32 + 8) {
             for u in (truth.x as i32 - 8)..(truth.x as i32 + 8) {

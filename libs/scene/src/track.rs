@@ -93,13 +93,19 @@ impl TrackerConfig {
         let odd = |v: i32| v >= 5 && v % 2 == 1;
         let bad = |what: &str| Err(SceneError::Config(format!("tracker: {what}")));
         if !odd(self.window_px) {
-            return bad(&format!("window_px {} must be odd and >= 5", self.window_px));
+            return bad(&format!(
+                "window_px {} must be odd and >= 5",
+                self.window_px
+            ));
         }
         if !odd(self.patch_px) {
             return bad(&format!("patch_px {} must be odd and >= 5", self.patch_px));
         }
         if !(0..=8).contains(&self.pyramid_levels) {
-            return bad(&format!("pyramid_levels {} must be 0..=8", self.pyramid_levels));
+            return bad(&format!(
+                "pyramid_levels {} must be 0..=8",
+                self.pyramid_levels
+            ));
         }
         if !(self.fb_max_px > 0.0) {
             return bad(&format!("fb_max_px {} must be > 0", self.fb_max_px));
@@ -147,7 +153,9 @@ impl LkTracker {
         let mut tracks = Vec::with_capacity(points.len());
         for (i, p) in points.iter().enumerate() {
             if !(p.x.is_finite() && p.y.is_finite()) {
-                return Err(SceneError::Input(format!("point {i} has non-finite coordinates")));
+                return Err(SceneError::Input(format!(
+                    "point {i} has non-finite coordinates"
+                )));
             }
             let inside = p.x >= 0.0
                 && p.y >= 0.0
@@ -191,25 +199,26 @@ impl LkTracker {
             40,
             0.005,
         )?;
-        let flow = |a: &Mat, b: &Mat, from: &Vector<Point2f>| -> Result<(Vector<Point2f>, Vector<u8>)> {
-            let mut to = Vector::<Point2f>::new();
-            let mut status = Vector::<u8>::new();
-            let mut err = Vector::<f32>::new();
-            opencv::video::calc_optical_flow_pyr_lk(
-                a,
-                b,
-                from,
-                &mut to,
-                &mut status,
-                &mut err,
-                win,
-                self.cfg.pyramid_levels,
-                crit,
-                0,
-                1e-4,
-            )?;
-            Ok((to, status))
-        };
+        let flow =
+            |a: &Mat, b: &Mat, from: &Vector<Point2f>| -> Result<(Vector<Point2f>, Vector<u8>)> {
+                let mut to = Vector::<Point2f>::new();
+                let mut status = Vector::<u8>::new();
+                let mut err = Vector::<f32>::new();
+                opencv::video::calc_optical_flow_pyr_lk(
+                    a,
+                    b,
+                    from,
+                    &mut to,
+                    &mut status,
+                    &mut err,
+                    win,
+                    self.cfg.pyramid_levels,
+                    crit,
+                    0,
+                    1e-4,
+                )?;
+                Ok((to, status))
+            };
         let (fwd, st_f) = flow(&self.prev, gray, &prev_pts)?;
         let (back, st_b) = flow(gray, &self.prev, &fwd)?;
         let (w, h) = (f64::from(gray.cols()), f64::from(gray.rows()));
@@ -246,8 +255,14 @@ impl PointTracker for LkTracker {
         for t in &mut self.tracks {
             t.reacquired = false;
         }
-        let idx: Vec<usize> = (0..self.tracks.len()).filter(|&i| self.tracks[i].visible).collect();
-        let moved = if idx.is_empty() { Vec::new() } else { self.lk(&gray, &idx)? };
+        let idx: Vec<usize> = (0..self.tracks.len())
+            .filter(|&i| self.tracks[i].visible)
+            .collect();
+        let moved = if idx.is_empty() {
+            Vec::new()
+        } else {
+            self.lk(&gray, &idx)?
+        };
         for (k, &i) in idx.iter().enumerate() {
             let cfg = &self.cfg;
             let t = &mut self.tracks[i];
@@ -279,7 +294,8 @@ impl PointTracker for LkTracker {
         for t in self.tracks.iter_mut().filter(|t| !t.visible) {
             let Some(anchor) = &t.anchor else { continue };
             let cfg = &self.cfg;
-            let radius = (cfg.search_px + cfg.search_growth_px * (t.lost_for - 1)).min(cfg.search_max_px);
+            let radius =
+                (cfg.search_px + cfg.search_growth_px * (t.lost_for - 1)).min(cfg.search_max_px);
             if let Some((p, score)) = search(&gray, anchor, t.pos, radius)?
                 && score >= cfg.reacquire_ncc
             {

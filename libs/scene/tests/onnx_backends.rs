@@ -23,28 +23,35 @@ fn value(name: &str, dims: &[Result<i64, &str>]) -> onnx::ValueInfoProto {
     onnx::ValueInfoProto {
         name: name.into(),
         r#type: Some(onnx::TypeProto {
-            value: Some(onnx::type_proto::Value::TensorType(onnx::type_proto::Tensor {
-                elem_type: FLOAT,
-                shape: Some(onnx::TensorShapeProto {
-                    dim: dims
-                        .iter()
-                        .map(|d| Dimension {
-                            value: Some(match d {
-                                Ok(n) => Value::DimValue(*n),
-                                Err(s) => Value::DimParam((*s).into()),
-                            }),
-                            ..Default::default()
-                        })
-                        .collect(),
-                }),
-            })),
+            value: Some(onnx::type_proto::Value::TensorType(
+                onnx::type_proto::Tensor {
+                    elem_type: FLOAT,
+                    shape: Some(onnx::TensorShapeProto {
+                        dim: dims
+                            .iter()
+                            .map(|d| Dimension {
+                                value: Some(match d {
+                                    Ok(n) => Value::DimValue(*n),
+                                    Err(s) => Value::DimParam((*s).into()),
+                                }),
+                                ..Default::default()
+                            })
+                            .collect(),
+                    }),
+                },
+            )),
             ..Default::default()
         }),
         ..Default::default()
     }
 }
 
-fn node(op: &str, inputs: &[&str], output: &str, attribute: Vec<onnx::AttributeProto>) -> onnx::NodeProto {
+fn node(
+    op: &str,
+    inputs: &[&str],
+    output: &str,
+    attribute: Vec<onnx::AttributeProto>,
+) -> onnx::NodeProto {
     onnx::NodeProto {
         op_type: op.into(),
         name: output.into(),
@@ -94,7 +101,9 @@ fn feature_model(path: &Path) {
     let mut state = 0x1234_5678u64;
     let mut w: Vec<f32> = (0..c * 3 * k * k)
         .map(|_| {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((state >> 33) as f32 / (1u64 << 31) as f32) - 0.5
         })
         .collect();
@@ -119,18 +128,29 @@ fn feature_model(path: &Path) {
                     "AveragePool",
                     &["image"],
                     "smooth",
-                    vec![ints("kernel_shape", &[5, 5]), ints("pads", &[2, 2, 2, 2]), ints("strides", &[1, 1])],
+                    vec![
+                        ints("kernel_shape", &[5, 5]),
+                        ints("pads", &[2, 2, 2, 2]),
+                        ints("strides", &[1, 1]),
+                    ],
                 ),
                 node(
                     "Conv",
                     &["smooth", "w"],
                     "features",
-                    vec![ints("pads", &[8, 8, 8, 8]), ints("strides", &[4, 4]), ints("kernel_shape", &[17, 17])],
+                    vec![
+                        ints("pads", &[8, 8, 8, 8]),
+                        ints("strides", &[4, 4]),
+                        ints("kernel_shape", &[17, 17]),
+                    ],
                 ),
             ],
             initializer: vec![weight],
             input: vec![value("image", &[Ok(1), Ok(3), Err("h"), Err("w")])],
-            output: vec![value("features", &[Ok(1), Ok(c as i64), Err("fh"), Err("fw")])],
+            output: vec![value(
+                "features",
+                &[Ok(1), Ok(c as i64), Err("fh"), Err("fw")],
+            )],
             ..Default::default()
         },
     );
@@ -165,7 +185,12 @@ fn static_tracker_model(path: &Path) {
                 node("Mul", &["vmean", "zero"], "vzero", vec![]),
                 node("Add", &["xy1", "steps"], "xyt", vec![]),
                 node("Add", &["xyt", "vzero"], "tracks", vec![]),
-                node("ReduceSum", &["tracks", "ax3"], "sum", vec![int("keepdims", 0)]),
+                node(
+                    "ReduceSum",
+                    &["tracks", "ax3"],
+                    "sum",
+                    vec![int("keepdims", 0)],
+                ),
                 node("Mul", &["sum", "zero"], "sum0", vec![]),
                 node("Add", &["sum0", "one"], "visibility", vec![]),
             ],
@@ -205,15 +230,23 @@ fn onnx_features_propagate_points() {
     let plane: Vec<(usize, Point2<f64>)> = (0..2)
         .flat_map(|o| scene.object_points(o).into_iter().map(move |p| (o, p)))
         .collect();
-    let pa: Vec<Point2<f64>> = plane.iter().map(|(o, p)| scene.project(&a[*o], *p)).collect();
-    let pb: Vec<Point2<f64>> = plane.iter().map(|(o, p)| scene.project(&b[*o], *p)).collect();
+    let pa: Vec<Point2<f64>> = plane
+        .iter()
+        .map(|(o, p)| scene.project(&a[*o], *p))
+        .collect();
+    let pb: Vec<Point2<f64>> = plane
+        .iter()
+        .map(|(o, p)| scene.project(&b[*o], *p))
+        .collect();
     let mut prop = Propagator::new(PropagateConfig {
         model: Some(model),
         min_confidence: 0.5,
         ..Default::default()
     })
     .expect("ONNX propagator");
-    let out = prop.propagate(&scene.render(&a, &[]), &pa, &scene.render(&b, &[])).expect("propagate");
+    let out = prop
+        .propagate(&scene.render(&a, &[]), &pa, &scene.render(&b, &[]))
+        .expect("propagate");
     for (k, (o, t)) in out.iter().zip(&pb).enumerate() {
         let e = (Point2::new(o.u_px, o.v_px) - t).norm();
         assert!(e < 1.0, "point {k}: {e:.2} px off ({o:?})");
@@ -228,14 +261,21 @@ fn onnx_online_tracker_keeps_a_static_scene_still_through_the_window() {
     let scene = Scene::new(71);
     let poses = [moving_pose(0, 0.0), moving_pose(1, 0.0)];
     let img = scene.render(&poses, &[]);
-    let pts = vec![Point2::new(100.5, 200.25), Point2::new(400.0, 300.0), Point2::new(12.0, 470.0)];
+    let pts = vec![
+        Point2::new(100.5, 200.25),
+        Point2::new(400.0, 300.0),
+        Point2::new(12.0, 470.0),
+    ];
     let mut tr = OnnxOnlineTracker::new(&model, 1, &img, &pts).expect("tracker");
     assert_eq!(tr.window(), 8);
     for _ in 0..12 {
         let out = tr.track(&img).expect("track");
         for (o, p) in out.iter().zip(&pts) {
             assert!(o.visible);
-            assert!((Point2::new(o.u_px, o.v_px) - p).norm() < 1e-3, "{o:?} vs {p}");
+            assert!(
+                (Point2::new(o.u_px, o.v_px) - p).norm() < 1e-3,
+                "{o:?} vs {p}"
+            );
         }
     }
 }
@@ -273,6 +313,9 @@ fn missing_corrupt_and_mismatched_models_are_clear_errors() {
         .err()
         .expect("mismatch")
         .to_string();
-    assert!(e.contains("video") && e.contains("queries") && e.contains("features.onnx"), "{e}");
+    assert!(
+        e.contains("video") && e.contains("queries") && e.contains("features.onnx"),
+        "{e}"
+    );
     let _ = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.0);
 }

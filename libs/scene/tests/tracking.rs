@@ -12,12 +12,27 @@ use opencv::core::Rect;
 fn lk_tracks_moving_objects_to_under_a_pixel() {
     let scene = Scene::new(11);
     let frames = 60;
-    let poses = |i: usize| [moving_pose(0, i as f64 / frames as f64), moving_pose(1, i as f64 / frames as f64)];
+    let poses = |i: usize| {
+        [
+            moving_pose(0, i as f64 / frames as f64),
+            moving_pose(1, i as f64 / frames as f64),
+        ]
+    };
     let plane: Vec<(usize, Point2<f64>)> = (0..2)
         .flat_map(|o| scene.object_points(o).into_iter().map(move |p| (o, p)))
         .collect();
-    let truth = |i: usize| -> Vec<Point2<f64>> { plane.iter().map(|(o, p)| scene.project(&poses(i)[*o], *p)).collect() };
-    let mut tr = LkTracker::new(TrackerConfig::default(), &scene.render(&poses(0), &[]), &truth(0)).expect("tracker");
+    let truth = |i: usize| -> Vec<Point2<f64>> {
+        plane
+            .iter()
+            .map(|(o, p)| scene.project(&poses(i)[*o], *p))
+            .collect()
+    };
+    let mut tr = LkTracker::new(
+        TrackerConfig::default(),
+        &scene.render(&poses(0), &[]),
+        &truth(0),
+    )
+    .expect("tracker");
     let mut errors = Vec::new();
     let mut lost = 0;
     for i in 1..=frames {
@@ -35,19 +50,36 @@ fn lk_tracks_moving_objects_to_under_a_pixel() {
     println!("median {med:.3} px, worst {worst:.3} px, lost {lost}");
     assert!(med <= 1.0, "median tracking error {med} px");
     assert!(worst < 3.0, "worst tracking error {worst} px");
-    assert!(lost <= frames * plane.len() / 50, "{lost} point-frames lost on an unoccluded sequence");
+    assert!(
+        lost <= frames * plane.len() / 50,
+        "{lost} point-frames lost on an unoccluded sequence"
+    );
 }
 
 #[test]
 fn occluded_points_are_flagged_not_drifted_and_come_back() {
     let scene = Scene::new(21);
-    let pose = |i: usize| [moving_pose(0, i as f64 / 80.0), moving_pose(1, i as f64 / 80.0)];
+    let pose = |i: usize| {
+        [
+            moving_pose(0, i as f64 / 80.0),
+            moving_pose(1, i as f64 / 80.0),
+        ]
+    };
     let plane = scene.object_points(0);
-    let truth = |i: usize| -> Vec<Point2<f64>> { plane.iter().map(|p| scene.project(&pose(i)[0], *p)).collect() };
+    let truth = |i: usize| -> Vec<Point2<f64>> {
+        plane
+            .iter()
+            .map(|p| scene.project(&pose(i)[0], *p))
+            .collect()
+    };
     // A hand-like grey block sweeps left to right across object 0 and leaves again.
     let t0 = truth(0);
-    let (xmin, _) = t0.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.x), b.max(p.x)));
-    let (ymin, ymax) = t0.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.y), b.max(p.y)));
+    let (xmin, _) = t0
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.x), b.max(p.x)));
+    let (ymin, ymax) = t0
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.y), b.max(p.y)));
     let occluder = |i: usize| -> Option<Occluder> {
         (10..40).contains(&i).then(|| {
             let x = (xmin - 150.0 + (i - 10) as f64 * 14.0) as i32;
@@ -63,7 +95,8 @@ fn occluded_points_are_flagged_not_drifted_and_come_back() {
             && p.y >= f64::from(r.y) - margin
             && p.y <= f64::from(r.y + r.height) + margin
     };
-    let mut tr = LkTracker::new(TrackerConfig::default(), &scene.render(&pose(0), &[]), &t0).expect("tracker");
+    let mut tr = LkTracker::new(TrackerConfig::default(), &scene.render(&pose(0), &[]), &t0)
+        .expect("tracker");
     let mut last_good: Vec<Point2<f64>> = t0.clone();
     let mut was_lost = vec![false; plane.len()];
     let mut flagged = 0;
@@ -76,7 +109,10 @@ fn occluded_points_are_flagged_not_drifted_and_come_back() {
             let p = Point2::new(out[k].u_px, out[k].v_px);
             let hidden = occ.iter().any(|o| covered(&o.rect, &t[k], 0.0));
             if hidden {
-                assert!(!out[k].visible, "frame {i}: point {k} is under the occluder but reported visible at {p}");
+                assert!(
+                    !out[k].visible,
+                    "frame {i}: point {k} is under the occluder but reported visible at {p}"
+                );
             }
             if out[k].visible {
                 let e = (p - t[k]).norm();
@@ -89,7 +125,10 @@ fn occluded_points_are_flagged_not_drifted_and_come_back() {
             } else {
                 flagged += 1;
                 was_lost[k] = true;
-                assert!((p - last_good[k]).norm() < 1e-9, "frame {i}: lost point {k} moved");
+                assert!(
+                    (p - last_good[k]).norm() < 1e-9,
+                    "frame {i}: lost point {k} moved"
+                );
                 assert_eq!(out[k].confidence, 0.0);
             }
         }
@@ -97,11 +136,17 @@ fn occluded_points_are_flagged_not_drifted_and_come_back() {
     let final_out = tr.points();
     let t = truth(59);
     for (k, p) in final_out.iter().enumerate() {
-        assert!(p.visible, "point {k} was not re-acquired after the occluder left");
+        assert!(
+            p.visible,
+            "point {k} was not re-acquired after the occluder left"
+        );
         let e = (Point2::new(p.u_px, p.v_px) - t[k]).norm();
         assert!(e < 1.5, "re-acquired point {k} is {e:.2} px off");
     }
-    assert!(flagged >= plane.len() * 5, "only {flagged} point-frames flagged during the occlusion");
+    assert!(
+        flagged >= plane.len() * 5,
+        "only {flagged} point-frames flagged during the occlusion"
+    );
     assert!(!back_errors.is_empty(), "no point was re-acquired");
     println!("flagged {flagged}, re-acquisition errors {back_errors:?}");
 }
@@ -126,8 +171,14 @@ fn propagation_finds_points_on_independently_moved_objects() {
     let plane: Vec<(usize, Point2<f64>)> = (0..2)
         .flat_map(|o| scene.object_points(o).into_iter().map(move |p| (o, p)))
         .collect();
-    let pa: Vec<Point2<f64>> = plane.iter().map(|(o, p)| scene.project(&a[*o], *p)).collect();
-    let pb: Vec<Point2<f64>> = plane.iter().map(|(o, p)| scene.project(&b[*o], *p)).collect();
+    let pa: Vec<Point2<f64>> = plane
+        .iter()
+        .map(|(o, p)| scene.project(&a[*o], *p))
+        .collect();
+    let pb: Vec<Point2<f64>> = plane
+        .iter()
+        .map(|(o, p)| scene.project(&b[*o], *p))
+        .collect();
     for features in ["sift", "orb"] {
         let cfg = PropagateConfig {
             features: features.parse().expect("kind"),
@@ -135,15 +186,30 @@ fn propagation_finds_points_on_independently_moved_objects() {
         };
         let mut prop = Propagator::new(cfg).expect("propagator");
         let out = prop.propagate(&ra, &pa, &rb).expect("propagate");
-        let mut errs: Vec<f64> = out.iter().zip(&pb).map(|(o, t)| (Point2::new(o.u_px, o.v_px) - t).norm()).collect();
+        let mut errs: Vec<f64> = out
+            .iter()
+            .zip(&pb)
+            .map(|(o, t)| (Point2::new(o.u_px, o.v_px) - t).norm())
+            .collect();
         for (k, o) in out.iter().enumerate() {
-            assert!(!o.needs_review, "{features}: point {k} flagged: {:?}", o.reason);
-            assert!(o.confidence >= 0.7, "{features}: point {k} confidence {}", o.confidence);
+            assert!(
+                !o.needs_review,
+                "{features}: point {k} flagged: {:?}",
+                o.reason
+            );
+            assert!(
+                o.confidence >= 0.7,
+                "{features}: point {k} confidence {}",
+                o.confidence
+            );
         }
         let worst = errs.iter().copied().fold(0.0, f64::max);
         let med = median(&mut errs);
         println!("{features}: median {med:.3} px, worst {worst:.3} px");
-        assert!(med < 1.0 && worst < 2.0, "{features}: propagation error median {med}, worst {worst}");
+        assert!(
+            med < 1.0 && worst < 2.0,
+            "{features}: propagation error median {med}, worst {worst}"
+        );
     }
 }
 
@@ -163,7 +229,11 @@ fn propagation_flags_a_point_hidden_in_the_target() {
     let out = prop
         .propagate(&scene.render(&a, &[]), &pa, &scene.render(&b, &[hide]))
         .expect("propagate");
-    assert!(out[0].needs_review, "the hidden point was not flagged: {:?}", out[0]);
+    assert!(
+        out[0].needs_review,
+        "the hidden point was not flagged: {:?}",
+        out[0]
+    );
     assert!(out[0].reason.is_some());
     for (k, o) in out.iter().enumerate().skip(1) {
         // Points whose refinement patch (31 px) overlaps the occluder may be flagged too.
@@ -182,17 +252,30 @@ fn propagation_flags_a_point_hidden_in_the_target() {
 fn bad_input_is_an_error_not_a_panic() {
     let scene = Scene::new(51);
     let img = scene.render(&[moving_pose(0, 0.0), moving_pose(1, 0.0)], &[]);
-    let mut tr = LkTracker::new(TrackerConfig::default(), &img, &[Point2::new(100.0, 100.0)]).expect("tracker");
-    let small = opencv::core::Mat::new_rows_cols_with_default(10, 10, opencv::core::CV_8UC3, opencv::core::Scalar::all(0.0))
-        .expect("mat");
+    let mut tr = LkTracker::new(TrackerConfig::default(), &img, &[Point2::new(100.0, 100.0)])
+        .expect("tracker");
+    let small = opencv::core::Mat::new_rows_cols_with_default(
+        10,
+        10,
+        opencv::core::CV_8UC3,
+        opencv::core::Scalar::all(0.0),
+    )
+    .expect("mat");
     let e = tr.track(&small).expect_err("size change").to_string();
     assert!(e.contains("10x10") && e.contains("640x480"), "{e}");
-    let e = tr.track(&opencv::core::Mat::default()).expect_err("empty").to_string();
-    assert!(e.contains("empty"), "{e}");
-    let e = LkTracker::new(TrackerConfig::default(), &img, &[Point2::new(f64::NAN, 1.0)])
-        .err()
-        .expect("nan")
+    let e = tr
+        .track(&opencv::core::Mat::default())
+        .expect_err("empty")
         .to_string();
+    assert!(e.contains("empty"), "{e}");
+    let e = LkTracker::new(
+        TrackerConfig::default(),
+        &img,
+        &[Point2::new(f64::NAN, 1.0)],
+    )
+    .err()
+    .expect("nan")
+    .to_string();
     assert!(e.contains("non-finite"), "{e}");
     let e = LkTracker::new(
         TrackerConfig {

@@ -38,8 +38,19 @@ impl Scene {
     }
 
     pub fn render(&self, poses: &[Isometry3<f64>], occluders: &[Occluder]) -> Mat {
-        let objs: Vec<_> = self.objects.iter().zip(poses).map(|(t, p)| (t, *p)).collect();
-        render_scene(&self.camera, (&self.background, &self.background_pose), &objs, occluders).expect("render")
+        let objs: Vec<_> = self
+            .objects
+            .iter()
+            .zip(poses)
+            .map(|(t, p)| (t, *p))
+            .collect();
+        render_scene(
+            &self.camera,
+            (&self.background, &self.background_pose),
+            &objs,
+            occluders,
+        )
+        .expect("render")
     }
 
     pub fn project(&self, pose: &Isometry3<f64>, plane_m: Point2<f64>) -> Point2<f64> {
@@ -51,7 +62,12 @@ impl Scene {
         let t = &self.objects[o];
         let (w, h) = (t.width_m(), t.height_m());
         (0..6)
-            .map(|k| Point2::new(w * (0.25 + 0.25 * (k % 3) as f64), h * (0.3 + 0.4 * (k / 3) as f64)))
+            .map(|k| {
+                Point2::new(
+                    w * (0.25 + 0.25 * (k % 3) as f64),
+                    h * (0.3 + 0.4 * (k / 3) as f64),
+                )
+            })
             .collect()
     }
 }
@@ -62,7 +78,11 @@ pub fn moving_pose(o: usize, s: f64) -> Isometry3<f64> {
     let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (0.35 - 0.2 * o as f64) * s)
         * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.15 * s);
     Isometry3::from_parts(
-        Translation3::new(x0 + 0.06 * s, y0 + 0.03 * s * (1.0 - 2.0 * o as f64), 0.75 - 0.08 * s),
+        Translation3::new(
+            x0 + 0.06 * s,
+            y0 + 0.03 * s * (1.0 - 2.0 * o as f64),
+            0.75 - 0.08 * s,
+        ),
         rot,
     )
 }
