@@ -29,7 +29,8 @@ log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 # enumeration (`serialport`); libhdf5-dev: reading the authors' reskin_sensor_values.h5.
 # protobuf-compiler: candle-onnx compiles the ONNX protobuf schema (policy ONNX export).
 # fonts-dejavu-core: the font of the PNG plots (training curves).
-debs=(pkg-config libopencv-dev clang libclang-dev libudev-dev libhdf5-dev protobuf-compiler fonts-dejavu-core)
+# chromium, chromium-driver: the annotator test drives `feelforce annotate` in headless Chromium.
+debs=(pkg-config libopencv-dev clang libclang-dev libudev-dev libhdf5-dev protobuf-compiler fonts-dejavu-core chromium chromium-driver)
 missing=()
 for p in "${debs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

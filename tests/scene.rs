@@ -102,6 +102,109 @@ fn poses_at(i: usize) -> [Isometry3<f64>; 2] {
     ]
 }
 
+/// The annotation, made on another demo (objects elsewhere), with its frames; returns the names.
+fn write_annotation(world: &World, path: &std::path::Path) -> Vec<String> {
+    let dir = path.parent().expect("dir");
+    let other = [
+        lying(0.42, -0.02, 0.03, -0.3),
+        lying(0.55, 0.12, 0.05, 0.25),
+    ];
+    let other_truth = world.base_points(&other);
+    let names: Vec<String> = (0..other_truth.len()).map(|k| format!("p{k}")).collect();
+    let mut ann = Annotation {
+        version: 1,
+        source: Some("other_demo.mcap".into()),
+        frame_index: 0,
+        cameras: Default::default(),
+    };
+    for (c, cam) in world.cams.iter().enumerate() {
+        let img = world.render(c, &other);
+        let file = format!("scene.{}.png", cam.id);
+        assert!(
+            feelforce_vision::opencv::imgcodecs::imwrite_def(dir.join(&file), &img).expect("png")
+        );
+        let points = other_truth
+            .iter()
+            .zip(&names)
+            .map(|(p, n)| {
+                let px = cam.project(p).expect("in view");
+                AnnotatedPoint {
+                    name: n.clone(),
+                    u_px: px.x,
+                    v_px: px.y,
+                    confidence: None,
+                    needs_review: false,
+                }
+            })
+            .collect();
+        ann.cameras.insert(
+            cam.id.clone(),
+            CameraAnnotation {
+                width: 640,
+                height: 480,
+                image: Some(file),
+                stamp_ns: None,
+                points,
+            },
+        );
+    }
+    ann.save(path).expect("annotation");
+    names
+}
+
+/// A two-camera recording of `frames` rendered frames of the moving objects.
+fn write_demo(world: &World, path: &std::path::Path, frames: usize) {
+    let mut w = LogWriter::create(path, WriteOptions::default()).expect("mcap");
+    for i in 0..frames {
+        let stamp = 1_000_000_000 + i as i64 * 33_333_333;
+        for (c, cam) in world.cams.iter().enumerate() {
+            let img = image_from_mat(
+                &world.render(c, &poses_at(i)),
+                Header::new(stamp, cam.id.clone()).with_seq(i as i64),
+                false,
+            )
+            .expect("image");
+            let (a, m) = img.to_arrow().expect("arrow");
+            w.write(&cam.id, &a, &m, stamp as u64, stamp as u64)
+                .expect("write");
+        }
+    }
+    w.finish().expect("finish");
+}
+
+#[test]
+fn propagate_points_cli_writes_a_per_demo_annotation_at_the_true_pixels() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let world = World::new();
+    let names = write_annotation(&world, &dir.path().join("scene.yml"));
+    write_demo(&world, &dir.path().join("demo_007.mcap"), 2);
+    let out = std::process::Command::new(feelforce_tests::node_bin("feelforce"))
+        .args(["propagate-points", "--annotation"])
+        .arg(dir.path().join("scene.yml"))
+        .arg(dir.path().join("demo_007.mcap"))
+        .arg("--out-dir")
+        .arg(dir.path().join("annotations"))
+        .output()
+        .expect("feelforce");
+    assert!(out.status.success(), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("16 of 16 points placed"), "{stdout}");
+    let path = dir.path().join("annotations/demo_007.scene.yml");
+    let a = Annotation::load(&path).expect("propagated annotation");
+    assert_eq!(a.point_names(), names);
+    let truth = world.base_points(&poses_at(0));
+    for cam in &world.cams {
+        for (p, t) in a.cameras[&cam.id].points.iter().zip(&truth) {
+            let px = cam.project(t).expect("in view");
+            let e = (Point2::new(p.u_px, p.v_px) - px).norm();
+            assert!(e < 1.0, "{} {}: {e:.2} px off", cam.id, p.name);
+            assert!(!p.needs_review && p.confidence.unwrap_or(0.0) >= 0.7);
+        }
+        // The demo's own first frame is written beside it, so the file can be annotated again.
+        assert!(a.load_image(&path, &cam.id).expect("frame").is_some());
+    }
+}
+
 #[test]
 fn annotated_points_are_propagated_tracked_and_triangulated_in_a_dataflow() {
     let flow = Flow::new(
@@ -143,69 +246,9 @@ nodes:
     };
     std::fs::write(flow.path("calibration.yml"), cal.to_yaml()).expect("calibration");
 
-    // The annotation, made on another demo: objects elsewhere.
-    let other = [
-        lying(0.42, -0.02, 0.03, -0.3),
-        lying(0.55, 0.12, 0.05, 0.25),
-    ];
-    let other_truth = world.base_points(&other);
-    let names: Vec<String> = (0..other_truth.len()).map(|k| format!("p{k}")).collect();
-    let mut ann = Annotation {
-        version: 1,
-        source: Some("other_demo.mcap".into()),
-        frame_index: 0,
-        cameras: Default::default(),
-    };
-    for (c, cam) in world.cams.iter().enumerate() {
-        let img = world.render(c, &other);
-        let file = format!("scene.{}.png", cam.id);
-        assert!(
-            feelforce_vision::opencv::imgcodecs::imwrite_def(flow.path(&file), &img).expect("png")
-        );
-        let points = other_truth
-            .iter()
-            .zip(&names)
-            .map(|(p, n)| {
-                let px = cam.project(p).expect("in view");
-                AnnotatedPoint {
-                    name: n.clone(),
-                    u_px: px.x,
-                    v_px: px.y,
-                    confidence: None,
-                    needs_review: false,
-                }
-            })
-            .collect();
-        ann.cameras.insert(
-            cam.id.clone(),
-            CameraAnnotation {
-                width: 640,
-                height: 480,
-                image: Some(file),
-                stamp_ns: None,
-                points,
-            },
-        );
-    }
-    ann.save(&flow.path("scene.yml")).expect("annotation");
-
+    let names = write_annotation(&world, &flow.path("scene.yml"));
     let frames = 30;
-    let mut w = LogWriter::create(flow.path("demo.mcap"), WriteOptions::default()).expect("mcap");
-    for i in 0..frames {
-        let stamp = 1_000_000_000 + i as i64 * 33_333_333;
-        for (c, cam) in world.cams.iter().enumerate() {
-            let img = image_from_mat(
-                &world.render(c, &poses_at(i)),
-                Header::new(stamp, cam.id.clone()).with_seq(i as i64),
-                false,
-            )
-            .expect("image");
-            let (a, m) = img.to_arrow().expect("arrow");
-            w.write(&cam.id, &a, &m, stamp as u64, stamp as u64)
-                .expect("write");
-        }
-    }
-    w.finish().expect("finish");
+    write_demo(&world, &flow.path("demo.mcap"), frames);
 
     let out = flow.run(180);
     assert!(out.status.success(), "{}", text(&out));

@@ -13,6 +13,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
 
+mod annotate;
 mod calibrate;
 mod plot;
 mod train;
@@ -113,6 +114,12 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Name task-relevant scene points on the first frame of each camera of a recording, in a
+    /// local web page (http://127.0.0.1:PORT/); saves the annotation YAML and the frames.
+    Annotate(annotate::AnnotateArgs),
+    /// Move an annotation to the first frame of other recordings (SIFT/ORB + RANSAC + patch
+    /// refinement); lists the points that need a person's review (exit 1 if any).
+    PropagatePoints(annotate::PropagateArgs),
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -184,6 +191,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        Command::Annotate(args) => {
+            annotate::annotate(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::PropagatePoints(args) => Ok(if annotate::propagate(args)? == 0 {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        }),
         Command::Train(args) => {
             train::run(args)?;
             Ok(ExitCode::SUCCESS)
