@@ -128,7 +128,7 @@ fn main() {
     println!("| stage (10 points x 2 cameras, 640x480) | ms per frame | ratio to bare LK |");
     println!("|---|---|---|");
     println!(
-        "| bare pyramidal LK, forward only (baseline, incl. BGR->grey: no) | {base_ms:.2} | 1.00 |"
+        "| bare pyramidal LK, forward only, on grey frames (baseline) | {base_ms:.2} | 1.00 |"
     );
     println!(
         "| LkTracker (fb check, appearance check, BGR->grey) | {ours_ms:.2} | {:.2} |",

@@ -296,9 +296,11 @@ impl OnnxOnlineTracker {
         };
         let names: Vec<&str> = session.inputs().iter().map(|o| o.name()).collect();
         let outs: Vec<&str> = session.outputs().iter().map(|o| o.name()).collect();
-        if !(names.contains(&"video") && names.contains(&"queries"))
-            || !(outs.contains(&"tracks") && outs.contains(&"visibility"))
-        {
+        let interface = names.contains(&"video")
+            && names.contains(&"queries")
+            && outs.contains(&"tracks")
+            && outs.contains(&"visibility");
+        if !interface {
             return Err(bad(format!(
                 "an online tracker takes inputs video, queries and gives tracks, visibility; this model has inputs {names:?}, outputs {outs:?}"
             )));

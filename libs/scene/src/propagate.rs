@@ -155,7 +155,9 @@ impl Propagator {
                 cfg.patch_px
             )));
         }
-        if !(cfg.ratio > 0.0 && cfg.ratio < 1.0) || !(cfg.ransac_px > 0.0) || cfg.refine_px < 1 {
+        let ratio_ok = cfg.ratio > 0.0 && cfg.ratio < 1.0;
+        let ransac_ok = cfg.ransac_px > 0.0;
+        if !ratio_ok || !ransac_ok || cfg.refine_px < 1 {
             return Err(SceneError::Config(
                 "propagation: ratio must be in (0, 1), ransac_px > 0, refine_px >= 1".into(),
             ));

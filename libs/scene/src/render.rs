@@ -57,12 +57,12 @@ pub fn noise_texture(
     height_px: i32,
     px_per_m: f64,
 ) -> Result<PlaneTexture> {
-    if width_px < 8 || height_px < 8 || !(px_per_m > 0.0) {
+    if width_px < 8 || height_px < 8 || px_per_m.is_nan() || px_per_m <= 0.0 {
         return Err(SceneError::Config(format!(
             "texture of {width_px}x{height_px} px at {px_per_m} px/m"
         )));
     }
-    let mut rng = SplitMix(seed ^ 0x5EED_0F_5CE4E);
+    let mut rng = SplitMix(seed ^ 0x05EE_D0F5_CE4E);
     let coarse = random_layer(&mut rng, width_px, height_px, 24)?;
     let fine = random_layer(&mut rng, width_px, height_px, 5)?;
     let mut img = Mat::default();

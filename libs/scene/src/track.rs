@@ -107,7 +107,7 @@ impl TrackerConfig {
                 self.pyramid_levels
             ));
         }
-        if !(self.fb_max_px > 0.0) {
+        if self.fb_max_px.is_nan() || self.fb_max_px <= 0.0 {
             return bad(&format!("fb_max_px {} must be > 0", self.fb_max_px));
         }
         for (name, v) in [
