@@ -11,7 +11,7 @@ description: >
   (close above -0.3, open below -0.5). A malformed or wrong-sized observation is logged and
   skipped; NaN inputs never reach the model.
 inputs:
-  robot_state: {type: feelforce-schemas `robot_state`, doc: "keypoints (same count and offsets as the training data), gripper state/width, force; steps the policy when FF_POLICY_TRIGGER=robot_state"}
+  robot_state: {type: feelforce-schemas `robot_state`, doc: "keypoints (same count and offsets as the training data; a state without keypoints, as franka-sink sends, gets them from its pose and FF_POLICY_KEYPOINT_OFFSETS), gripper state/width, force; steps the policy when FF_POLICY_TRIGGER=robot_state"}
   object_points: {type: feelforce-schemas `points_3d`, doc: "scene points (triangulated tracks), required when the model has object points; invalid points keep their last valid position"}
   force: {type: feelforce-schemas `force`, optional: true, doc: the fingertip AnySkin; replaces robot_state.force}
   tick: {type: any, optional: true, doc: "a dora timer (dora/timer/millis/166 ~ 6 Hz) when FF_POLICY_TRIGGER=tick"}

@@ -168,6 +168,16 @@ pub enum ControllerEventKind {
     Opened,
     /// One control iteration, for plotting (F_hat, F, g).
     Trace,
+    /// Arm sink: a command was clamped to the limits (workspace box, step, gripper limits).
+    Clamped,
+    /// Arm sink: a command was refused (non-finite, e-stop latched).
+    Refused,
+    /// Arm sink: commands stopped coming; the arm was stopped.
+    Watchdog,
+    /// Arm sink: the e-stop input fired; the arm was stopped and commands are refused.
+    EStop,
+    /// Arm sink: the robot reported an error (reflex, connection loss).
+    Fault,
 }
 
 impl ControllerEventKind {
@@ -181,6 +191,11 @@ impl ControllerEventKind {
             Self::IterationCap => "iteration_cap",
             Self::Opened => "opened",
             Self::Trace => "trace",
+            Self::Clamped => "clamped",
+            Self::Refused => "refused",
+            Self::Watchdog => "watchdog",
+            Self::EStop => "estop",
+            Self::Fault => "fault",
         }
     }
 
@@ -194,6 +209,11 @@ impl ControllerEventKind {
             "iteration_cap" => Self::IterationCap,
             "opened" => Self::Opened,
             "trace" => Self::Trace,
+            "clamped" => Self::Clamped,
+            "refused" => Self::Refused,
+            "watchdog" => Self::Watchdog,
+            "estop" => Self::EStop,
+            "fault" => Self::Fault,
             _ => return None,
         })
     }

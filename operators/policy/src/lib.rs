@@ -190,6 +190,17 @@ impl PolicyNode {
 
     /// Robot state; steps the policy when the trigger is `robot_state`.
     pub fn on_robot_state(&mut self, s: &RobotState) -> Result<Option<Action>, NodeError> {
+        // A robot reports only its pose (franka-sink): the keypoints follow from the offsets.
+        let filled;
+        let s = if s.keypoints.is_empty() && self.offsets.len() == self.card.model.robot_points {
+            let mut t = s.clone();
+            t.keypoints =
+                feelforce_geometry::retarget::keypoints_from_pose(&s.base_from_ee, &self.offsets);
+            filled = t;
+            &filled
+        } else {
+            s
+        };
         if s.keypoints.len() != self.card.model.robot_points {
             return Err(NodeError::Observation(format!(
                 "robot_state has {} keypoints, the policy was trained on {}",

@@ -192,3 +192,21 @@ fn config_errors_name_the_problem() {
     let e = PolicyNode::new(c).err().unwrap().to_string();
     assert!(e.contains("keypoint offsets"), "{e}");
 }
+
+#[test]
+fn a_robot_state_without_keypoints_gets_them_from_its_pose() {
+    // franka-sink reports only the pose; the node adds the keypoints from its offsets.
+    let dir = tempfile::tempdir().unwrap();
+    let model = constant_policy(dir.path(), 0.8, 30.0, ActionSpace::Ftf);
+    let (mut with, mut without) = (
+        PolicyNode::new(config(model.clone())).unwrap(),
+        PolicyNode::new(config(model)).unwrap(),
+    );
+    with.on_object_points(&objects()).unwrap();
+    without.on_object_points(&objects()).unwrap();
+    let mut bare = state(2);
+    bare.keypoints.clear();
+    let a = with.on_robot_state(&state(2)).unwrap().unwrap();
+    let b = without.on_robot_state(&bare).unwrap().unwrap();
+    assert_eq!(a.chunk, b.chunk, "the same observation either way");
+}

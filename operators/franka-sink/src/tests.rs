@@ -1,0 +1,168 @@
+//! The sink's limits with the simulator backend (no dora, no robot).
+
+use super::*;
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+fn cfg() -> Config {
+    Config::parse_from(["ff-franka-sink"])
+}
+
+fn pose(x: f64, y: f64, z: f64) -> EePose {
+    EePose {
+        header: Header::new(0, "base"),
+        child_frame_id: "ee".into(),
+        base_from_ee: Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::identity()),
+    }
+}
+
+fn state_at(x: f64, y: f64, z: f64) -> RobotState {
+    RobotState {
+        header: Header::new(0, "base"),
+        base_from_ee: pose(x, y, z).base_from_ee,
+        gripper_closed: false,
+        gripper_width_m: 0.08,
+        force: 0.0,
+        force_unit: ForceUnit::Newton,
+        keypoints: vec![],
+    }
+}
+
+fn grip(action: GripperAction, w: f64, v: f64, f: f64) -> GripperCommand {
+    GripperCommand {
+        header: Header::new(0, "base"),
+        action,
+        width_m: w,
+        speed_m_s: v,
+        force_n: f,
+    }
+}
+
+fn sink() -> Sink<SimArm> {
+    let (a, g) = cfg().limits().expect("defaults are valid");
+    let mut arm = SimArm::default();
+    arm.observe(state_at(0.4, 0.0, 0.3));
+    Sink::new(arm, a, g, 0.0).expect("sink")
+}
+
+#[test]
+fn targets_outside_the_box_are_clamped_and_steps_are_limited() {
+    let mut s = sink();
+    // Far outside the authors' box (x 0.2-0.75, y -0.4-0.4, z 0.05-0.7) and far from the arm.
+    let mut sent = Vec::new();
+    for i in 0..40 {
+        let out = s
+            .on_pose(0.01 * i as f64, &pose(2.0, -3.0, -1.0))
+            .expect("ok")
+            .expect("sent");
+        sent.push(out.translation.vector);
+    }
+    let mut prev = Vector3::new(0.4, 0.0, 0.3);
+    for p in &sent {
+        assert!(
+            (p - prev).norm() <= 0.05 + 1e-12,
+            "step {} m",
+            (p - prev).norm()
+        );
+        assert!(
+            p.x >= 0.2 && p.x <= 0.75 && p.y >= -0.4 && p.y <= 0.4 && p.z >= 0.05 && p.z <= 0.7,
+            "{p}"
+        );
+        prev = *p;
+    }
+    let last = sent.last().expect("sent");
+    assert!(
+        (last - Vector3::new(0.75, -0.4, 0.05)).norm() < 1e-9,
+        "ends at the box corner: {last}"
+    );
+    let ev = s.take_events();
+    assert!(ev.iter().all(|e| e.event == ControllerEventKind::Clamped) && !ev.is_empty());
+    assert_eq!(s.arm().poses.len(), 40);
+}
+
+#[test]
+fn non_finite_targets_are_refused_and_nothing_is_sent() {
+    let mut s = sink();
+    let mut bad = pose(0.4, 0.0, 0.3);
+    bad.base_from_ee.translation.vector.x = f64::NAN;
+    assert!(s.on_pose(0.0, &bad).expect("ok").is_none());
+    assert!(s.arm().poses.is_empty());
+    assert_eq!(s.take_events()[0].event, ControllerEventKind::Refused);
+}
+
+#[test]
+fn the_watchdog_stops_the_arm_when_targets_stop_coming() {
+    let mut s = sink();
+    s.on_pose(0.0, &pose(0.41, 0.0, 0.3)).expect("ok");
+    assert!(
+        !s.on_tick(0.3).expect("tick"),
+        "0.3 s of silence is within the 0.5 s watchdog"
+    );
+    assert!(s.on_tick(0.6).expect("tick"), "0.6 s of silence fires it");
+    assert_eq!(s.arm().holds, 1);
+    assert!(!s.on_tick(0.9).expect("tick"), "fires once per silence");
+    s.take_events();
+    s.on_pose(1.0, &pose(0.42, 0.0, 0.3)).expect("ok");
+    assert!(s.on_tick(1.6).expect("tick"), "a new silence fires again");
+    assert_eq!(s.arm().holds, 2);
+    assert_eq!(
+        s.take_events().last().expect("event").event,
+        ControllerEventKind::Watchdog
+    );
+}
+
+#[test]
+fn the_estop_latches_and_refuses_every_command() {
+    let mut s = sink();
+    s.estop(0.0).expect("estop");
+    assert_eq!(
+        s.arm().grippers.last().expect("stop sent").action,
+        GripperAction::Stop
+    );
+    assert!(s.on_pose(0.1, &pose(0.4, 0.0, 0.3)).expect("ok").is_none());
+    assert!(
+        s.on_gripper(0.1, &grip(GripperAction::Grasp, 0.02, 0.05, 20.0))
+            .expect("ok")
+            .is_none()
+    );
+    assert_eq!(
+        s.arm().grippers.len(),
+        1,
+        "only the e-stop's stop reached the hand"
+    );
+    let kinds: Vec<_> = s.take_events().iter().map(|e| e.event).collect();
+    assert_eq!(
+        kinds,
+        [
+            ControllerEventKind::EStop,
+            ControllerEventKind::Refused,
+            ControllerEventKind::Refused
+        ]
+    );
+}
+
+#[test]
+fn gripper_commands_are_clamped_to_the_hand() {
+    let mut s = sink();
+    let out = s
+        .on_gripper(0.0, &grip(GripperAction::Grasp, 0.5, 3.0, 500.0))
+        .expect("ok")
+        .expect("sent");
+    assert_eq!((out.width_m, out.speed_m_s, out.force_n), (0.08, 0.1, 70.0));
+    assert_eq!(s.take_events()[0].event, ControllerEventKind::Clamped);
+}
+
+#[test]
+fn configuration_cannot_exceed_the_ceilings() {
+    let cases: [(&[&str], &str); 5] = [
+        (&["--workspace-max", "2.0,0.4,0.7"], "reach"),
+        (&["--workspace-min", "0.8,-0.4,0.05"], "below max"),
+        (&["--max-force-n", "200"], "max_force_n"),
+        (&["--watchdog-s", "0"], "watchdog_s"),
+        (&["--max-step-m", "NaN"], "max_step_m"),
+    ];
+    for (args, want) in cases {
+        let c = Config::parse_from(std::iter::once("ff-franka-sink").chain(args.iter().copied()));
+        let e = c.limits().expect_err(want).to_string();
+        assert!(e.contains(want), "{e} lacks {want}");
+    }
+}

@@ -1,0 +1,37 @@
+//! `dataflows/deploy.yml` as shipped, on a machine without a robot (and without cameras or a
+//! fingertip sensor): `dora run` must fail fast with franka-sink's connection error naming the
+//! address, never hang waiting for the arm.
+
+use std::time::{Duration, Instant};
+
+use feelforce_tests::text;
+
+#[test]
+fn deploy_with_the_fci_backend_and_no_robot_fails_fast_with_a_connection_error() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("repo root")
+        .to_owned();
+    std::fs::create_dir_all(root.join("dataflows/out")).expect("out dir");
+    let t = Instant::now();
+    let out = feelforce_tests::dora()
+        .args(["run", "dataflows/deploy.yml", "--stop-after", "120s"])
+        .current_dir(&root)
+        .output()
+        .expect("dora run");
+    let took = t.elapsed();
+    let all = text(&out);
+    assert!(
+        !out.status.success(),
+        "deploy without a robot must fail: {all}"
+    );
+    assert!(
+        all.contains("cannot connect to the robot at 172.16.0.2:1337")
+            && all.contains("FF_SINK_ROBOT_IP"),
+        "the sink's error must name the address and the setting: {all}"
+    );
+    assert!(
+        took < Duration::from_secs(60),
+        "took {took:?}: a missing robot must not hang the dataflow"
+    );
+}

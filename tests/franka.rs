@@ -1,0 +1,198 @@
+//! ff-franka-sink with the FCI backend in a real dataflow, driving franka-rs against the loopback
+//! emulator of a Panda (feelforce_franka_sink::emulator): targets that leave the workspace box
+//! reach the robot clamped, within the step and the arm's limits; the watchdog stops the arm when
+//! the targets end; gripper commands reach the hand clamped; a reflex ends the node with the
+//! robot's reason.
+
+use feelforce_franka_sink::emulator::{Emulator, EmulatorConfig, GripperCall};
+use feelforce_mcap::{LogWriter, WriteOptions};
+use feelforce_schemas::{
+    ArrowMessage, ControllerEvent, EePose, GripperAction, GripperCommand, Header, RobotState,
+};
+use feelforce_tests::{Flow, decode_all, read_recording, text};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
+
+const FLOW: &str = r#"
+nodes:
+  - id: replay
+    path: {bin:ff-replay}
+    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1" }
+    outputs: [pose, gripper]
+  - id: arm
+    path: {bin:ff-franka-sink}
+    env:
+      FF_SINK_BACKEND: fci
+      FF_SINK_ROBOT_IP: "@ROBOT@"
+      FF_SINK_GRIPPER_IP: "@GRIPPER@"
+      FF_SINK_REALTIME: "false"
+      FF_SINK_WATCHDOG_S: "0.4"
+    inputs:
+      pose: replay/pose
+      gripper: replay/gripper
+      tick: dora/timer/millis/20
+    outputs: [robot_state, event]
+  - id: recorder
+    path: {bin:ff-recorder}
+    env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
+    inputs:
+      robot_state: { source: arm/robot_state, queue_size: 1000, queue_policy: backpressure }
+      event: { source: arm/event, queue_size: 1000, queue_policy: backpressure }
+"#;
+
+fn down() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(Matrix3::new(
+        1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
+    )))
+}
+
+/// Targets from the home pose toward (0.95, 0.1, 0.3), beyond the box's x 0.75, every 50 ms,
+/// and one over-strong grasp.
+fn write_targets(path: &std::path::Path, steps: usize) {
+    let mut w = LogWriter::create(path, WriteOptions::default()).expect("mcap");
+    let (from, to) = (
+        nalgebra::Vector3::new(0.307, 0.0, 0.487),
+        nalgebra::Vector3::new(0.95, 0.1, 0.3),
+    );
+    for i in 0..steps {
+        let stamp = 1_000_000_000 + i as i64 * 50_000_000;
+        let p = from + (to - from) * ((i + 1) as f64 / steps as f64);
+        let msg = EePose {
+            header: Header::new(stamp, "base"),
+            child_frame_id: "ee".into(),
+            base_from_ee: Isometry3::from_parts(Translation3::from(p), down()),
+        };
+        let (a, m) = msg.to_arrow().expect("arrow");
+        w.write("pose", &a, &m, stamp as u64, stamp as u64)
+            .expect("write");
+        if i == steps / 2 {
+            let g = GripperCommand {
+                header: Header::new(stamp, "base"),
+                action: GripperAction::Grasp,
+                width_m: 0.02,
+                speed_m_s: 0.5,
+                force_n: 500.0,
+            };
+            let (a, m) = g.to_arrow().expect("arrow");
+            w.write("gripper", &a, &m, stamp as u64, stamp as u64)
+                .expect("write");
+        }
+    }
+    w.finish().expect("finish");
+}
+
+fn flow_for(emu: &Emulator) -> Flow {
+    Flow::new(
+        &FLOW
+            .replace("@ROBOT@", &emu.robot_address())
+            .replace("@GRIPPER@", &emu.gripper_address()),
+    )
+}
+
+fn col_major_xyz(m: &[f64; 16]) -> [f64; 3] {
+    [m[12], m[13], m[14]]
+}
+
+#[test]
+fn the_sink_clamps_targets_to_the_box_and_the_watchdog_stops_the_arm() {
+    let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
+    let flow = flow_for(&emu);
+    write_targets(&flow.path("targets.mcap"), 40);
+    let out = flow.run(5);
+    assert!(out.status.success(), "{}", text(&out));
+
+    let poses = emu.commanded_poses();
+    assert!(
+        poses.len() > 500,
+        "only {} commanded poses reached the robot",
+        poses.len()
+    );
+    let mut max_x: f64 = 0.0;
+    for m in &poses {
+        let [x, y, z] = col_major_xyz(m);
+        assert!(
+            (0.2 - 1e-6..=0.75 + 1e-6).contains(&x)
+                && (-0.4 - 1e-6..=0.4 + 1e-6).contains(&y)
+                && (0.05 - 1e-6..=0.7 + 1e-6).contains(&z),
+            "commanded pose outside the workspace box: {x} {y} {z}"
+        );
+        max_x = max_x.max(x);
+    }
+    assert!(
+        max_x > 0.6,
+        "the arm did not follow the targets toward the box edge (max x {max_x})"
+    );
+    assert!(
+        emu.limit_violations().is_empty(),
+        "{:?}",
+        emu.limit_violations()
+    );
+
+    let (rec, problems) = read_recording(&flow.path("out.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    let events: Vec<ControllerEvent> = decode_all(&rec["event"]);
+    let kinds: Vec<&str> = events.iter().map(|e| e.event.as_str()).collect();
+    assert!(kinds.contains(&"clamped"), "{kinds:?}");
+    assert!(
+        kinds.contains(&"watchdog"),
+        "targets ended but the watchdog did not fire: {kinds:?}"
+    );
+    let states: Vec<RobotState> = decode_all(&rec["robot_state"]);
+    assert!(states.len() > 20, "{} robot states", states.len());
+    assert!(
+        states
+            .iter()
+            .all(|s| s.base_from_ee.translation.x <= 0.75 + 1e-6)
+    );
+
+    let grasps: Vec<GripperCall> = emu
+        .gripper_commands()
+        .into_iter()
+        .filter(|c| matches!(c, GripperCall::Grasp { .. }))
+        .collect();
+    match grasps.as_slice() {
+        [
+            GripperCall::Grasp {
+                force,
+                speed,
+                width,
+                ..
+            },
+        ] => {
+            assert_eq!(
+                (*force, *speed, *width),
+                (70.0, 0.1, 0.02),
+                "the grasp was not clamped to the hand"
+            );
+        }
+        other => panic!("expected one grasp, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_reflex_ends_the_sink_with_the_robots_reason() {
+    let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
+    let flow = flow_for(&emu);
+    write_targets(&flow.path("targets.mcap"), 60);
+    // Inject the reflex once the motion runs.
+    let emu = std::sync::Arc::new(emu);
+    let e2 = std::sync::Arc::clone(&emu);
+    let injector = std::thread::spawn(move || {
+        let t0 = std::time::Instant::now();
+        while !e2.is_moving() && t0.elapsed() < std::time::Duration::from_secs(20) {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        e2.inject_reflex();
+    });
+    let out = flow.run(20);
+    injector.join().expect("injector");
+    let all = text(&out);
+    assert!(
+        !out.status.success(),
+        "a reflex must fail the dataflow: {all}"
+    );
+    assert!(
+        all.contains("robot error") && all.contains("reflex"),
+        "{all}"
+    );
+}
