@@ -133,6 +133,18 @@ pub struct Propagator {
     onnx: Option<OnnxFeatures>,
 }
 
+/// The reference and target sides of the matches `idx`, as OpenCV point vectors.
+fn point_vectors(
+    matches: &[(Point2<f64>, Point2<f64>)],
+    idx: &[usize],
+) -> (Vector<Point2f>, Vector<Point2f>) {
+    let cv = |p: &Point2<f64>| Point2f::new(p.x as f32, p.y as f32);
+    (
+        idx.iter().map(|&i| cv(&matches[i].0)).collect(),
+        idx.iter().map(|&i| cv(&matches[i].1)).collect(),
+    )
+}
+
 fn mat3_from_cv(m: &Mat) -> Result<Option<Matrix3<f64>>> {
     if m.empty() {
         return Ok(None);
@@ -230,14 +242,7 @@ impl Propagator {
             if free.len() < self.cfg.min_inliers || next >= 16 {
                 break;
             }
-            let from: Vector<Point2f> = free
-                .iter()
-                .map(|&i| Point2f::new(matches[i].0.x as f32, matches[i].0.y as f32))
-                .collect();
-            let to: Vector<Point2f> = free
-                .iter()
-                .map(|&i| Point2f::new(matches[i].1.x as f32, matches[i].1.y as f32))
-                .collect();
+            let (from, to) = point_vectors(matches, &free);
             let mut inl = Mat::default();
             let a = opencv::calib3d::estimate_affine_partial_2d(
                 &from,
@@ -322,14 +327,7 @@ impl Propagator {
         if members.len() < self.cfg.min_inliers {
             return Ok(None);
         }
-        let from: Vector<Point2f> = members
-            .iter()
-            .map(|&i| Point2f::new(matches[i].0.x as f32, matches[i].0.y as f32))
-            .collect();
-        let to: Vector<Point2f> = members
-            .iter()
-            .map(|&i| Point2f::new(matches[i].1.x as f32, matches[i].1.y as f32))
-            .collect();
+        let (from, to) = point_vectors(matches, &members);
         let mut inl = Mat::default();
         let a = opencv::calib3d::estimate_affine_2d(
             &from,

@@ -9,7 +9,7 @@
 
 use feelforce_geometry::PinholeCamera;
 use feelforce_vision::render::PlaneTexture;
-use nalgebra::{Isometry3, Matrix3, Point2, Point3};
+use nalgebra::{Isometry3, Point2, Point3};
 use opencv::core::{CV_8UC3, Mat, Rect, Scalar, Size};
 use opencv::prelude::*;
 
@@ -116,13 +116,8 @@ fn homography_2x(
     tex: &PlaneTexture,
     camera_from_plane: &Isometry3<f64>,
 ) -> Result<Mat> {
-    let s2 = Matrix3::new(2.0, 0.0, 0.5, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0);
-    let r = camera_from_plane.rotation.to_rotation_matrix();
-    let t = camera_from_plane.translation.vector;
-    let rt = Matrix3::from_columns(&[r.matrix().column(0).into(), r.matrix().column(1).into(), t]);
-    let inv = 1.0 / tex.px_per_m;
-    let a = Matrix3::new(inv, 0.0, 0.5 * inv, 0.0, inv, 0.5 * inv, 0.0, 0.0, 1.0);
-    let h = s2 * camera.k * rt * a;
+    let h =
+        feelforce_vision::render::plane_homography_2x(&camera.k, tex.px_per_m, camera_from_plane);
     Ok(Mat::from_slice_2d(&[
         [h[(0, 0)], h[(0, 1)], h[(0, 2)]],
         [h[(1, 0)], h[(1, 1)], h[(1, 2)]],

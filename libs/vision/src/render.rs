@@ -89,6 +89,22 @@ pub fn aruco_marker(id: i32, side_m: f64, margin_m: f64, px_per_m: f64) -> Resul
     })
 }
 
+/// The homography from texture pixels to the pixels of a 2x pinhole rendering through `k`
+/// (2x pixel centres at `2u + 0.5`; texture pixel centres on the plane at `(i + 0.5) / px_per_m`).
+pub fn plane_homography_2x(
+    k: &Matrix3<f64>,
+    px_per_m: f64,
+    camera_from_plane: &Isometry3<f64>,
+) -> Matrix3<f64> {
+    let s2 = Matrix3::new(2.0, 0.0, 0.5, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0);
+    let r = camera_from_plane.rotation.to_rotation_matrix();
+    let t = camera_from_plane.translation.vector;
+    let rt = Matrix3::from_columns(&[r.matrix().column(0).into(), r.matrix().column(1).into(), t]);
+    let inv = 1.0 / px_per_m;
+    let a = Matrix3::new(inv, 0.0, 0.5 * inv, 0.0, inv, 0.5 * inv, 0.0, 0.0, 1.0);
+    s2 * k * rt * a
+}
+
 /// Render `texture` at `camera_from_plane` through `camera` onto a grey background (value
 /// `background`, 0-255). Returns a BGR image of the camera's size.
 pub fn render_plane(
@@ -101,14 +117,7 @@ pub fn render_plane(
     if w <= 0 || h <= 0 {
         return Err(VisionError::Image("camera with an empty image size".into()));
     }
-    // Pinhole render at 2x: pixel centres map as u2 = 2u + 0.5.
-    let s2 = Matrix3::new(2.0, 0.0, 0.5, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0);
-    let r = camera_from_plane.rotation.to_rotation_matrix();
-    let t = camera_from_plane.translation.vector;
-    let rt = Matrix3::from_columns(&[r.matrix().column(0).into(), r.matrix().column(1).into(), t]);
-    let inv = 1.0 / texture.px_per_m;
-    let a = Matrix3::new(inv, 0.0, 0.5 * inv, 0.0, inv, 0.5 * inv, 0.0, 0.0, 1.0);
-    let hmat = s2 * camera.k * rt * a;
+    let hmat = plane_homography_2x(&camera.k, texture.px_per_m, camera_from_plane);
     let hcv = Mat::from_slice_2d(&[
         [hmat[(0, 0)], hmat[(0, 1)], hmat[(0, 2)]],
         [hmat[(1, 0)], hmat[(1, 1)], hmat[(1, 2)]],
