@@ -47,8 +47,22 @@ fn down() -> UnitQuaternion<f64> {
 
 /// Targets from the home pose toward (0.95, 0.1, 0.3), beyond the box's x 0.75, every 50 ms,
 /// and one over-strong grasp.
-fn write_targets(path: &std::path::Path, steps: usize) {
+fn write_targets(path: &std::path::Path, steps: usize, sim_state: bool) {
     let mut w = LogWriter::create(path, WriteOptions::default()).expect("mcap");
+    if sim_state {
+        let s = RobotState {
+            header: Header::new(999_000_000, "base"),
+            base_from_ee: Isometry3::from_parts(Translation3::new(0.307, 0.0, 0.487), down()),
+            gripper_closed: false,
+            gripper_width_m: 0.08,
+            force: 0.0,
+            force_unit: feelforce_schemas::ForceUnit::Newton,
+            keypoints: vec![],
+        };
+        let (a, m) = s.to_arrow().expect("arrow");
+        w.write("sim_state", &a, &m, 999_000_000, 999_000_000)
+            .expect("write");
+    }
     let (from, to) = (
         nalgebra::Vector3::new(0.307, 0.0, 0.487),
         nalgebra::Vector3::new(0.95, 0.1, 0.3),
@@ -96,7 +110,7 @@ fn col_major_xyz(m: &[f64; 16]) -> [f64; 3] {
 fn the_sink_clamps_targets_to_the_box_and_the_watchdog_stops_the_arm() {
     let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
     let flow = flow_for(&emu);
-    write_targets(&flow.path("targets.mcap"), 40);
+    write_targets(&flow.path("targets.mcap"), 40, false);
     let out = flow.run(5);
     assert!(out.status.success(), "{}", text(&out));
 
@@ -172,7 +186,7 @@ fn the_sink_clamps_targets_to_the_box_and_the_watchdog_stops_the_arm() {
 fn a_reflex_ends_the_sink_with_the_robots_reason() {
     let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
     let flow = flow_for(&emu);
-    write_targets(&flow.path("targets.mcap"), 60);
+    write_targets(&flow.path("targets.mcap"), 60, false);
     // Inject the reflex once the motion runs.
     let emu = std::sync::Arc::new(emu);
     let e2 = std::sync::Arc::clone(&emu);
@@ -195,4 +209,66 @@ fn a_reflex_ends_the_sink_with_the_robots_reason() {
         all.contains("robot error") && all.contains("reflex"),
         "{all}"
     );
+}
+
+/// The sim backend in a dataflow: the same limits, the filtered targets on `sim_pose` for the
+/// simulator node, the clamped grasp on `sim_gripper`.
+#[test]
+fn the_sim_backend_forwards_only_limited_commands_to_the_simulator() {
+    let flow = Flow::new(
+        r#"
+nodes:
+  - id: replay
+    path: {bin:ff-replay}
+    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "0" }
+    outputs: [pose, gripper, sim_state]
+  - id: arm
+    path: {bin:ff-franka-sink}
+    env: { FF_SINK_BACKEND: sim }
+    inputs:
+      sim_state: { source: replay/sim_state, queue_size: 1000, queue_policy: backpressure }
+      pose: { source: replay/pose, queue_size: 1000, queue_policy: backpressure }
+      gripper: { source: replay/gripper, queue_size: 1000, queue_policy: backpressure }
+    outputs: [sim_pose, sim_gripper, event]
+  - id: recorder
+    path: {bin:ff-recorder}
+    env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
+    inputs:
+      sim_pose: { source: arm/sim_pose, queue_size: 1000, queue_policy: backpressure }
+      sim_gripper: { source: arm/sim_gripper, queue_size: 1000, queue_policy: backpressure }
+      event: { source: arm/event, queue_size: 1000, queue_policy: backpressure }
+"#,
+    );
+    write_targets(&flow.path("targets.mcap"), 40, true);
+    let out = flow.run(60);
+    assert!(out.status.success(), "{}", text(&out));
+    let (rec, problems) = read_recording(&flow.path("out.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    let poses: Vec<EePose> = decode_all(&rec["sim_pose"]);
+    // One limited target per target, then the stop at the end of the stream (the last again).
+    assert_eq!(
+        poses.len(),
+        41,
+        "one limited target per target, plus the final hold"
+    );
+    assert_eq!(
+        poses[40].base_from_ee, poses[39].base_from_ee,
+        "the hold keeps the last target"
+    );
+    for w in poses.windows(2) {
+        let step =
+            (w[1].base_from_ee.translation.vector - w[0].base_from_ee.translation.vector).norm();
+        assert!(step <= 0.05 + 1e-9, "step {step}");
+    }
+    for p in &poses {
+        let t = p.base_from_ee.translation.vector;
+        assert!(t.x <= 0.75 + 1e-9 && t.z >= 0.05 - 1e-9, "{t}");
+    }
+    assert!(
+        (poses[39].base_from_ee.translation.x - 0.75).abs() < 1e-9,
+        "ends clamped at the box edge"
+    );
+    let grips: Vec<GripperCommand> = decode_all(&rec["sim_gripper"]);
+    assert_eq!(grips.len(), 1);
+    assert_eq!((grips[0].force_n, grips[0].speed_m_s), (70.0, 0.1));
 }

@@ -242,8 +242,9 @@ pub struct SimArm {
     pub poses: Vec<Isometry3<f64>>,
     /// Gripper commands to send.
     pub grippers: Vec<GripperCommand>,
-    /// Hold requests (the node sends the last measured pose as the target).
+    /// Hold requests (each re-sends the last target).
     pub holds: u64,
+    last_sent: Option<Isometry3<f64>>,
 }
 
 impl SimArm {
@@ -259,12 +260,14 @@ impl Arm for SimArm {
     }
     fn send_pose(&mut self, p: &Isometry3<f64>) -> Result<(), SinkError> {
         self.poses.push(*p);
+        self.last_sent = Some(*p);
         Ok(())
     }
     fn hold(&mut self) -> Result<(), SinkError> {
+        // Stop = keep the last target (already limited); never jump to an older state.
         self.holds += 1;
-        if let Some(s) = &self.last {
-            self.poses.push(s.base_from_ee);
+        if let Some(p) = self.last_sent {
+            self.poses.push(p);
         }
         Ok(())
     }
@@ -284,6 +287,9 @@ pub struct Sink<A: Arm> {
     gripper_limits: GripperLimits,
     started_s: f64,
     holding: bool,
+    /// Whether the arm's pose has been measured (targets are refused until then: the first
+    /// step must be measured from somewhere).
+    measured: bool,
     events: Vec<ControllerEvent>,
 }
 
@@ -302,6 +308,7 @@ impl<A: Arm> Sink<A> {
             gripper_limits,
             started_s: t_s,
             holding: true,
+            measured: current.is_some(),
             events: Vec::new(),
         })
     }
@@ -335,13 +342,11 @@ impl<A: Arm> Sink<A> {
 
     /// The arm's pose became known (simulator state arrived): steps are measured from it.
     pub fn pose_known(&mut self) -> Result<(), SinkError> {
-        if let (Some(p), false, true) = (
-            self.arm.current_pose()?,
-            self.guard.is_stopped(),
-            self.holding,
-        ) {
+        let current = self.arm.current_pose()?;
+        if let (Some(p), false, true) = (current, self.guard.is_stopped(), self.holding) {
             self.guard.reset(p);
         }
+        self.measured |= current.is_some();
         Ok(())
     }
 
@@ -351,6 +356,15 @@ impl<A: Arm> Sink<A> {
         t_s: f64,
         target: &EePose,
     ) -> Result<Option<Isometry3<f64>>, SinkError> {
+        if !self.measured {
+            self.event(
+                t_s,
+                ControllerEventKind::Refused,
+                0.0,
+                "target refused: the arm's pose is not known yet (no robot state from the simulator)".into(),
+            );
+            return Ok(None);
+        }
         match self.guard.filter(t_s, &target.base_from_ee) {
             Ok((pose, limited)) => {
                 if limited == Limited::Clamped {

@@ -166,3 +166,24 @@ fn configuration_cannot_exceed_the_ceilings() {
         assert!(e.contains(want), "{e} lacks {want}");
     }
 }
+
+#[test]
+fn targets_wait_for_the_first_measured_pose() {
+    let (a, g) = cfg().limits().expect("defaults are valid");
+    let mut s = Sink::new(SimArm::default(), a, g, 0.0).expect("sink");
+    assert!(
+        s.on_pose(0.0, &pose(0.4, 0.0, 0.3)).expect("ok").is_none(),
+        "no pose known yet"
+    );
+    assert_eq!(s.take_events()[0].event, ControllerEventKind::Refused);
+    s.arm().observe(state_at(0.3, 0.0, 0.4));
+    s.pose_known().expect("known");
+    let sent = s
+        .on_pose(0.1, &pose(0.7, 0.0, 0.4))
+        .expect("ok")
+        .expect("sent");
+    assert!(
+        (sent.translation.vector - Vector3::new(0.35, 0.0, 0.4)).norm() < 1e-9,
+        "first step measured from the arm: {sent:?}"
+    );
+}
