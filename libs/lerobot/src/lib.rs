@@ -63,6 +63,51 @@ impl Feature {
     }
 }
 
+fn xyz_names(prefix: &str, n: usize) -> Vec<String> {
+    (0..n)
+        .flat_map(|i| ["x", "y", "z"].map(|a| format!("{prefix}{i}.{a}_m")))
+        .collect()
+}
+
+/// The features of a feelforce training dataset (what `feelforce train` reads by default):
+/// `observation.robot_points` (`robot_points` x xyz, base frame, m), `observation.object_points`
+/// (omitted when `object_points` is 0), `observation.gripper` (1 closed, -1 open),
+/// `observation.gripper_width` (m), `observation.force`, `observation.ee_pose`
+/// (x, y, z, qw, qx, qy, qz).
+pub fn ftf_features(robot_points: usize, object_points: usize) -> Vec<(String, Feature)> {
+    let mut f = vec![(
+        "observation.robot_points".to_string(),
+        Feature::float32(xyz_names("robot", robot_points)),
+    )];
+    if object_points > 0 {
+        f.push((
+            "observation.object_points".into(),
+            Feature::float32(xyz_names("object", object_points)),
+        ));
+    }
+    f.push((
+        "observation.gripper".into(),
+        Feature::float32(vec!["closed".into()]),
+    ));
+    f.push((
+        "observation.gripper_width".into(),
+        Feature::float32(vec!["width_m".into()]),
+    ));
+    f.push((
+        "observation.force".into(),
+        Feature::float32(vec!["force".into()]),
+    ));
+    f.push((
+        "observation.ee_pose".into(),
+        Feature::float32(
+            ["x_m", "y_m", "z_m", "qw", "qx", "qy", "qz"]
+                .map(String::from)
+                .to_vec(),
+        ),
+    ));
+    f
+}
+
 /// `meta/info.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Info {

@@ -49,44 +49,9 @@ fn uniform(state: &mut u64) -> f64 {
     ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
 }
 
-fn xyz_names(prefix: &str, n: usize) -> Vec<String> {
-    (0..n)
-        .flat_map(|i| ["x", "y", "z"].map(|a| format!("{prefix}{i}.{a}_m")))
-        .collect()
-}
-
-/// The feature table of the dataset (the names feelforce's dataset writer uses).
+/// The feature layout of feelforce datasets (see [`feelforce_lerobot::ftf_features`]).
 pub fn features(robot_points: usize, object_points: usize) -> Vec<(String, Feature)> {
-    vec![
-        (
-            "observation.robot_points".into(),
-            Feature::float32(xyz_names("robot", robot_points)),
-        ),
-        (
-            "observation.object_points".into(),
-            Feature::float32(xyz_names("object", object_points)),
-        ),
-        (
-            "observation.gripper".into(),
-            Feature::float32(vec!["closed".into()]),
-        ),
-        (
-            "observation.gripper_width".into(),
-            Feature::float32(vec!["width_m".into()]),
-        ),
-        (
-            "observation.force".into(),
-            Feature::float32(vec!["force".into()]),
-        ),
-        (
-            "observation.ee_pose".into(),
-            Feature::float32(
-                ["x_m", "y_m", "z_m", "qw", "qx", "qy", "qz"]
-                    .map(String::from)
-                    .to_vec(),
-            ),
-        ),
-    ]
+    feelforce_lerobot::ftf_features(robot_points, object_points)
 }
 
 /// Writes the dataset into `root`; returns the number of frames.
