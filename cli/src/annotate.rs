@@ -118,11 +118,21 @@ fn frame_file(out: &Path, cam: &str) -> String {
     format!("{stem}.{cam}.png")
 }
 
-/// Writes `annotation` to `out` with the frames beside it.
+/// Each camera's frame stamp and PNG bytes.
+fn encode_frames(
+    frames: &BTreeMap<String, (i64, Mat)>,
+) -> anyhow::Result<BTreeMap<String, (i64, Vec<u8>)>> {
+    frames
+        .iter()
+        .map(|(cam, (stamp, mat))| Ok((cam.clone(), (*stamp, png(mat)?))))
+        .collect()
+}
+
+/// Writes `annotation` to `out` with the frames (encoded by [`encode_frames`]) beside it.
 fn write_with_frames(
     annotation: &mut Annotation,
     out: &Path,
-    frames: &BTreeMap<String, (i64, Mat)>,
+    frames: &BTreeMap<String, (i64, Vec<u8>)>,
 ) -> anyhow::Result<()> {
     let dir = out
         .parent()
@@ -130,11 +140,11 @@ fn write_with_frames(
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for (cam, ca) in annotation.cameras.iter_mut() {
-        let (stamp, mat) = frames
+        let (stamp, png) = frames
             .get(cam)
             .with_context(|| format!("no frame of camera {cam}"))?;
         let file = frame_file(out, cam);
-        std::fs::write(dir.join(&file), png(mat)?).with_context(|| format!("writing {file}"))?;
+        std::fs::write(dir.join(&file), png).with_context(|| format!("writing {file}"))?;
         ca.image = Some(file);
         ca.stamp_ns = Some(*stamp);
     }
@@ -144,8 +154,8 @@ fn write_with_frames(
 
 struct Server {
     annotation: Annotation,
-    frames: BTreeMap<String, (i64, Mat)>,
-    pngs: BTreeMap<String, Vec<u8>>,
+    /// Stamp and PNG bytes of each camera's frame (served and saved as they are).
+    frames: BTreeMap<String, (i64, Vec<u8>)>,
     out: PathBuf,
 }
 
@@ -177,8 +187,8 @@ impl Server {
             }
             (tiny_http::Method::Get, u) if u.starts_with("/frame/") && u.ends_with(".png") => {
                 let cam = percent_decode(&u["/frame/".len()..u.len() - 4]);
-                match self.pngs.get(&cam) {
-                    Some(p) => tiny_http::Response::from_data(p.clone()).with_header(
+                match self.frames.get(&cam) {
+                    Some((_, p)) => tiny_http::Response::from_data(p.clone()).with_header(
                         tiny_http::Header::from_bytes("Content-Type", "image/png")
                             .expect("static header"),
                     ),
@@ -311,10 +321,7 @@ pub fn annotate(args: AnnotateArgs) -> anyhow::Result<()> {
                 .collect(),
         },
     };
-    let mut pngs = BTreeMap::new();
-    for (cam, (_, mat)) in &frames {
-        pngs.insert(cam.clone(), png(mat)?);
-    }
+    let encoded = encode_frames(&frames)?;
     let http = tiny_http::Server::http(("127.0.0.1", args.port)).map_err(|e| {
         anyhow::anyhow!(
             "cannot listen on 127.0.0.1:{}: {e} (try --port 0)",
@@ -334,8 +341,7 @@ pub fn annotate(args: AnnotateArgs) -> anyhow::Result<()> {
     std::io::stdout().flush()?;
     let mut server = Server {
         annotation,
-        frames,
-        pngs,
+        frames: encoded,
         out: args.out,
     };
     for req in http.incoming_requests() {
@@ -371,7 +377,7 @@ pub fn propagate(args: PropagateArgs) -> anyhow::Result<usize> {
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_else(|| "demo".into());
         let path = args.out_dir.join(format!("{stem}.scene.yml"));
-        write_with_frames(&mut out, &path, &frames)?;
+        write_with_frames(&mut out, &path, &encode_frames(&frames)?)?;
         let review = out.needs_review();
         flagged += review.len();
         let total: usize = out.cameras.values().map(|c| c.points.len()).sum();

@@ -95,6 +95,8 @@ pub struct OnnxFeatures {
 
 struct FeatureMap {
     data: Vec<f32>,
+    /// L2 norm of each cell's feature vector (row-major cells).
+    norms: Vec<f32>,
     c: usize,
     h: usize,
     w: usize,
@@ -144,14 +146,14 @@ impl FeatureMap {
     /// Best cosine match of `desc`: pixel position (sub-cell) and similarity.
     fn best(&self, desc: &[f32]) -> (Point2<f64>, f32) {
         let mut sim = vec![0.0f32; self.h * self.w];
-        let mut cell = vec![0.0f32; self.c];
         for y in 0..self.h {
             for x in 0..self.w {
-                for (ch, v) in cell.iter_mut().enumerate() {
-                    *v = self.at(ch, y, x);
-                }
-                let n = cell.iter().map(|v| v * v).sum::<f32>().sqrt().max(1e-12);
-                sim[y * self.w + x] = cell.iter().zip(desc).map(|(a, b)| a * b).sum::<f32>() / n;
+                let dot: f32 = desc
+                    .iter()
+                    .enumerate()
+                    .map(|(ch, d)| self.at(ch, y, x) * d)
+                    .sum();
+                sim[y * self.w + x] = dot / self.norms[y * self.w + x];
             }
         }
         let (mut bi, mut bv) = (0usize, f32::MIN);
@@ -247,8 +249,19 @@ impl OnnxFeatures {
             });
         }
         let (c, fh, fw) = (s[1] as usize, s[2] as usize, s[3] as usize);
+        let data = values.to_vec();
+        let norms = (0..fh * fw)
+            .map(|cell| {
+                (0..c)
+                    .map(|ch| data[ch * fh * fw + cell].powi(2))
+                    .sum::<f32>()
+                    .sqrt()
+                    .max(1e-12)
+            })
+            .collect();
         Ok(FeatureMap {
-            data: values.to_vec(),
+            data,
+            norms,
             c,
             h: fh,
             w: fw,

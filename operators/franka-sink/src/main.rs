@@ -48,7 +48,7 @@ fn run() -> anyhow::Result<()> {
 
 trait Outbox {
     fn flush(&mut self, node: &mut DoraNode, t_s: f64) -> anyhow::Result<()>;
-    fn observe_sim(&mut self, state: RobotState) -> bool;
+    fn observe_sim(&mut self, state: RobotState);
 }
 
 impl Outbox for SimArm {
@@ -67,9 +67,8 @@ impl Outbox for SimArm {
         }
         Ok(())
     }
-    fn observe_sim(&mut self, state: RobotState) -> bool {
+    fn observe_sim(&mut self, state: RobotState) {
         self.observe(state);
-        true
     }
 }
 
@@ -80,9 +79,7 @@ impl Outbox for FciArm {
         }
         Ok(())
     }
-    fn observe_sim(&mut self, _state: RobotState) -> bool {
-        false
-    }
+    fn observe_sim(&mut self, _state: RobotState) {}
 }
 
 fn serve<A: Arm + Outbox>(

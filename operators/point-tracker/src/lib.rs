@@ -96,6 +96,16 @@ pub enum PointTrackerError {
     Config(String),
 }
 
+impl PointTrackerError {
+    /// A model or annotation that cannot work ends the node; a bad frame does not.
+    pub fn is_fatal(&self) -> bool {
+        matches!(
+            self,
+            Self::Scene(SceneError::Ort(_) | SceneError::Annotation { .. })
+        )
+    }
+}
+
 struct CameraTrack {
     tracker: Box<dyn PointTracker>,
     /// Points propagation could not place: never reported visible in this episode (a person

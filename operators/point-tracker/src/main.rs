@@ -43,18 +43,7 @@ fn run() -> anyhow::Result<()> {
                 frames += 1;
             }
             // A model or annotation that cannot work is fatal; a bad frame is not.
-            Err(
-                e @ feelforce_point_tracker::PointTrackerError::Scene(
-                    feelforce_scene::SceneError::Ort(_),
-                ),
-            )
-            | Err(
-                e @ feelforce_point_tracker::PointTrackerError::Scene(
-                    feelforce_scene::SceneError::Annotation { .. },
-                ),
-            ) => {
-                return Err(e.into());
-            }
+            Err(e) if e.is_fatal() => return Err(e.into()),
             Err(e) => tracing::error!(input = %id, "{e}"),
         }
     }
