@@ -9,8 +9,10 @@
 #   2. .venv with the pinned PyPI packages: dora-rs-cli (the dora CLI), onnxruntime (the ONNX
 #      Runtime shared library that `ort` loads), mujoco (libmujoco for mujoco-rs), and the Python
 #      readers the tests use as independent checks (mcap, pyarrow).
-#   3. .env.sh with ORT_DYLIB_PATH, MUJOCO_DYNAMIC_LINK_DIR, LD_LIBRARY_PATH, PATH and
-#      CARGO_TARGET_DIR. Source it: `. ./.env.sh`.
+#   3. scripts/hand-models.sh: MediaPipe's hand models converted to ONNX (cached by sha256),
+#      MediaPipe's own Python pipeline (the detector's parity reference), real hand photos.
+#   4. .env.sh with ORT_DYLIB_PATH, MUJOCO_DYNAMIC_LINK_DIR, LD_LIBRARY_PATH, PATH,
+#      CARGO_TARGET_DIR and the hand-model variables. Source it: `. ./.env.sh`.
 #
 # Caches live outside the clone (FF_CACHE_DIR, default ~/.cache/feelforce) so a second run is fast;
 # nothing depends on them existing.
@@ -78,7 +80,12 @@ mkdir -p "$mj_dir"
 ln -sf "$mj_lib" "$mj_dir/libmujoco.so"
 ln -sf "$mj_lib" "$mj_dir/$(basename "$mj_lib")"
 
-# ---------------------------------------------------------------- 3. env file
+# ---------------------------------------------------------------- 3. hand models, reference data
+# MediaPipe's hand models converted to ONNX, MediaPipe's Python pipeline (the parity reference),
+# real hand photos (Debian opencv-doc); see scripts/hand-models.sh.
+FF_CACHE_DIR="$cache" bash scripts/hand-models.sh
+
+# ---------------------------------------------------------------- 4. env file
 cat > .env.sh <<ENV
 # written by scripts/setup.sh; source it: . ./.env.sh
 export FF_ROOT="$root"
@@ -89,10 +96,11 @@ export LD_LIBRARY_PATH="$mj_dir:$(dirname "$ort_lib")\${LD_LIBRARY_PATH:+:\$LD_L
 export CARGO_TARGET_DIR="\${CARGO_TARGET_DIR:-$cache/target}"
 # node binaries are found on PATH by the dataflows (path: ff-recorder)
 export PATH="\$CARGO_TARGET_DIR/debug:\$PATH"
+$(grep '^export' "$cache/hands.env")
 ENV
 log "wrote .env.sh (dora $(.venv/bin/dora --version 2>/dev/null | head -n1))"
 
-# ---------------------------------------------------------------- 4. build
+# ---------------------------------------------------------------- 5. build
 if [ -z "${FF_SETUP_SKIP_BUILD:-}" ]; then
     # shellcheck disable=SC1091
     . ./.env.sh
