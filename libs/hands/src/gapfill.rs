@@ -101,7 +101,9 @@ pub fn fill_gaps(frames: &mut [Keypoints2d], cfg: &GapFill) -> Result<GapReport>
         let mut good = vec![false; frames.len()];
         let half = cfg.window / 2;
         for (j, &i) in observed.iter().enumerate() {
-            let lo = j.saturating_sub(half).min(observed.len().saturating_sub(cfg.window));
+            let lo = j
+                .saturating_sub(half)
+                .min(observed.len().saturating_sub(cfg.window));
             let hi = (lo + cfg.window).min(observed.len());
             let win = &observed[lo..hi];
             let mut outlier = false;
@@ -117,9 +119,13 @@ pub fn fill_gaps(frames: &mut [Keypoints2d], cfg: &GapFill) -> Result<GapReport>
                         .collect();
                     let r = residuals(&wt, &wx);
                     let m = r.iter().sum::<f64>() / r.len() as f64;
-                    let sd = (r.iter().map(|a| (a - m).powi(2)).sum::<f64>() / r.len() as f64).sqrt();
+                    let sd =
+                        (r.iter().map(|a| (a - m).powi(2)).sum::<f64>() / r.len() as f64).sqrt();
                     let mine = r[j - lo];
-                    if mine.abs() > cfg.min_residual_px && sd > 0.0 && ((mine - m) / sd).abs() > cfg.z_max {
+                    if mine.abs() > cfg.min_residual_px
+                        && sd > 0.0
+                        && ((mine - m) / sd).abs() > cfg.z_max
+                    {
                         outlier = true;
                     }
                 }
@@ -158,7 +164,11 @@ pub fn fill_gaps(frames: &mut [Keypoints2d], cfg: &GapFill) -> Result<GapReport>
                 (Some(p), Some(n)) => {
                     let a = &frames[p].points[k];
                     let b = &frames[n].points[k];
-                    let s = if t[n] > t[p] { (t[i] - t[p]) / (t[n] - t[p]) } else { 0.5 };
+                    let s = if t[n] > t[p] {
+                        (t[i] - t[p]) / (t[n] - t[p])
+                    } else {
+                        0.5
+                    };
                     (
                         a.u_px + s * (b.u_px - a.u_px),
                         a.v_px + s * (b.v_px - a.v_px),
@@ -268,7 +278,10 @@ mod tests {
         let r = fill_gaps(&mut s, &cfg).unwrap();
         assert_eq!((r.filled, r.missing), (0, 3));
         let mut never = stream(&[None, None]);
-        assert_eq!(fill_gaps(&mut never, &GapFill::default()).unwrap().missing, 2);
+        assert_eq!(
+            fill_gaps(&mut never, &GapFill::default()).unwrap().missing,
+            2
+        );
         let mut mixed = stream(&[Some((1.0, 1.0)), Some((2.0, 2.0))]);
         let extra = mixed[1].points[0];
         mixed[1].points.push(extra);

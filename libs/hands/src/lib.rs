@@ -19,8 +19,8 @@ pub mod pipeline;
 pub mod rect;
 
 pub use error::{HandsError, Result};
-pub use gapfill::{GapFill, fill_gaps};
 pub use feelforce_geometry::retarget::HandLayout;
+pub use gapfill::{GapFill, fill_gaps};
 pub use keypoints::hand_keypoints;
 pub use landmark::{Handedness, NUM_LANDMARKS};
 pub use models::{Complexity, ModelFiles};

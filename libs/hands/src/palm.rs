@@ -215,7 +215,10 @@ pub(crate) fn check_interface(
         ),
     };
     if session.inputs().len() != 1 {
-        return Err(bad(format!("{} inputs, expected 1", session.inputs().len())));
+        return Err(bad(format!(
+            "{} inputs, expected 1",
+            session.inputs().len()
+        )));
     }
     let got = dims(session, true, 0).unwrap_or_default();
     if got != input {
@@ -231,7 +234,9 @@ pub(crate) fn check_interface(
     for (i, want) in outputs.iter().enumerate() {
         let got = dims(session, false, i).unwrap_or_default();
         if got != *want {
-            return Err(bad(format!("output {i} of shape {got:?}, expected {want:?}")));
+            return Err(bad(format!(
+                "output {i} of shape {got:?}, expected {want:?}"
+            )));
         }
     }
     Ok(())
@@ -304,14 +309,32 @@ mod tests {
         let a = palm_anchors();
         assert_eq!(a.len(), NUM_ANCHORS);
         // first cell of the stride-8 grid, twice
-        assert_eq!(a[0], Anchor { x: 0.5 / 24.0, y: 0.5 / 24.0 });
+        assert_eq!(
+            a[0],
+            Anchor {
+                x: 0.5 / 24.0,
+                y: 0.5 / 24.0
+            }
+        );
         assert_eq!(a[1], a[0]);
         assert_eq!(a[2].x, 1.5 / 24.0);
         // the stride-16 grid starts after 24*24*2 anchors, 6 per cell
-        assert_eq!(a[1152], Anchor { x: 0.5 / 12.0, y: 0.5 / 12.0 });
+        assert_eq!(
+            a[1152],
+            Anchor {
+                x: 0.5 / 12.0,
+                y: 0.5 / 12.0
+            }
+        );
         assert_eq!(a[1157], a[1152]);
         assert_eq!(a[1158].x, 1.5 / 12.0);
-        assert_eq!(a[2015], Anchor { x: 11.5 / 12.0, y: 11.5 / 12.0 });
+        assert_eq!(
+            a[2015],
+            Anchor {
+                x: 11.5 / 12.0,
+                y: 11.5 / 12.0
+            }
+        );
     }
 
     fn det(score: f32, x: f32) -> PalmDetection {
@@ -342,7 +365,8 @@ mod tests {
         let mut scores = vec![-10.0f32; NUM_ANCHORS];
         scores[5] = 2.0;
         scores[7] = f32::NAN;
-        boxes[5 * NUM_COORDS..5 * NUM_COORDS + 6].copy_from_slice(&[19.2, -9.6, 38.4, 19.2, 1.92, 0.0]);
+        boxes[5 * NUM_COORDS..5 * NUM_COORDS + 6]
+            .copy_from_slice(&[19.2, -9.6, 38.4, 19.2, 1.92, 0.0]);
         let d = decode(&boxes, &scores, &anchors, 0.5);
         assert_eq!(d.len(), 1);
         let a = anchors[5];

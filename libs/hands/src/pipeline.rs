@@ -149,7 +149,8 @@ impl HandDetector {
         let Some(best) = palms.first() else {
             return Ok(None);
         };
-        let roi = NormRect::from_palm(best.bbox, &best.keypoints, w, h).transformed(&PALM_TO_ROI, w, h);
+        let roi =
+            NormRect::from_palm(best.bbox, &best.keypoints, w, h).transformed(&PALM_TO_ROI, w, h);
         if !roi.is_valid() {
             return Ok(None);
         }
@@ -160,7 +161,14 @@ impl HandDetector {
         Ok(Some(self.accept(lm, roi, Some(best.score), w, h)))
     }
 
-    fn accept(&mut self, lm: HandLandmarks, roi: NormRect, palm_score: Option<f32>, w: u32, h: u32) -> Hand {
+    fn accept(
+        &mut self,
+        lm: HandLandmarks,
+        roi: NormRect,
+        palm_score: Option<f32>,
+        w: u32,
+        h: u32,
+    ) -> Hand {
         if self.cfg.mode == Mode::Tracking {
             let xy: Vec<[f32; 2]> = lm.points.iter().map(|p| [p[0], p[1]]).collect();
             let next = NormRect::from_landmarks(&xy, w, h).transformed(&LANDMARKS_TO_ROI, w, h);
@@ -181,7 +189,9 @@ impl HandDetector {
 fn checked_bgr(image: &Mat) -> Result<Mat> {
     let (w, h) = (image.cols(), image.rows());
     if image.empty() || w <= 0 || h <= 0 {
-        return Err(HandsError::Input("empty image: the hand detector needs a frame with pixels".into()));
+        return Err(HandsError::Input(
+            "empty image: the hand detector needs a frame with pixels".into(),
+        ));
     }
     if w < MIN_SIDE_PX || h < MIN_SIDE_PX {
         return Err(HandsError::Input(format!(
@@ -190,7 +200,11 @@ fn checked_bgr(image: &Mat) -> Result<Mat> {
     }
     let t = image.typ();
     let bgr = if t == CV_8UC3 {
-        if image.is_continuous() { image.clone() } else { image.try_clone()? }
+        if image.is_continuous() {
+            image.clone()
+        } else {
+            image.try_clone()?
+        }
     } else if t == CV_8UC1 {
         let mut out = Mat::default();
         opencv::imgproc::cvt_color_def(image, &mut out, opencv::imgproc::COLOR_GRAY2BGR)?;

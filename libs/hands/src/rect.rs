@@ -8,7 +8,9 @@
 
 use std::f32::consts::PI;
 
-use opencv::core::{BORDER_CONSTANT, BORDER_REPLICATE, Mat, Point2f, RotatedRect, Scalar, Size, Size2f};
+use opencv::core::{
+    BORDER_CONSTANT, BORDER_REPLICATE, Mat, Point2f, RotatedRect, Scalar, Size, Size2f,
+};
 use opencv::prelude::*;
 
 use crate::{HandsError, Result};
@@ -61,6 +63,10 @@ pub const LANDMARKS_TO_ROI: RectTransform = RectTransform {
     square_long: true,
 };
 
+/// Landmarks that bound the next frame's ROI: wrist, thumb CMC, MCP, IP, and the MCP and PIP
+/// joints of index, middle, ring and little finger (no fingertips, which move the most).
+pub const ROI_LANDMARKS: [usize; 12] = [0, 1, 2, 3, 5, 6, 9, 10, 13, 14, 17, 18];
+
 /// MediaPipe's `NormalizeRadians`: the angle in [-pi, pi).
 pub fn normalize_radians(angle: f32) -> f32 {
     angle - 2.0 * PI * ((angle + PI) / (2.0 * PI)).floor()
@@ -75,12 +81,7 @@ fn rotation_up(x0: f32, y0: f32, x1: f32, y1: f32) -> f32 {
 impl NormRect {
     /// The ROI of a palm detection before transformation: the detection box, rotated so the
     /// wrist (keypoint 0) -> middle finger MCP (keypoint 2) vector points up.
-    pub fn from_palm(
-        bbox: [f32; 4],
-        keypoints: &[[f32; 2]],
-        image_w: u32,
-        image_h: u32,
-    ) -> Self {
+    pub fn from_palm(bbox: [f32; 4], keypoints: &[[f32; 2]], image_w: u32, image_h: u32) -> Self {
         let (w, h) = (image_w as f32, image_h as f32);
         let [xmin, ymin, bw, bh] = bbox;
         let rotation = rotation_up(
@@ -99,18 +100,20 @@ impl NormRect {
     }
 
     /// The rectangle around 21 hand landmarks (normalised x, y), before transformation, as
-    /// MediaPipe 0.10.21's `HandLandmarksToRectCalculator` computes it. Its rotation uses
-    /// landmarks 0, 4, 6 and 8 of the full list: the calculator's indices were written for a
-    /// 12-point subset that the graph no longer passes; kept as is for parity.
-    pub fn from_landmarks(landmarks: &[[f32; 2]], image_w: u32, image_h: u32) -> Self {
+    /// MediaPipe 0.10.21 computes it: only the wrist, the thumb's CMC..IP and the MCP and PIP
+    /// joints of the four fingers ([`ROI_LANDMARKS`]) count, and the rotation points the wrist
+    /// -> (mean of index and ring MCP, averaged with the middle MCP) vector up. (Checked against
+    /// the rectangles MediaPipe's graph reports.)
+    pub fn from_landmarks(all: &[[f32; 2]], image_w: u32, image_h: u32) -> Self {
         let (w, h) = (image_w as f32, image_h as f32);
-        let (x0, y0) = (landmarks[0][0] * w, landmarks[0][1] * h);
-        let x1 = ((landmarks[4][0] + landmarks[8][0]) / 2.0 + landmarks[6][0]) / 2.0 * w;
-        let y1 = ((landmarks[4][1] + landmarks[8][1]) / 2.0 + landmarks[6][1]) / 2.0 * h;
+        let landmarks: Vec<[f32; 2]> = ROI_LANDMARKS.iter().map(|&i| all[i]).collect();
+        let (x0, y0) = (all[0][0] * w, all[0][1] * h);
+        let x1 = ((all[5][0] + all[13][0]) / 2.0 + all[9][0]) / 2.0 * w;
+        let y1 = ((all[5][1] + all[13][1]) / 2.0 + all[9][1]) / 2.0 * h;
         let rotation = rotation_up(x0, y0, x1, y1);
         let reverse = normalize_radians(-rotation);
         let (mut min_x, mut min_y, mut max_x, mut max_y) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
-        for p in landmarks {
+        for p in &landmarks {
             min_x = min_x.min(p[0]);
             min_y = min_y.min(p[1]);
             max_x = max_x.max(p[0]);
@@ -119,7 +122,7 @@ impl NormRect {
         let (cx, cy) = ((max_x + min_x) / 2.0, (max_y + min_y) / 2.0);
         let (mut min_x, mut min_y, mut max_x, mut max_y) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
         let (sr, cr) = reverse.sin_cos();
-        for p in landmarks {
+        for p in &landmarks {
             let ox = (p[0] - cx) * w;
             let oy = (p[1] - cy) * h;
             let px = ox * cr - oy * sr;
@@ -177,9 +180,15 @@ impl NormRect {
 
     /// Whether every field is finite and the size positive.
     pub fn is_valid(&self) -> bool {
-        [self.x_center, self.y_center, self.width, self.height, self.rotation]
-            .iter()
-            .all(|v| v.is_finite())
+        [
+            self.x_center,
+            self.y_center,
+            self.width,
+            self.height,
+            self.rotation,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
             && self.width > 0.0
             && self.height > 0.0
     }
@@ -307,7 +316,10 @@ mod tests {
         for a in [-7.0f32, -PI, -1.0, 0.0, 1.0, PI, 7.0] {
             let n = normalize_radians(a);
             assert!((-PI..PI + 1e-6).contains(&n), "{a} -> {n}");
-            assert!(((n - a) / (2.0 * PI)).fract().abs() < 1e-5 || ((n - a) / (2.0 * PI)).fract().abs() > 1.0 - 1e-5);
+            assert!(
+                ((n - a) / (2.0 * PI)).fract().abs() < 1e-5
+                    || ((n - a) / (2.0 * PI)).fract().abs() > 1.0 - 1e-5
+            );
         }
     }
 
@@ -370,8 +382,9 @@ mod tests {
 
     #[test]
     fn whole_image_letterbox() {
-        let img = Mat::new_rows_cols_with_default(480, 640, opencv::core::CV_8UC3, Scalar::all(255.0))
-            .unwrap();
+        let img =
+            Mat::new_rows_cols_with_default(480, 640, opencv::core::CV_8UC3, Scalar::all(255.0))
+                .unwrap();
         let (t, pad) = image_to_tensor(&img, None, 192, 192, Border::Zero).unwrap();
         assert_eq!(t.len(), 192 * 192 * 3);
         assert!((pad[1] - 0.125).abs() < 1e-6 && pad[0] == 0.0);

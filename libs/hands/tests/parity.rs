@@ -66,8 +66,9 @@ fn matches_mediapipe_on_real_hand_photos() {
         ..DetectorConfig::default()
     })
     .unwrap();
-    let (mut agree, mut both, mut err_sum, mut worst) = (0usize, 0usize, 0.0f64, (0.0f64, String::new()));
-    let mut hands_seen = 0;
+    let (mut agree, mut both, mut err_sum, mut worst) =
+        (0usize, 0usize, 0.0f64, (0.0f64, String::new()));
+    let (mut hands_seen, mut hand_agree) = (0, 0);
     for (i, (f, r)) in frames.iter().zip(refs).enumerate() {
         let png = dir.path().join(r["file"].as_str().unwrap());
         let img = opencv::imgcodecs::imread(&png, opencv::imgcodecs::IMREAD_COLOR).unwrap();
@@ -82,6 +83,10 @@ fn matches_mediapipe_on_real_hand_photos() {
             theirs.is_some(),
             ours.is_some()
         );
+        if let (Some(o), Some(label)) = (&ours, r["hand"].get("handedness")) {
+            let mine = format!("{:?}", o.handedness.0);
+            hand_agree += (mine == label.as_str().unwrap()) as usize;
+        }
         if let (Some(o), Some(t)) = (&ours, &theirs) {
             let e: f64 = o
                 .landmarks_px
@@ -109,9 +114,93 @@ fn matches_mediapipe_on_real_hand_photos() {
         worst.0,
         worst.1
     );
+    assert_eq!(
+        hand_agree, both,
+        "handedness labels differ from MediaPipe's"
+    );
     // the set must exercise both decisions
-    assert!(hands_seen >= 30, "MediaPipe found hands in only {hands_seen} frames");
+    assert!(
+        hands_seen >= 30,
+        "MediaPipe found hands in only {hands_seen} frames"
+    );
     assert!(both >= 30);
-    assert!(agreement >= 0.95, "detection agreement {agreement:.3} < 0.95");
+    assert!(
+        agreement >= 0.95,
+        "detection agreement {agreement:.3} < 0.95"
+    );
     assert!(mean <= 3.0, "mean landmark error {mean:.3} px > 3 px");
+}
+
+/// A video: one hand photo moving (shift, turn, zoom) over 40 frames. Our tracking mode against
+/// MediaPipe's video mode (`static_image_mode=False`): same landmarks, and palm detection runs
+/// once, on the first frame.
+#[test]
+fn tracking_mode_matches_mediapipe_video_mode() {
+    use feelforce_hands::photos::load_photo;
+    use opencv::core::{BORDER_REFLECT, Point2f, Scalar, Size};
+    let base = load_photo(&photo_dir().unwrap(), "Back_Projection_Theory2.jpg").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let n = 40;
+    for i in 0..n {
+        let s = i as f32 / (n - 1) as f32;
+        let mut m = opencv::imgproc::get_rotation_matrix_2d(
+            Point2f::new(320.0, 240.0),
+            (-12.0 + 24.0 * s) as f64,
+            (0.85 + 0.15 * s) as f64,
+        )
+        .unwrap();
+        *m.at_2d_mut::<f64>(0, 2).unwrap() += (-40.0 + 80.0 * s) as f64;
+        *m.at_2d_mut::<f64>(1, 2).unwrap() += (20.0 - 30.0 * s) as f64;
+        let mut frame = opencv::core::Mat::default();
+        opencv::imgproc::warp_affine(
+            &base,
+            &mut frame,
+            &m,
+            Size::new(640, 480),
+            opencv::imgproc::INTER_LINEAR,
+            BORDER_REFLECT,
+            Scalar::all(0.0),
+        )
+        .unwrap();
+        assert!(
+            opencv::imgcodecs::imwrite_def(&dir.path().join(format!("{i:03}.png")), &frame)
+                .unwrap()
+        );
+    }
+    let reference = reference(dir.path(), true);
+    let refs = reference["frames"].as_array().unwrap();
+    let mut det = HandDetector::from_env(DetectorConfig::default()).unwrap();
+    let (mut both, mut sum) = (0, 0.0);
+    for r in refs {
+        let img = opencv::imgcodecs::imread(
+            &dir.path().join(r["file"].as_str().unwrap()),
+            opencv::imgcodecs::IMREAD_COLOR,
+        )
+        .unwrap();
+        let ours = det.detect(&img).unwrap();
+        let theirs = landmarks(r);
+        assert_eq!(ours.is_some(), theirs.is_some(), "{}", r["file"]);
+        if let (Some(o), Some(t)) = (ours, theirs) {
+            both += 1;
+            sum += o
+                .landmarks_px
+                .iter()
+                .zip(&t)
+                .map(|(a, b)| ((a[0] as f64 - b[0]).powi(2) + (a[1] as f64 - b[1]).powi(2)).sqrt())
+                .sum::<f64>()
+                / 21.0;
+        }
+    }
+    let mean = sum / both.max(1) as f64;
+    eprintln!(
+        "video: {both}/{n} frames with a hand, mean landmark error {mean:.3} px, palm detection ran {} times",
+        det.palm_runs()
+    );
+    assert_eq!(both, n);
+    assert!(mean <= 3.0, "mean landmark error {mean:.3} px");
+    assert_eq!(
+        det.palm_runs(),
+        1,
+        "tracking mode must reuse the landmarks' ROI"
+    );
 }
