@@ -66,7 +66,9 @@ fn residuals(t: &[f64], x: &[f64]) -> Vec<f64> {
 /// Fills the gaps of one camera's keypoint stream in place (every message must have the same
 /// number of points). Time is the header stamp.
 pub fn fill_gaps(frames: &mut [Keypoints2d], cfg: &GapFill) -> Result<GapReport> {
-    if cfg.window < 3 || !(cfg.z_max > 0.0) || !(cfg.min_residual_px >= 0.0) {
+    let z_ok = cfg.z_max.is_finite() && cfg.z_max > 0.0;
+    let r_ok = cfg.min_residual_px.is_finite() && cfg.min_residual_px >= 0.0;
+    if cfg.window < 3 || !z_ok || !r_ok {
         return Err(HandsError::Config(format!(
             "gap filling needs a window of at least 3 samples and positive thresholds, got {cfg:?}"
         )));

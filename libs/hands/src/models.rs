@@ -87,7 +87,8 @@ pub(crate) fn open_session(path: &Path, threads: usize) -> Result<Session> {
             hint: SETUP_HINT.into(),
         });
     }
-    match feelforce_ort::session(path, threads, SETUP_HINT) {
+    // two models run in turn: spinning workers of one would slow the other
+    match feelforce_ort::session_with(path, threads, false, SETUP_HINT) {
         Ok(s) => Ok(s),
         Err(OrtError::Model { path, reason }) => Err(HandsError::Model {
             path,

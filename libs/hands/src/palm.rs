@@ -91,7 +91,8 @@ pub fn decode(
     for (i, a) in anchors.iter().enumerate() {
         let Some(&raw) = scores.get(i) else { break };
         let score = sigmoid(raw.clamp(-SCORE_CLIP, SCORE_CLIP));
-        if !(score >= min_score) {
+        // NaN scores fail too
+        if score.is_nan() || score < min_score {
             continue;
         }
         let b = &boxes[i * NUM_COORDS..(i + 1) * NUM_COORDS];
@@ -99,7 +100,7 @@ pub fn decode(
         let yc = b[1] / scale + a.y;
         let w = b[2] / scale;
         let h = b[3] / scale;
-        if !(w >= 0.0 && h >= 0.0) || !xc.is_finite() || !yc.is_finite() {
+        if !(w >= 0.0 && h >= 0.0 && xc.is_finite() && yc.is_finite()) {
             continue;
         }
         let mut keypoints = [[0.0; 2]; PALM_KEYPOINTS];

@@ -183,3 +183,36 @@ pub fn parity_frames(dir: &Path) -> Result<Vec<ParityFrame>> {
     }
     Ok(out)
 }
+
+/// A video made from one photo: `n` frames of the photo moving smoothly (shift, a 24 deg turn,
+/// a zoom), edges reflected; for tracking-mode tests.
+pub fn moving_sequence(photo: &Mat, n: usize) -> Result<Vec<Mat>> {
+    let (w, h) = (photo.cols(), photo.rows());
+    (0..n)
+        .map(|i| {
+            let s = if n > 1 {
+                i as f64 / (n - 1) as f64
+            } else {
+                0.0
+            };
+            let mut m = opencv::imgproc::get_rotation_matrix_2d(
+                Point2f::new(w as f32 / 2.0, h as f32 / 2.0),
+                -12.0 + 24.0 * s,
+                0.85 + 0.15 * s,
+            )?;
+            *m.at_2d_mut::<f64>(0, 2)? += -40.0 + 80.0 * s;
+            *m.at_2d_mut::<f64>(1, 2)? += 20.0 - 30.0 * s;
+            let mut frame = Mat::default();
+            opencv::imgproc::warp_affine(
+                photo,
+                &mut frame,
+                &m,
+                Size::new(w, h),
+                opencv::imgproc::INTER_LINEAR,
+                opencv::core::BORDER_REFLECT,
+                Scalar::all(0.0),
+            )?;
+            Ok(frame)
+        })
+        .collect()
+}

@@ -132,16 +132,30 @@ impl HandDetector {
         &self.cfg
     }
 
-    /// The hand in an 8-bit BGR (or grey) image, if there is one.
+    /// The hand in an 8-bit BGR (or grey) image, if there is one (tracking state kept in the
+    /// detector: one camera).
     pub fn detect(&mut self, image: &Mat) -> Result<Option<Hand>> {
+        let mut track = self.next_roi.take();
+        let out = self.detect_tracked(image, &mut track);
+        self.next_roi = track;
+        out
+    }
+
+    /// [`Self::detect`] with the tracking state held by the caller (one state per camera, one
+    /// detector for all cameras: the models are shared).
+    pub fn detect_tracked(
+        &mut self,
+        image: &Mat,
+        track: &mut Option<NormRect>,
+    ) -> Result<Option<Hand>> {
         let bgr = checked_bgr(image)?;
         let (w, h) = (bgr.cols() as u32, bgr.rows() as u32);
         if self.cfg.mode == Mode::Tracking
-            && let Some(roi) = self.next_roi.take()
+            && let Some(roi) = track.take()
         {
             let lm = self.landmark.run(&bgr, &roi)?;
             if lm.presence >= self.cfg.min_presence {
-                return Ok(Some(self.accept(lm, roi, None, w, h)));
+                return Ok(Some(self.accept(lm, roi, None, w, h, track)));
             }
         }
         self.palm_runs += 1;
@@ -158,21 +172,22 @@ impl HandDetector {
         if lm.presence < self.cfg.min_presence {
             return Ok(None);
         }
-        Ok(Some(self.accept(lm, roi, Some(best.score), w, h)))
+        Ok(Some(self.accept(lm, roi, Some(best.score), w, h, track)))
     }
 
     fn accept(
-        &mut self,
+        &self,
         lm: HandLandmarks,
         roi: NormRect,
         palm_score: Option<f32>,
         w: u32,
         h: u32,
+        track: &mut Option<NormRect>,
     ) -> Hand {
         if self.cfg.mode == Mode::Tracking {
             let xy: Vec<[f32; 2]> = lm.points.iter().map(|p| [p[0], p[1]]).collect();
             let next = NormRect::from_landmarks(&xy, w, h).transformed(&LANDMARKS_TO_ROI, w, h);
-            self.next_roi = next.is_valid().then_some(next);
+            *track = next.is_valid().then_some(next);
         }
         let (fw, fh) = (w as f32, h as f32);
         Hand {

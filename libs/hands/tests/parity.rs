@@ -136,36 +136,13 @@ fn matches_mediapipe_on_real_hand_photos() {
 /// once, on the first frame.
 #[test]
 fn tracking_mode_matches_mediapipe_video_mode() {
-    use feelforce_hands::photos::load_photo;
-    use opencv::core::{BORDER_REFLECT, Point2f, Scalar, Size};
+    use feelforce_hands::photos::{load_photo, moving_sequence};
     let base = load_photo(&photo_dir().unwrap(), "Back_Projection_Theory2.jpg").unwrap();
     let dir = tempfile::tempdir().unwrap();
     let n = 40;
-    for i in 0..n {
-        let s = i as f32 / (n - 1) as f32;
-        let mut m = opencv::imgproc::get_rotation_matrix_2d(
-            Point2f::new(320.0, 240.0),
-            (-12.0 + 24.0 * s) as f64,
-            (0.85 + 0.15 * s) as f64,
-        )
-        .unwrap();
-        *m.at_2d_mut::<f64>(0, 2).unwrap() += (-40.0 + 80.0 * s) as f64;
-        *m.at_2d_mut::<f64>(1, 2).unwrap() += (20.0 - 30.0 * s) as f64;
-        let mut frame = opencv::core::Mat::default();
-        opencv::imgproc::warp_affine(
-            &base,
-            &mut frame,
-            &m,
-            Size::new(640, 480),
-            opencv::imgproc::INTER_LINEAR,
-            BORDER_REFLECT,
-            Scalar::all(0.0),
-        )
-        .unwrap();
-        assert!(
-            opencv::imgcodecs::imwrite_def(&dir.path().join(format!("{i:03}.png")), &frame)
-                .unwrap()
-        );
+    for (i, frame) in moving_sequence(&base, n).unwrap().iter().enumerate() {
+        let p = dir.path().join(format!("{i:03}.png"));
+        assert!(opencv::imgcodecs::imwrite_def(&p, frame).unwrap());
     }
     let reference = reference(dir.path(), true);
     let refs = reference["frames"].as_array().unwrap();

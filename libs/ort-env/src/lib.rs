@@ -64,6 +64,18 @@ pub fn environment() -> Result<&'static Environment, OrtError> {
 /// Opens a model with `threads` intra-op threads (0: ONNX Runtime's choice). `hint` is added to
 /// the error when the file is missing (say which command makes it).
 pub fn session(model: &Path, threads: usize, hint: &str) -> Result<Session, OrtError> {
+    session_with(model, threads, true, hint)
+}
+
+/// [`session`] with the intra-op threads' spinning chosen: idle workers of a session that spin
+/// take a core from the next session when several models run one after the other (a pipeline
+/// of models on few cores wants `spinning = false`).
+pub fn session_with(
+    model: &Path,
+    threads: usize,
+    spinning: bool,
+    hint: &str,
+) -> Result<Session, OrtError> {
     let env = environment()?;
     if !model.is_file() {
         return Err(OrtError::ModelMissing {
@@ -85,6 +97,9 @@ pub fn session(model: &Path, threads: usize, hint: &str) -> Result<Session, OrtE
         .map_err(|e| err(e.into()))?;
     if threads > 0 {
         b = b.with_intra_threads(threads).map_err(|e| err(e.into()))?;
+    }
+    if !spinning {
+        b = b.with_intra_op_spinning(false).map_err(|e| err(e.into()))?;
     }
     b.commit_from_file(model).map_err(err)
 }
