@@ -52,7 +52,7 @@ nodes:
         std::fs::create_dir_all(&dir).unwrap();
         let frames = moving_sequence(&load_photo(&photos, photo).unwrap(), FRAMES).unwrap();
         for (i, f) in frames.iter().enumerate() {
-            assert!(imgcodecs::imwrite_def(&dir.join(format!("{i:03}.png")), f).unwrap());
+            assert!(imgcodecs::imwrite_def(dir.join(format!("{i:03}.png")), f).unwrap());
         }
         videos.push(frames);
     }
