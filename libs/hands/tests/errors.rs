@@ -6,7 +6,6 @@ use std::path::Path;
 use feelforce_hands::models::MODELS_VAR;
 use feelforce_hands::{Complexity, DetectorConfig, HandDetector, HandsError, ModelFiles};
 use opencv::core::{CV_8UC3, CV_32FC3, Mat, Scalar};
-use opencv::prelude::*;
 
 fn models() -> ModelFiles {
     ModelFiles::from_env(Complexity::Full).expect(MODELS_VAR)
