@@ -150,7 +150,7 @@ fn tracking_mode_matches_mediapipe_video_mode() {
     let (mut both, mut sum) = (0, 0.0);
     for r in refs {
         let img = opencv::imgcodecs::imread(
-            &dir.path().join(r["file"].as_str().unwrap()),
+            dir.path().join(r["file"].as_str().unwrap()),
             opencv::imgcodecs::IMREAD_COLOR,
         )
         .unwrap();
