@@ -16,6 +16,7 @@ use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
 mod annotate;
 mod calibrate;
 mod plot;
+mod preprocess;
 mod train;
 
 #[derive(Debug, Parser)]
@@ -120,6 +121,10 @@ enum Command {
     /// Move an annotation to the first frame of other recordings (SIFT/ORB + RANSAC + patch
     /// refinement); lists the points that need a person's review (exit 1 if any).
     PropagatePoints(annotate::PropagateArgs),
+    /// Preprocess human demonstrations into one LeRobot v3 dataset: hand keypoints, gap
+    /// filling, triangulation, retargeting, scene points, force (dataflows/preprocess.yml per
+    /// demo, several at once, finished demos skipped on a re-run). Exit 1 if any demo failed.
+    Preprocess(preprocess::PreprocessArgs),
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -196,6 +201,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::PropagatePoints(args) => Ok(if annotate::propagate(args)? == 0 {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        }),
+        Command::Preprocess(args) => Ok(if preprocess::run(args)? == 0 {
             ExitCode::SUCCESS
         } else {
             ExitCode::from(1)

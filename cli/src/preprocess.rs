@@ -1,0 +1,371 @@
+//! `feelforce preprocess`: many human demonstrations -> one LeRobot v3 dataset.
+//!
+//! Each recording gets a work folder (`<out>.work/<stem>/`) holding links to the recording and
+//! the calibration, the annotation (image paths made absolute) and the shipped
+//! `dataflows/preprocess.yml`, run there unchanged with `dora run`; its one-episode dataset lands
+//! in `episode/`. Demos run `--jobs` at a time; a demo whose work folder is complete is skipped on
+//! a re-run; a failed one keeps its `dora.log`. When every demo is done the episodes are merged,
+//! in the order given, into `--out`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use feelforce_lerobot::{DEFAULT_FEATURES, Dataset, DatasetWriter, EpisodeFrames};
+use feelforce_scene::Annotation;
+
+/// The dataflow each demo runs (the file users run by hand, shipped in the repository).
+const DATAFLOW: &str = include_str!("../../dataflows/preprocess.yml");
+/// Nodes the dataflow needs on PATH.
+const NODES: [&str; 7] = [
+    "ff-replay",
+    "ff-keypoint-detector",
+    "ff-gap-filler",
+    "ff-triangulator",
+    "ff-point-tracker",
+    "ff-retargeter",
+    "ff-dataset-writer",
+];
+const DONE: &str = "done";
+
+#[derive(Debug, clap::Args)]
+pub struct PreprocessArgs {
+    /// Recordings (MCAP) of human demonstrations (collect-human.yml's topics: camera_1,
+    /// camera_2, force).
+    #[arg(required = true)]
+    pub recordings: Vec<PathBuf>,
+    /// Camera calibration YAML.
+    #[arg(long)]
+    pub calibration: PathBuf,
+    /// Scene annotation YAML (`feelforce annotate`); propagated to each demo by the tracker.
+    #[arg(long)]
+    pub annotation: PathBuf,
+    /// Output dataset folder (must not hold a dataset).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Demos preprocessed at once (each is a dataflow of its own).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Task description stored in the dataset.
+    #[arg(long, default_value = "demonstration")]
+    pub task: String,
+    /// Work folder (default: `<out>.work`); finished demos in it are not run again.
+    #[arg(long)]
+    pub work: Option<PathBuf>,
+    /// Longest time one demo may take, seconds.
+    #[arg(long, default_value_t = 3600)]
+    pub timeout_s: u64,
+}
+
+/// One demo's outcome.
+enum Outcome {
+    Done { frames: usize, seconds: f64 },
+    Skipped { frames: usize },
+    Failed(String),
+}
+
+fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
+    std::fs::canonicalize(p).with_context(|| format!("{} not found", p.display()))
+}
+
+/// The folder holding `feelforce` itself and PATH: where the node binaries are looked for.
+fn node_path() -> anyhow::Result<std::ffi::OsString> {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    if let Some(d) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        dirs.push(d);
+    }
+    if let Some(p) = std::env::var_os("PATH") {
+        dirs.extend(std::env::split_paths(&p));
+    }
+    let missing: Vec<&str> = NODES
+        .iter()
+        .copied()
+        .filter(|n| !dirs.iter().any(|d| d.join(n).is_file()))
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "node binaries not found: {}; build them with `cargo build --workspace --bins` and `. ./.env.sh` (it puts them on PATH)",
+            missing.join(", ")
+        );
+    }
+    Ok(std::env::join_paths(dirs)?)
+}
+
+/// Frames of a finished one-episode dataset.
+fn episode_frames(episode: &Path) -> anyhow::Result<usize> {
+    let ds = Dataset::open(episode)?;
+    Ok(ds.info.total_frames as usize)
+}
+
+/// Sets up the work folder of one demo.
+fn prepare(work: &Path, rec: &Path, args: &PreprocessArgs) -> anyhow::Result<()> {
+    std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
+    for (name, target) in [("demo.mcap", rec), ("calibration.yml", &args.calibration)] {
+        let link = work.join(name);
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink(absolute(target)?, &link)
+            .with_context(|| format!("linking {}", link.display()))?;
+    }
+    let mut ann = Annotation::load(&args.annotation)?;
+    let cams: Vec<String> = ann.cameras.keys().cloned().collect();
+    for cam in cams {
+        if let Some(p) = ann.image_path(&args.annotation, &cam) {
+            let abs = absolute(&p)?;
+            if let Some(c) = ann.cameras.get_mut(&cam) {
+                c.image = Some(abs.display().to_string());
+            }
+        }
+    }
+    ann.save(&work.join("scene.yml"))?;
+    let task = serde_json::to_string(&args.task)?;
+    let yaml = DATAFLOW.replace(
+        "FF_WRITER_TASK: demonstration",
+        &format!("FF_WRITER_TASK: {task}"),
+    );
+    std::fs::write(work.join("preprocess.yml"), yaml)?;
+    Ok(())
+}
+
+/// Runs one demo's dataflow.
+fn run_one(work: &Path, rec: &Path, args: &PreprocessArgs, path: &std::ffi::OsStr) -> Outcome {
+    let episode = work.join("episode");
+    if work.join(DONE).is_file()
+        && let Ok(frames) = episode_frames(&episode)
+    {
+        return Outcome::Skipped { frames };
+    }
+    let t0 = Instant::now();
+    let go = || -> anyhow::Result<usize> {
+        if episode.exists() {
+            std::fs::remove_dir_all(&episode)
+                .with_context(|| format!("removing the unfinished {}", episode.display()))?;
+        }
+        let _ = std::fs::remove_file(work.join(DONE));
+        prepare(work, rec, args)?;
+        let log = work.join("dora.log");
+        let out = std::fs::File::create(&log)?;
+        let status = std::process::Command::new("dora")
+            .args(["run", "preprocess.yml", "--stop-after"])
+            .arg(format!("{}s", args.timeout_s))
+            .current_dir(work)
+            .env("PATH", path)
+            .stdout(out.try_clone()?)
+            .stderr(out)
+            .status()
+            .context("running dora (is it on PATH? `. ./.env.sh`)")?;
+        if !status.success() {
+            bail!(
+                "the dataflow failed ({status}); see {}{}",
+                log.display(),
+                log_errors(&log)
+            );
+        }
+        let frames = episode_frames(&episode).with_context(|| {
+            format!(
+                "the dataflow wrote no readable episode; see {}",
+                log.display()
+            )
+        })?;
+        std::fs::write(work.join(DONE), format!("{frames}\n"))?;
+        Ok(frames)
+    };
+    match go() {
+        Ok(frames) => Outcome::Done {
+            frames,
+            seconds: t0.elapsed().as_secs_f64(),
+        },
+        Err(e) => Outcome::Failed(format!("{e:#}")),
+    }
+}
+
+/// The end of a dora log (colour codes removed, indented) for the failure message: where the
+/// failing node says why.
+fn log_errors(log: &Path) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let mut clean = String::with_capacity(text.len());
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' {
+            // ESC [ ... letter
+            for d in chars.by_ref() {
+                if d.is_ascii_alphabetic() {
+                    break;
+                }
+            }
+        } else {
+            clean.push(c);
+        }
+    }
+    let lines: Vec<&str> = clean.lines().filter(|l| !l.trim().is_empty()).collect();
+    let from = lines
+        .iter()
+        .position(|l| l.contains("stderr output"))
+        .unwrap_or(lines.len().saturating_sub(8));
+    lines[from..lines.len().min(from + 12)]
+        .iter()
+        .map(|l| format!("\n    {}", l.trim_end()))
+        .collect()
+}
+
+/// Merges the one-episode datasets, in order, into `out`.
+fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
+    let first = Dataset::open(&episodes[0])?;
+    let features: Vec<_> = first
+        .info
+        .features
+        .0
+        .iter()
+        .filter(|(n, _)| !DEFAULT_FEATURES.contains(&n.as_str()))
+        .cloned()
+        .collect();
+    let mut writer = DatasetWriter::create(
+        out,
+        first.info.fps,
+        first.info.robot_type.as_deref(),
+        features.clone(),
+    )?;
+    let mut total = 0;
+    for path in episodes {
+        let ds = Dataset::open(path)?;
+        if ds.info.fps != first.info.fps {
+            bail!(
+                "{}: {} fps, the first demo has {}",
+                path.display(),
+                ds.info.fps,
+                first.info.fps
+            );
+        }
+        for e in 0..ds.episodes.len() {
+            let mut frames = EpisodeFrames {
+                len: ds.episodes[e].length as usize,
+                task: ds.episodes[e].tasks.first().cloned().unwrap_or_default(),
+                ..Default::default()
+            };
+            for (name, f) in &features {
+                let have = ds.info.features.get(name);
+                if have.map(|h| h.shape != f.shape).unwrap_or(true) {
+                    bail!(
+                        "{}: feature {name} is {:?}, the first demo's is {:?} (were they preprocessed with the same annotation?)",
+                        path.display(),
+                        have.map(|h| &h.shape),
+                        f.shape
+                    );
+                }
+                let col = ds.episode_column(e, name)?;
+                frames
+                    .features
+                    .insert(name.clone(), col.iter().map(|&v| v as f32).collect());
+            }
+            total += frames.len;
+            writer.add_episode(&frames)?;
+        }
+    }
+    writer.finish()?;
+    Ok(total)
+}
+
+/// Runs the command; returns the number of demos that failed.
+pub fn run(args: PreprocessArgs) -> anyhow::Result<usize> {
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    if args.out.join("meta/info.json").exists() {
+        bail!(
+            "{} already holds a dataset: remove it or choose another --out",
+            args.out.display()
+        );
+    }
+    for r in &args.recordings {
+        absolute(r)?;
+    }
+    absolute(&args.calibration)?;
+    Annotation::load(&args.annotation)?;
+    let path = node_path()?;
+    let work_root = args
+        .work
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}.work", args.out.display())));
+    // distinct work folders even for recordings with the same file name
+    let mut names: Vec<String> = Vec::new();
+    for r in &args.recordings {
+        let stem = r
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "demo".into());
+        let mut name = stem.clone();
+        let mut k = 2;
+        while names.contains(&name) {
+            name = format!("{stem}_{k}");
+            k += 1;
+        }
+        names.push(name);
+    }
+    let n = args.recordings.len();
+    println!(
+        "preprocessing {n} demo(s), {} at a time (work folder {})",
+        args.jobs.min(n),
+        work_root.display()
+    );
+    let next = AtomicUsize::new(0);
+    let finished = AtomicUsize::new(0);
+    let outcomes: Mutex<Vec<Option<Outcome>>> = Mutex::new((0..n).map(|_| None).collect());
+    let t0 = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..args.jobs.min(n) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= n {
+                        break;
+                    }
+                    let work = work_root.join(&names[i]);
+                    let o = run_one(&work, &args.recordings[i], &args, &path);
+                    let k = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                    let what = match &o {
+                        Outcome::Done { frames, seconds } => {
+                            format!("{frames} frames in {seconds:.1} s")
+                        }
+                        Outcome::Skipped { frames } => {
+                            format!("{frames} frames (done before, skipped)")
+                        }
+                        Outcome::Failed(e) => format!("FAILED: {e}"),
+                    };
+                    println!("[{k}/{n}] {}: {what}", args.recordings[i].display());
+                    outcomes.lock().expect("outcomes")[i] = Some(o);
+                }
+            });
+        }
+    });
+    let outcomes = outcomes.into_inner().expect("outcomes");
+    let failed: Vec<String> = outcomes
+        .iter()
+        .zip(&args.recordings)
+        .filter(|(o, _)| matches!(o, Some(Outcome::Failed(_)) | None))
+        .map(|(_, r)| r.display().to_string())
+        .collect();
+    if !failed.is_empty() {
+        eprintln!(
+            "{} of {n} demos failed ({}); finished demos are kept in {}: fix the cause and run the same command again",
+            failed.len(),
+            failed.join(", "),
+            work_root.display()
+        );
+        return Ok(failed.len());
+    }
+    let episodes: Vec<PathBuf> = names
+        .iter()
+        .map(|s| work_root.join(s).join("episode"))
+        .collect();
+    let frames = merge(&episodes, &args.out)?;
+    println!(
+        "wrote {} ({n} episodes, {frames} frames) in {:.1} s",
+        args.out.display(),
+        Duration::from_secs_f64(t0.elapsed().as_secs_f64()).as_secs_f64()
+    );
+    Ok(0)
+}
