@@ -19,7 +19,6 @@ use feelforce_schemas::{ArrowMessage, ForceSample, ForceUnit, Header};
 use feelforce_tests::{node_bin, text};
 use feelforce_vision::convert::image_from_mat;
 use feelforce_vision::opencv::core::{BORDER_REFLECT, Mat, Point2f, Scalar, Size, Vector};
-use feelforce_vision::opencv::prelude::*;
 use feelforce_vision::opencv::{imgcodecs, imgproc};
 use nalgebra::{Isometry3, Matrix3};
 
@@ -188,7 +187,7 @@ fn demos_become_one_dataset_and_finished_demos_are_skipped() {
         let robot = ds.episode_column(e, "observation.robot_points").unwrap();
         assert!(robot.iter().all(|v| v.is_finite()) && robot.len() == len * 27);
         let force = ds.episode_column(e, "observation.force").unwrap();
-        assert!(force.iter().any(|&f| f > 2.0) && force.iter().any(|&f| f == 0.0));
+        assert!(force.iter().any(|&f| f > 2.0) && force.contains(&0.0));
     }
 
     let root = Path::new(env!("CARGO_MANIFEST_DIR"))
