@@ -9,7 +9,8 @@
 #   demo.mcap        a recording of collect-human.yml (camera_1, camera_2, force topics)
 #   calibration.yml  the two cameras (feelforce calibrate)
 #   scene.yml        the scene points (feelforce annotate; propagated to this demo by the tracker)
-# Output: episode/ (must not exist).
+# Output: episode/ (must not exist), keypoints.mcap (the 2D and 3D keypoints, for inspection:
+# `feelforce dataset plot DATASET --demo WORK_DIR` draws them on the frames).
 #
 # replay --camera_1, camera_2--> hands (MediaPipe keypoints) --> gap_filler --> hand_3d
 #        --camera_1, camera_2--> scene (tracked points) --> scene_3d ------------------+
@@ -82,3 +83,14 @@ nodes:
       state: { source: retargeter/state, queue_size: 100000, queue_policy: backpressure }
       object_points: { source: scene_3d/points, queue_size: 100000, queue_policy: backpressure }
       force: { source: replay/force, queue_size: 100000, queue_policy: backpressure }
+
+  - id: keypoints_log
+    path: ff-recorder
+    env:
+      FF_RECORDER_PATH: keypoints.mcap
+      FF_RECORDER_OVERWRITE: "true"
+    inputs:
+      hands: { source: gap_filler/keypoints, queue_size: 100000, queue_policy: backpressure }
+      scene: { source: scene/points, queue_size: 100000, queue_policy: backpressure }
+      hand_3d: { source: hand_3d/points, queue_size: 100000, queue_policy: backpressure }
+      scene_3d: { source: scene_3d/points, queue_size: 100000, queue_policy: backpressure }

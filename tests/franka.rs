@@ -245,14 +245,28 @@ nodes:
     let (rec, problems) = read_recording(&flow.path("out.mcap"));
     assert!(problems.is_empty(), "{problems:?}");
     let poses: Vec<EePose> = decode_all(&rec["sim_pose"]);
-    // One limited target per target, then the stop at the end of the stream (the last again).
+    // dora may deliver the first target before the simulator's first state (two inputs, no
+    // order between them): such a target is refused (the pose is not known yet), never sent.
+    let events: Vec<ControllerEvent> = rec.get("event").map(|m| decode_all(m)).unwrap_or_default();
+    let refused = events
+        .iter()
+        .filter(|e| e.event == feelforce_schemas::ControllerEventKind::Refused)
+        .count();
+    assert!(
+        refused <= 1,
+        "{refused} targets refused: only one before the first state may be"
+    );
+    // One limited target per accepted target, then the stop at the end of the stream (the last
+    // again).
     assert_eq!(
         poses.len(),
-        41,
-        "one limited target per target, plus the final hold"
+        41 - refused,
+        "one limited target per accepted target, plus the final hold"
     );
+    let n = poses.len();
     assert_eq!(
-        poses[40].base_from_ee, poses[39].base_from_ee,
+        poses[n - 1].base_from_ee,
+        poses[n - 2].base_from_ee,
         "the hold keeps the last target"
     );
     for w in poses.windows(2) {
@@ -265,7 +279,7 @@ nodes:
         assert!(t.x <= 0.75 + 1e-9 && t.z >= 0.05 - 1e-9, "{t}");
     }
     assert!(
-        (poses[39].base_from_ee.translation.x - 0.75).abs() < 1e-9,
+        (poses[n - 2].base_from_ee.translation.x - 0.75).abs() < 1e-9,
         "ends clamped at the box edge"
     );
     let grips: Vec<GripperCommand> = decode_all(&rec["sim_gripper"]);

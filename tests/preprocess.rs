@@ -10,126 +10,22 @@
 use std::path::Path;
 use std::process::Command;
 
-use feelforce_geometry::{Calibration, PinholeCamera};
 use feelforce_hands::photos::{load_photo, moving_sequence, photo_dir};
 use feelforce_lerobot::Dataset;
-use feelforce_mcap::{LogWriter, WriteOptions};
-use feelforce_scene::{AnnotatedPoint, Annotation, CameraAnnotation};
-use feelforce_schemas::{ArrowMessage, ForceSample, ForceUnit, Header};
+use feelforce_synth::stereo;
 use feelforce_tests::{node_bin, text};
-use feelforce_vision::convert::image_from_mat;
-use feelforce_vision::opencv::core::{BORDER_REFLECT, Mat, Point2f, Scalar, Size, Vector};
-use feelforce_vision::opencv::{imgcodecs, imgproc};
-use nalgebra::{Isometry3, Matrix3};
 
 const FRAMES: usize = 36;
-const SHIFT_PX: f64 = 50.0;
-const DEPTH_M: f64 = 600.0 * 0.03 / SHIFT_PX;
 
-fn shifted(img: &Mat) -> Mat {
-    let m = Mat::from_slice_2d(&[[1.0f64, 0.0, -SHIFT_PX], [0.0, 1.0, 0.0]]).unwrap();
-    let mut out = Mat::default();
-    imgproc::warp_affine(
-        img,
-        &mut out,
-        &m,
-        Size::new(640, 480),
-        imgproc::INTER_LINEAR,
-        BORDER_REFLECT,
-        Scalar::all(0.0),
-    )
-    .unwrap();
-    out
-}
-
-fn calibration() -> Calibration {
-    let k = Matrix3::new(600.0, 0.0, 319.5, 0.0, 600.0, 239.5, 0.0, 0.0, 1.0);
-    let cams = [
-        ("camera_1", Isometry3::identity()),
-        ("camera_2", Isometry3::translation(0.03, 0.0, 0.0)),
-    ];
-    Calibration {
-        frame_id: "base".into(),
-        cameras: cams
-            .iter()
-            .map(|(id, pose)| {
-                (
-                    id.to_string(),
-                    PinholeCamera::new(*id, 640, 480, k, &[], *pose).unwrap(),
-                )
-            })
-            .collect(),
-    }
-}
-
-fn write_demo(path: &Path, frames: &[Mat]) {
-    let mut w = LogWriter::create(path, WriteOptions::default()).unwrap();
-    for (i, f) in frames.iter().enumerate() {
-        let stamp = 1_000_000_000 + i as i64 * 33_333_333;
-        for (cam, img) in [("camera_1", f.clone()), ("camera_2", shifted(f))] {
-            let msg =
-                image_from_mat(&img, Header::new(stamp, cam).with_seq(i as i64), false).unwrap();
-            let (a, m) = msg.to_arrow().unwrap();
-            w.write(cam, &a, &m, stamp as u64, stamp as u64).unwrap();
-        }
-        let force = ForceSample {
-            header: Header::new(stamp + 1_000_000, "glove"),
-            force: if i > FRAMES / 2 { 3.0 } else { 0.0 },
-            unit: ForceUnit::RawNorm,
-        };
-        let (a, m) = force.to_arrow().unwrap();
-        w.write("force", &a, &m, stamp as u64, stamp as u64)
-            .unwrap();
-    }
-    w.finish().unwrap();
-}
-
-/// Scene points on strong corners of the first frame (camera_2: the same points 50 px left).
-fn write_annotation(dir: &Path, first: &Mat) {
-    let mut grey = Mat::default();
-    imgproc::cvt_color_def(first, &mut grey, imgproc::COLOR_BGR2GRAY).unwrap();
-    let mut corners = Vector::<Point2f>::new();
-    imgproc::good_features_to_track_def(&grey, &mut corners, 40, 0.05, 40.0).unwrap();
-    let picked: Vec<Point2f> = corners
-        .iter()
-        .filter(|p| p.x > 120.0 && p.x < 600.0 && p.y > 40.0 && p.y < 440.0)
-        .take(3)
-        .collect();
-    assert_eq!(picked.len(), 3, "corners in the first frame");
-    let mut ann = Annotation {
-        version: 1,
-        source: Some("demo_a.mcap".into()),
-        frame_index: 0,
-        cameras: Default::default(),
-    };
-    for (cam, img, dx) in [
-        ("camera_1", first.clone(), 0.0),
-        ("camera_2", shifted(first), SHIFT_PX),
-    ] {
-        let file = format!("scene.{cam}.png");
-        assert!(imgcodecs::imwrite_def(dir.join(&file), &img).unwrap());
-        ann.cameras.insert(
-            cam.to_string(),
-            CameraAnnotation {
-                width: 640,
-                height: 480,
-                image: Some(file),
-                stamp_ns: Some(1_000_000_000),
-                points: picked
-                    .iter()
-                    .enumerate()
-                    .map(|(k, p)| AnnotatedPoint {
-                        name: format!("corner_{k}"),
-                        u_px: p.x as f64 - dx,
-                        v_px: p.y as f64,
-                        confidence: None,
-                        needs_review: false,
-                    })
-                    .collect(),
-            },
-        );
-    }
-    ann.save(&dir.join("scene.yml")).unwrap();
+/// Two demos of the same scene (the second starts where the scene has moved a little, so the
+/// tracker must propagate the annotation), the calibration and the annotation, in `dir`.
+fn write_inputs(dir: &Path) {
+    let photo = load_photo(&photo_dir().unwrap(), "Back_Projection_Theory2.jpg").unwrap();
+    let motion = moving_sequence(&photo, FRAMES).unwrap();
+    stereo::write_demo(&dir.join("demo_a.mcap"), &motion).unwrap();
+    stereo::write_demo(&dir.join("demo_b.mcap"), &motion[4..]).unwrap();
+    std::fs::write(dir.join("calibration.yml"), stereo::calibration().to_yaml()).unwrap();
+    stereo::write_annotation(dir, &motion[0]).unwrap();
 }
 
 fn preprocess(dir: &Path, out: &str) -> std::process::Output {
@@ -153,13 +49,7 @@ fn preprocess(dir: &Path, out: &str) -> std::process::Output {
 #[test]
 fn demos_become_one_dataset_and_finished_demos_are_skipped() {
     let dir = tempfile::tempdir().unwrap();
-    let photo = load_photo(&photo_dir().unwrap(), "Back_Projection_Theory2.jpg").unwrap();
-    let motion = moving_sequence(&photo, FRAMES).unwrap();
-    write_demo(&dir.path().join("demo_a.mcap"), &motion);
-    // the second demo starts where the scene has moved a little (the tracker must propagate)
-    write_demo(&dir.path().join("demo_b.mcap"), &motion[4..]);
-    std::fs::write(dir.path().join("calibration.yml"), calibration().to_yaml()).unwrap();
-    write_annotation(dir.path(), &motion[0]);
+    write_inputs(dir.path());
 
     let out = preprocess(dir.path(), "dataset");
     let t = text(&out);
@@ -180,8 +70,9 @@ fn demos_become_one_dataset_and_finished_demos_are_skipped() {
         assert_eq!(obj.len(), len * 9, "3 scene points x 3");
         for p in obj.chunks(3) {
             assert!(
-                (p[2] - DEPTH_M).abs() < 0.02,
-                "episode {e}: scene point {p:?} should lie at z = {DEPTH_M} m"
+                (p[2] - stereo::DEPTH_M).abs() < 0.02,
+                "episode {e}: scene point {p:?} should lie at z = {} m",
+                stereo::DEPTH_M
             );
         }
         let robot = ds.episode_column(e, "observation.robot_points").unwrap();
@@ -189,6 +80,104 @@ fn demos_become_one_dataset_and_finished_demos_are_skipped() {
         let force = ds.episode_column(e, "observation.force").unwrap();
         assert!(force.iter().any(|&f| f > 2.0) && force.contains(&0.0));
     }
+
+    // Ground truth of the hand: the photo is a plane at z = 0.36 m in the base (= camera_1)
+    // frame, so every triangulated hand keypoint seen inside both images lies at that depth
+    // (MediaPipe's landmarks move by 1-4 px when the picture shifts by 50 px: 0.7-3 cm).
+    let (rec, problems) =
+        feelforce_tests::read_recording(&dir.path().join("work/demo_a/keypoints.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    let hand_3d: Vec<feelforce_schemas::Points3d> = feelforce_tests::decode_all(&rec["hand_3d"]);
+    assert_eq!(hand_3d.len(), FRAMES, "one 3D hand per frame pair");
+    let cams = stereo::calibration();
+    let inside = |p: &nalgebra::Point3<f64>| {
+        cams.cameras.values().all(|c| {
+            c.project(p)
+                .is_some_and(|px| (0.0..640.0).contains(&px.x) && (0.0..480.0).contains(&px.y))
+        })
+    };
+    let mut dz: Vec<f64> = hand_3d
+        .iter()
+        .flat_map(|h| h.points.iter())
+        .filter(|p| p.valid && inside(&p.position_m))
+        .map(|p| (p.position_m.z - stereo::DEPTH_M).abs())
+        .collect();
+    dz.sort_by(f64::total_cmp);
+    assert!(
+        dz.len() > FRAMES * 6,
+        "{} hand points seen by both cameras",
+        dz.len()
+    );
+    let (median, p90) = (dz[dz.len() / 2], dz[dz.len() * 9 / 10]);
+    assert!(
+        median < 0.01 && p90 < 0.04,
+        "hand depth error median {median:.4} m, 90% {p90:.4} m"
+    );
+    // Retargeting on the first frame: the end effector at the midpoint of index tip and thumb
+    // tip (ftf9 rows 4 and 8) plus the tool offset (0, 0, -0.127) in the ee frame, whose
+    // orientation on the first frame is R_0 = rotvec (pi, 0, 0), i.e. +0.127 m along base z.
+    let first = &hand_3d[0];
+    let mid = nalgebra::center(&first.points[4].position_m, &first.points[8].position_m);
+    let want = [mid.x, mid.y, mid.z + 0.127];
+    let pose = ds.episode_column(0, "observation.ee_pose").unwrap();
+    let err = (0..3)
+        .map(|k| (pose[k] - want[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        err < 1e-3,
+        "first end-effector position {:?}, expected {want:?}",
+        &pose[..3]
+    );
+    // R_0 = rotvec (pi, 0, 0): quaternion (0, 1, 0, 0) up to sign
+    assert!(
+        (pose[4].abs() - 1.0).abs() < 1e-3,
+        "first orientation {:?}",
+        &pose[3..7]
+    );
+
+    let check = Command::new(node_bin("feelforce"))
+        .args(["dataset", "check"])
+        .arg(dir.path().join("dataset"))
+        .output()
+        .unwrap();
+    let t = text(&check);
+    assert!(
+        check.status.success() && t.contains("2 episodes") && t.contains("0 error(s)"),
+        "{t}"
+    );
+    let plots = dir.path().join("plots");
+    let plot = Command::new(node_bin("feelforce"))
+        .args(["dataset", "plot"])
+        .arg(dir.path().join("dataset"))
+        .arg("--out")
+        .arg(&plots)
+        .arg("--demo")
+        .arg(dir.path().join("work/demo_a"))
+        .output()
+        .unwrap();
+    assert!(plot.status.success(), "{}", text(&plot));
+    for f in [
+        "episode_000.png",
+        "episode_001.png",
+        "contact_demo_a_camera_1.png",
+        "contact_demo_a_camera_2.png",
+    ] {
+        let len = std::fs::metadata(plots.join(f))
+            .map(|m| m.len())
+            .unwrap_or(0);
+        assert!(len > 10_000, "{f}: {len} bytes");
+    }
+    let not_a_dataset = Command::new(node_bin("feelforce"))
+        .args(["dataset", "check"])
+        .arg(dir.path().join("work"))
+        .output()
+        .unwrap();
+    assert!(
+        !not_a_dataset.status.success() && text(&not_a_dataset).contains("info.json"),
+        "{}",
+        text(&not_a_dataset)
+    );
 
     let root = Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
@@ -220,4 +209,146 @@ fn demos_become_one_dataset_and_finished_demos_are_skipped() {
         "{t}"
     );
     assert!(!dir.path().join("dataset_bad/meta/info.json").exists());
+}
+
+/// Child processes killed when the test ends (however it ends).
+struct Cluster {
+    port: u16,
+    children: Vec<std::process::Child>,
+    dirs: Vec<tempfile::TempDir>,
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        let _ = feelforce_tests::dora()
+            .args(["down", "--coordinator-port", &self.port.to_string()])
+            .output();
+        for c in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A dora coordinator and two daemons (machines A and B) on loopback, each daemon in its own
+/// folder.
+fn cluster() -> Cluster {
+    let port = free_port();
+    let peer = free_port();
+    let mut c = Cluster {
+        port,
+        children: Vec::new(),
+        dirs: Vec::new(),
+    };
+    let quiet = || std::process::Stdio::null();
+    c.children.push(
+        feelforce_tests::dora()
+            .args([
+                "coordinator",
+                "--port",
+                &port.to_string(),
+                "--store",
+                "memory",
+            ])
+            .stdout(quiet())
+            .stderr(quiet())
+            .spawn()
+            .expect("dora coordinator"),
+    );
+    for m in ["A", "B"] {
+        let dir = tempfile::tempdir().unwrap();
+        c.children.push(
+            feelforce_tests::dora()
+                .args([
+                    "daemon",
+                    "--machine-id",
+                    m,
+                    "--coordinator-port",
+                    &port.to_string(),
+                ])
+                .args([
+                    "--local-listen-port",
+                    &free_port().to_string(),
+                    "--zenoh-no-multicast",
+                ])
+                .args(["--zenoh-peer", &format!("tcp/127.0.0.1:{peer}")])
+                .current_dir(dir.path())
+                .stdout(quiet())
+                .stderr(quiet())
+                .spawn()
+                .expect("dora daemon"),
+        );
+        c.dirs.push(dir);
+    }
+    let t0 = std::time::Instant::now();
+    loop {
+        let st = feelforce_tests::dora()
+            .args(["cluster", "status", "--coordinator-port", &port.to_string()])
+            .output()
+            .unwrap();
+        let s = String::from_utf8_lossy(&st.stdout);
+        if s.contains("A-") && s.contains("B-") {
+            break;
+        }
+        assert!(
+            t0.elapsed().as_secs() < 30,
+            "daemons did not register: {}",
+            text(&st)
+        );
+        std::thread::sleep(std::time::Duration::from_millis(300));
+    }
+    c
+}
+
+/// Scale-out with dora's own multi-machine deployment: a coordinator and two daemons on this
+/// machine over loopback, `feelforce preprocess --machines A,B` runs one demo wholly on each.
+#[test]
+fn demos_spread_over_two_dora_daemons() {
+    let dir = tempfile::tempdir().unwrap();
+    write_inputs(dir.path());
+    let c = cluster();
+    let out = Command::new(node_bin("feelforce"))
+        .arg("preprocess")
+        .arg(dir.path().join("demo_a.mcap"))
+        .arg(dir.path().join("demo_b.mcap"))
+        .arg("--calibration")
+        .arg(dir.path().join("calibration.yml"))
+        .arg("--annotation")
+        .arg(dir.path().join("scene.yml"))
+        .arg("--out")
+        .arg(dir.path().join("dataset"))
+        .args([
+            "--jobs",
+            "2",
+            "--machines",
+            "A,B",
+            "--coordinator-port",
+            &c.port.to_string(),
+        ])
+        .output()
+        .expect("feelforce");
+    let t = text(&out);
+    assert!(out.status.success(), "{t}");
+    assert!(
+        t.contains("demo_a.mcap (machine A)") && t.contains("demo_b.mcap (machine B)"),
+        "{t}"
+    );
+    let ds = Dataset::open(&dir.path().join("dataset")).unwrap();
+    assert_eq!(ds.episodes.len(), 2);
+    // each daemon ran its nodes in its own folder
+    for d in &c.dirs {
+        assert!(
+            d.path().join("_work").is_dir(),
+            "no nodes ran under {}",
+            d.path().display()
+        );
+    }
 }

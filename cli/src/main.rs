@@ -15,6 +15,7 @@ use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
 
 mod annotate;
 mod calibrate;
+mod dataset;
 mod plot;
 mod preprocess;
 mod train;
@@ -125,6 +126,11 @@ enum Command {
     /// filling, triangulation, retargeting, scene points, force (dataflows/preprocess.yml per
     /// demo, several at once, finished demos skipped on a re-run). Exit 1 if any demo failed.
     Preprocess(preprocess::PreprocessArgs),
+    /// Check or plot a LeRobot v3 dataset.
+    Dataset {
+        #[command(subcommand)]
+        command: dataset::DatasetCommand,
+    },
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -206,6 +212,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             ExitCode::from(1)
         }),
         Command::Preprocess(args) => Ok(if preprocess::run(args)? == 0 {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        }),
+        Command::Dataset { command } => Ok(if dataset::run(command)? {
             ExitCode::SUCCESS
         } else {
             ExitCode::from(1)

@@ -19,7 +19,8 @@ use feelforce_scene::Annotation;
 /// The dataflow each demo runs (the file users run by hand, shipped in the repository).
 const DATAFLOW: &str = include_str!("../../dataflows/preprocess.yml");
 /// Nodes the dataflow needs on PATH.
-const NODES: [&str; 7] = [
+const NODES: [&str; 8] = [
+    "ff-recorder",
     "ff-replay",
     "ff-keypoint-detector",
     "ff-gap-filler",
@@ -57,6 +58,18 @@ pub struct PreprocessArgs {
     /// Longest time one demo may take, seconds.
     #[arg(long, default_value_t = 3600)]
     pub timeout_s: u64,
+    /// Run the demos on a dora cluster instead of `dora run` here: the coordinator's port on
+    /// 127.0.0.1 (with `--machines`). The work folder must be on a file system every machine
+    /// sees at the same path.
+    #[arg(long, requires = "machines")]
+    pub coordinator_port: Option<u16>,
+    /// Machine ids of the cluster's daemons (comma separated); demo i runs wholly on machine
+    /// i mod N.
+    #[arg(long, value_delimiter = ',', requires = "coordinator_port")]
+    pub machines: Vec<String>,
+    /// Run demos again even when their work folder is complete.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// One demo's outcome.
@@ -102,8 +115,51 @@ fn episode_frames(episode: &Path) -> anyhow::Result<usize> {
     Ok(ds.info.total_frames as usize)
 }
 
+/// Files of the work folder the dataflow names by relative path.
+const WORK_FILES: [&str; 5] = [
+    "demo.mcap",
+    "calibration.yml",
+    "scene.yml",
+    "episode",
+    "keypoints.mcap",
+];
+
+/// The dataflow for a cluster: every node pinned to `machine` (`deploy: {machine: ..}`), and the
+/// work folder's files named by absolute path (a daemon runs its nodes in its own folder).
+fn for_machine(yaml: &str, work: &Path, machine: &str) -> anyhow::Result<String> {
+    let mut doc: serde_yaml::Value =
+        serde_yaml::from_str(yaml).context("the preprocessing dataflow")?;
+    let nodes = doc
+        .get_mut("nodes")
+        .and_then(|n| n.as_sequence_mut())
+        .context("the preprocessing dataflow has no node list")?;
+    for node in nodes {
+        let map = node
+            .as_mapping_mut()
+            .context("a node that is not a mapping")?;
+        let mut deploy = serde_yaml::Mapping::new();
+        deploy.insert("machine".into(), machine.into());
+        map.insert("deploy".into(), deploy.into());
+        if let Some(env) = map.get_mut("env").and_then(|e| e.as_mapping_mut()) {
+            for (_, v) in env.iter_mut() {
+                if let Some(s) = v.as_str()
+                    && WORK_FILES.contains(&s)
+                {
+                    *v = work.join(s).display().to_string().into();
+                }
+            }
+        }
+    }
+    Ok(serde_yaml::to_string(&doc)?)
+}
+
 /// Sets up the work folder of one demo.
-fn prepare(work: &Path, rec: &Path, args: &PreprocessArgs) -> anyhow::Result<()> {
+fn prepare(
+    work: &Path,
+    rec: &Path,
+    args: &PreprocessArgs,
+    machine: Option<&str>,
+) -> anyhow::Result<()> {
     std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
     for (name, target) in [("demo.mcap", rec), ("calibration.yml", &args.calibration)] {
         let link = work.join(name);
@@ -127,14 +183,25 @@ fn prepare(work: &Path, rec: &Path, args: &PreprocessArgs) -> anyhow::Result<()>
         "FF_WRITER_TASK: demonstration",
         &format!("FF_WRITER_TASK: {task}"),
     );
+    let yaml = match machine {
+        Some(m) => for_machine(&yaml, &absolute(work)?, m)?,
+        None => yaml,
+    };
     std::fs::write(work.join("preprocess.yml"), yaml)?;
     Ok(())
 }
 
 /// Runs one demo's dataflow.
-fn run_one(work: &Path, rec: &Path, args: &PreprocessArgs, path: &std::ffi::OsStr) -> Outcome {
+fn run_one(
+    work: &Path,
+    rec: &Path,
+    args: &PreprocessArgs,
+    path: &std::ffi::OsStr,
+    machine: Option<&str>,
+) -> Outcome {
     let episode = work.join("episode");
-    if work.join(DONE).is_file()
+    if !args.force
+        && work.join(DONE).is_file()
         && let Ok(frames) = episode_frames(&episode)
     {
         return Outcome::Skipped { frames };
@@ -146,12 +213,27 @@ fn run_one(work: &Path, rec: &Path, args: &PreprocessArgs, path: &std::ffi::OsSt
                 .with_context(|| format!("removing the unfinished {}", episode.display()))?;
         }
         let _ = std::fs::remove_file(work.join(DONE));
-        prepare(work, rec, args)?;
+        prepare(work, rec, args, machine)?;
         let log = work.join("dora.log");
         let out = std::fs::File::create(&log)?;
-        let status = std::process::Command::new("dora")
-            .args(["run", "preprocess.yml", "--stop-after"])
-            .arg(format!("{}s", args.timeout_s))
+        let mut cmd = std::process::Command::new("dora");
+        match (machine, args.coordinator_port) {
+            (Some(_), Some(port)) => {
+                let name = work
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "demo".into());
+                cmd.args(["start", "preprocess.yml", "--attach", "--name"])
+                    .arg(format!("preprocess-{name}"))
+                    .arg("--coordinator-port")
+                    .arg(port.to_string());
+            }
+            _ => {
+                cmd.args(["run", "preprocess.yml", "--stop-after"])
+                    .arg(format!("{}s", args.timeout_s));
+            }
+        }
+        let status = cmd
             .current_dir(work)
             .env("PATH", path)
             .stdout(out.try_clone()?)
@@ -324,7 +406,9 @@ pub fn run(args: PreprocessArgs) -> anyhow::Result<usize> {
                         break;
                     }
                     let work = work_root.join(&names[i]);
-                    let o = run_one(&work, &args.recordings[i], &args, &path);
+                    let machine = (!args.machines.is_empty())
+                        .then(|| args.machines[i % args.machines.len()].as_str());
+                    let o = run_one(&work, &args.recordings[i], &args, &path, machine);
                     let k = finished.fetch_add(1, Ordering::SeqCst) + 1;
                     let what = match &o {
                         Outcome::Done { frames, seconds } => {
@@ -335,7 +419,10 @@ pub fn run(args: PreprocessArgs) -> anyhow::Result<usize> {
                         }
                         Outcome::Failed(e) => format!("FAILED: {e}"),
                     };
-                    println!("[{k}/{n}] {}: {what}", args.recordings[i].display());
+                    let on = machine
+                        .map(|m| format!(" (machine {m})"))
+                        .unwrap_or_default();
+                    println!("[{k}/{n}] {}{on}: {what}", args.recordings[i].display());
                     outcomes.lock().expect("outcomes")[i] = Some(o);
                 }
             });

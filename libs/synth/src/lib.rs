@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod dataset;
+pub mod stereo;
 
 use std::path::Path;
 
