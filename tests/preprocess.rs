@@ -59,6 +59,17 @@ fn demos_become_one_dataset_and_finished_demos_are_skipped() {
         "{t}"
     );
 
+    // the replay reported its progress (the per-demo progress bar on a terminal): at the end,
+    // all of the recording's 35 frame intervals
+    let progress = std::fs::read_to_string(dir.path().join("work/demo_a/progress")).unwrap();
+    let v: Vec<f64> = progress
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(
+        v.len() == 2 && v[0] == v[1] && (v[1] - 35.0 / 30.0).abs() < 0.01,
+        "{progress}"
+    );
     let ds = Dataset::open(&dir.path().join("dataset")).unwrap();
     assert_eq!(ds.episodes.len(), 2);
     for e in 0..2 {

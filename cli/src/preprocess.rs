@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use feelforce_lerobot::{DEFAULT_FEATURES, Dataset, DatasetWriter, EpisodeFrames};
 use feelforce_scene::Annotation;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 /// The dataflow each demo runs (the file users run by hand, shipped in the repository).
 const DATAFLOW: &str = include_str!("../../dataflows/preprocess.yml");
@@ -192,12 +193,20 @@ fn prepare(
 }
 
 /// Runs one demo's dataflow.
+/// Reads the replay's progress file: (replayed s, total s).
+fn read_progress(file: &Path) -> Option<(f64, f64)> {
+    let text = std::fs::read_to_string(file).ok()?;
+    let mut it = text.split_whitespace().map(|v| v.parse::<f64>().ok());
+    Some((it.next()??, it.next()??))
+}
+
 fn run_one(
     work: &Path,
     rec: &Path,
     args: &PreprocessArgs,
     path: &std::ffi::OsStr,
     machine: Option<&str>,
+    bar: Option<&ProgressBar>,
 ) -> Outcome {
     let episode = work.join("episode");
     if !args.force
@@ -233,13 +242,28 @@ fn run_one(
                     .arg(format!("{}s", args.timeout_s));
             }
         }
-        let status = cmd
+        let progress = work.join("progress");
+        let _ = std::fs::remove_file(&progress);
+        let mut child = cmd
             .current_dir(work)
             .env("PATH", path)
+            .env("FF_REPLAY_PROGRESS_FILE", &progress)
             .stdout(out.try_clone()?)
             .stderr(out)
-            .status()
+            .spawn()
             .context("running dora (is it on PATH? `. ./.env.sh`)")?;
+        let status = loop {
+            if let Some(status) = child.try_wait()? {
+                break status;
+            }
+            if let (Some(bar), Some((done, total))) = (bar, read_progress(&progress))
+                && total > 0.0
+            {
+                bar.set_position((done / total * 1000.0).round() as u64);
+                bar.set_message(format!("{done:.1} / {total:.1} s of recording"));
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        };
         if !status.success() {
             bail!(
                 "the dataflow failed ({status}); see {}{}",
@@ -397,6 +421,18 @@ pub fn run(args: PreprocessArgs) -> anyhow::Result<usize> {
     let finished = AtomicUsize::new(0);
     let outcomes: Mutex<Vec<Option<Outcome>>> = Mutex::new((0..n).map(|_| None).collect());
     let t0 = Instant::now();
+    // bars on a terminal; plain lines (below) always, for logs and pipes
+    let bars = std::io::IsTerminal::is_terminal(&std::io::stderr()).then(MultiProgress::new);
+    let overall = bars.as_ref().map(|m| {
+        let b = m.add(ProgressBar::new(n as u64));
+        b.set_style(
+            ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} demos, {elapsed}")
+                .expect("template")
+                .progress_chars("=> "),
+        );
+        b.set_prefix("preprocess");
+        b
+    });
     std::thread::scope(|s| {
         for _ in 0..args.jobs.min(n) {
             s.spawn(|| {
@@ -408,7 +444,35 @@ pub fn run(args: PreprocessArgs) -> anyhow::Result<usize> {
                     let work = work_root.join(&names[i]);
                     let machine = (!args.machines.is_empty())
                         .then(|| args.machines[i % args.machines.len()].as_str());
-                    let o = run_one(&work, &args.recordings[i], &args, &path, machine);
+                    let bar = bars.as_ref().map(|m| {
+                        let b = m.insert_before(
+                            overall.as_ref().expect("overall bar"),
+                            ProgressBar::new(1000),
+                        );
+                        b.set_style(
+                            ProgressStyle::with_template(
+                                "{prefix:>12} [{bar:30}] {percent:>3}% {msg}",
+                            )
+                            .expect("template")
+                            .progress_chars("=> "),
+                        );
+                        b.set_prefix(names[i].clone());
+                        b
+                    });
+                    let o = run_one(
+                        &work,
+                        &args.recordings[i],
+                        &args,
+                        &path,
+                        machine,
+                        bar.as_ref(),
+                    );
+                    if let Some(b) = &bar {
+                        b.finish_and_clear();
+                    }
+                    if let Some(o) = &overall {
+                        o.inc(1);
+                    }
                     let k = finished.fetch_add(1, Ordering::SeqCst) + 1;
                     let what = match &o {
                         Outcome::Done { frames, seconds } => {
@@ -422,12 +486,21 @@ pub fn run(args: PreprocessArgs) -> anyhow::Result<usize> {
                     let on = machine
                         .map(|m| format!(" (machine {m})"))
                         .unwrap_or_default();
-                    println!("[{k}/{n}] {}{on}: {what}", args.recordings[i].display());
+                    let line = format!("[{k}/{n}] {}{on}: {what}", args.recordings[i].display());
+                    match &bars {
+                        Some(m) => {
+                            let _ = m.println(&line);
+                        }
+                        None => println!("{line}"),
+                    }
                     outcomes.lock().expect("outcomes")[i] = Some(o);
                 }
             });
         }
     });
+    if let Some(o) = &overall {
+        o.finish_and_clear();
+    }
     let outcomes = outcomes.into_inner().expect("outcomes");
     let failed: Vec<String> = outcomes
         .iter()

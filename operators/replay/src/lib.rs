@@ -96,6 +96,14 @@ impl Recording {
         })
     }
 
+    /// Log time of the first and last message, ns, from the file's summary (a file without
+    /// a summary, e.g. one cut short by a crash, has none).
+    pub fn time_range_ns(&self) -> Option<(u64, u64)> {
+        let summary = mcap::Summary::read(&self.map).ok()??;
+        let stats = summary.stats?;
+        (stats.message_count > 0).then_some((stats.message_start_time, stats.message_end_time))
+    }
+
     /// Starts iterating.
     pub fn replay(&self, topics: Option<&[String]>) -> Result<Replay<'_>, ReplayError> {
         let reader = LogReader::new(&self.map).map_err(|source| ReplayError::NotMcap {

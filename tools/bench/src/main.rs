@@ -3,6 +3,7 @@
 //!
 //! ```text
 //! ff-bench recorder --frames 600     # recorder throughput vs a raw two-node dora dataflow
+//! ff-bench preprocess --seconds 10   # preprocessing real-time factor vs a replay-only baseline
 //! ```
 //! Needs `dora` and the node binaries on PATH (`. ./.env.sh`).
 
@@ -33,6 +34,14 @@ enum Bench {
         /// Repetitions of each pipeline (the median is reported).
         #[arg(long, default_value_t = 3)]
         runs: usize,
+    },
+    /// Real-time factor of dataflows/preprocess.yml on a 2-camera 30 fps recording of real hand
+    /// photos (seconds of recording per second of processing), next to a replay -> recorder
+    /// baseline on the same recording.
+    Preprocess {
+        /// Length of the recording, seconds.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
     },
 }
 
@@ -138,8 +147,121 @@ fn median(mut v: Vec<Measure>) -> Measure {
     v.swap_remove(v.len() / 2)
 }
 
+/// The shipped preprocessing dataflow.
+const PREPROCESS: &str = include_str!("../../../dataflows/preprocess.yml");
+
+/// Wall time of `dora run` of `yaml` in `dir`.
+fn timed_run(dir: &Path, yaml: &str) -> anyhow::Result<f64> {
+    let t0 = std::time::Instant::now();
+    dora_run(dir, yaml)?;
+    Ok(t0.elapsed().as_secs_f64())
+}
+
+fn preprocess_bench(seconds: f64) -> anyhow::Result<()> {
+    use feelforce_synth::stereo;
+    let frames = (seconds * 30.0).round().max(10.0) as usize;
+    let inputs = tempfile::tempdir()?;
+    let photo = feelforce_hands::photos::load_photo(
+        &feelforce_hands::photos::photo_dir()?,
+        "Back_Projection_Theory2.jpg",
+    )?;
+    let motion = feelforce_hands::photos::moving_sequence(&photo, frames)?;
+    let demo = inputs.path().join("demo.mcap");
+    stereo::write_demo(&demo, &motion).map_err(|e| anyhow::anyhow!("{e}"))?;
+    std::fs::write(
+        inputs.path().join("calibration.yml"),
+        stereo::calibration().to_yaml(),
+    )?;
+    stereo::write_annotation(inputs.path(), &motion[0]).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let recorded = frames as f64 / 30.0;
+    eprintln!("recording: {frames} frame pairs ({recorded:.1} s at 30 fps)");
+
+    let work = |dir: &Path| -> anyhow::Result<()> {
+        for f in [
+            "demo.mcap",
+            "calibration.yml",
+            "scene.yml",
+            "scene.camera_1.png",
+            "scene.camera_2.png",
+        ] {
+            std::os::unix::fs::symlink(inputs.path().join(f), dir.join(f))?;
+        }
+        Ok(())
+    };
+    // baseline: the same recording replayed into a recorder (decode + transport + write)
+    let base_dir = tempfile::tempdir()?;
+    work(base_dir.path())?;
+    let base_yaml = format!(
+        "nodes:\n  - id: replay\n    path: {}\n    env: {{ FF_REPLAY_PATH: demo.mcap, FF_REPLAY_SPEED: \"0\" }}\n    outputs: [camera_1, camera_2, force]\n  - id: recorder\n    path: {}\n    env: {{ FF_RECORDER_PATH: copy.mcap }}\n    inputs:\n      camera_1: {{ source: replay/camera_1, queue_size: 64, queue_policy: backpressure }}\n      camera_2: {{ source: replay/camera_2, queue_size: 64, queue_policy: backpressure }}\n      force: {{ source: replay/force, queue_size: 1000, queue_policy: backpressure }}\n",
+        bin("ff-replay")?.display(),
+        bin("ff-recorder")?.display()
+    );
+    eprintln!("baseline: replay -> recorder");
+    let base = timed_run(base_dir.path(), &base_yaml)?;
+    let mut rows = vec![(
+        "replay -> ff-recorder (baseline: decode, transport, write)".to_string(),
+        base,
+    )];
+    for (name, extra) in [
+        ("dataflows/preprocess.yml, full models", ""),
+        (
+            "dataflows/preprocess.yml, lite models",
+            "\n      FF_DETECTOR_COMPLEXITY: \"0\"",
+        ),
+    ] {
+        let dir = tempfile::tempdir()?;
+        work(dir.path())?;
+        let mut yaml = PREPROCESS.replace(
+            "FF_DETECTOR_MODE: tracking",
+            &format!("FF_DETECTOR_MODE: tracking{extra}"),
+        );
+        // node binaries of this build, not whatever PATH has
+        for node in [
+            "ff-replay",
+            "ff-keypoint-detector",
+            "ff-gap-filler",
+            "ff-triangulator",
+            "ff-point-tracker",
+            "ff-retargeter",
+            "ff-dataset-writer",
+            "ff-recorder",
+        ] {
+            yaml = yaml.replace(
+                &format!("path: {node}\n"),
+                &format!("path: {}\n", bin(node)?.display()),
+            );
+        }
+        eprintln!("{name}");
+        let wall = timed_run(dir.path(), &yaml)?;
+        if !dir.path().join("episode/meta/info.json").is_file() {
+            bail!("{name}: the dataflow wrote no episode");
+        }
+        rows.push((name.to_string(), wall));
+    }
+    println!(
+        "preprocessing speed, {frames} frame pairs (2 cameras, 640x480, 30 fps = {recorded:.1} s), {} cores",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    );
+    println!();
+    println!(
+        "| pipeline | wall s (incl. ~1.5 s dora start/stop) | real-time factor | vs baseline wall |"
+    );
+    println!("|---|---:|---:|---:|");
+    for (name, wall) in &rows {
+        println!(
+            "| {name} | {wall:.1} | {:.2}x | {:.2} |",
+            recorded / wall,
+            wall / base
+        );
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.bench {
+        Bench::Preprocess { seconds } => preprocess_bench(seconds)?,
         Bench::Recorder { frames, hz, runs } => {
             let mut base = Vec::new();
             let mut rec = Vec::new();
