@@ -328,8 +328,8 @@ fn demos_spread_over_two_dora_daemons() {
     let c = cluster();
     let out = Command::new(node_bin("feelforce"))
         .arg("preprocess")
-        .arg(dir.path().join("demo_a.mcap"))
-        .arg(dir.path().join("demo_b.mcap"))
+        // a folder: its .mcap files in name order
+        .arg(dir.path())
         .arg("--calibration")
         .arg(dir.path().join("calibration.yml"))
         .arg("--annotation")

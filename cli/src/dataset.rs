@@ -382,7 +382,7 @@ fn contact_sheets(demo: &Path, out: &Path, frames: usize) -> anyhow::Result<Vec<
             small.copy_to(&mut dst)?;
         }
         let path = out.join(format!("contact_{name}_{camera}.png"));
-        if !imgcodecs::imwrite_def(&path.display().to_string(), &sheet)? {
+        if !imgcodecs::imwrite_def(&path, &sheet)? {
             bail!("cannot write {}", path.display());
         }
         written.push(path);

@@ -35,7 +35,7 @@ const DONE: &str = "done";
 #[derive(Debug, clap::Args)]
 pub struct PreprocessArgs {
     /// Recordings (MCAP) of human demonstrations (collect-human.yml's topics: camera_1,
-    /// camera_2, force).
+    /// camera_2, force), or folders of them (every `*.mcap` inside, in name order).
     #[arg(required = true)]
     pub recordings: Vec<PathBuf>,
     /// Camera calibration YAML.
@@ -375,8 +375,31 @@ fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
     Ok(total)
 }
 
+/// The recordings named: files as given, folders expanded to their `*.mcap` files.
+fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("reading {}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|x| x == "mcap"))
+                .collect();
+            if found.is_empty() {
+                bail!("{} holds no .mcap recordings", p.display());
+            }
+            found.sort();
+            out.extend(found);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
 /// Runs the command; returns the number of demos that failed.
-pub fn run(args: PreprocessArgs) -> anyhow::Result<usize> {
+pub fn run(mut args: PreprocessArgs) -> anyhow::Result<usize> {
+    args.recordings = expand(&args.recordings)?;
     if args.jobs == 0 {
         bail!("--jobs must be at least 1");
     }

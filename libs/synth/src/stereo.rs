@@ -136,7 +136,7 @@ pub fn write_annotation(dir: &Path, first: &Mat) -> Result<()> {
         ("camera_2", shifted(first)?, SHIFT_PX),
     ] {
         let file = format!("scene.{cam}.png");
-        if !imgcodecs::imwrite_def(&dir.join(&file).display().to_string(), &img)? {
+        if !imgcodecs::imwrite_def(dir.join(&file), &img)? {
             return Err(format!("cannot write {file}").into());
         }
         ann.cameras.insert(
