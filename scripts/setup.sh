@@ -75,7 +75,8 @@ ort_lib="$(ls "$site"/onnxruntime/capi/libonnxruntime.so.* 2>/dev/null | head -n
 [ -n "$ort_lib" ] || { echo "setup: onnxruntime wheel has no libonnxruntime.so.*: reinstall with 'rm -rf .venv && bash scripts/setup.sh'" >&2; exit 1; }
 mj_lib="$(ls "$site"/mujoco/libmujoco.so.* 2>/dev/null | head -n1 || true)"
 [ -n "$mj_lib" ] || { echo "setup: mujoco wheel has no libmujoco.so.*: reinstall with 'rm -rf .venv && bash scripts/setup.sh'" >&2; exit 1; }
-mj_dir="$cache/mujoco-link"
+# per clone (inside .venv): a link in the shared cache would point at whichever clone ran last
+mj_dir="$root/.venv/mujoco-link"
 mkdir -p "$mj_dir"
 ln -sf "$mj_lib" "$mj_dir/libmujoco.so"
 ln -sf "$mj_lib" "$mj_dir/$(basename "$mj_lib")"
