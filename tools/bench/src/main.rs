@@ -211,26 +211,21 @@ fn preprocess_bench(seconds: f64) -> anyhow::Result<()> {
     ] {
         let dir = tempfile::tempdir()?;
         work(dir.path())?;
-        let mut yaml = PREPROCESS.replace(
+        let yaml = PREPROCESS.replace(
             "FF_DETECTOR_MODE: tracking",
             &format!("FF_DETECTOR_MODE: tracking{extra}"),
         );
         // node binaries of this build, not whatever PATH has
-        for node in [
-            "ff-replay",
-            "ff-keypoint-detector",
-            "ff-gap-filler",
-            "ff-triangulator",
-            "ff-point-tracker",
-            "ff-retargeter",
-            "ff-dataset-writer",
-            "ff-recorder",
-        ] {
-            yaml = yaml.replace(
-                &format!("path: {node}\n"),
-                &format!("path: {}\n", bin(node)?.display()),
-            );
-        }
+        let yaml = yaml
+            .lines()
+            .map(|l| match l.trim_start().strip_prefix("path: ") {
+                Some(node) if node.starts_with("ff-") => {
+                    Ok(l.replace(node, &bin(node)?.display().to_string()))
+                }
+                _ => Ok(l.to_string()),
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?
+            .join("\n");
         eprintln!("{name}");
         let wall = timed_run(dir.path(), &yaml)?;
         if !dir.path().join("episode/meta/info.json").is_file() {
