@@ -187,20 +187,6 @@ fn remove_letterbox(d: &mut PalmDetection, p: &Padding) {
     }
 }
 
-/// Shape of a model's input or output, when the model declares one.
-pub(crate) fn dims(session: &Session, input: bool, idx: usize) -> Option<Vec<i64>> {
-    let outlets = if input {
-        session.inputs()
-    } else {
-        session.outputs()
-    };
-    outlets
-        .get(idx)?
-        .dtype()
-        .tensor_shape()
-        .map(|s| s.iter().copied().collect())
-}
-
 /// Checks a model's single NHWC input and its outputs' shapes against the MediaPipe model's.
 pub(crate) fn check_interface(
     session: &Session,
@@ -221,7 +207,7 @@ pub(crate) fn check_interface(
             session.inputs().len()
         )));
     }
-    let got = dims(session, true, 0).unwrap_or_default();
+    let got = feelforce_ort::tensor_dims(session, true, 0).unwrap_or_default();
     if got != input {
         return Err(bad(format!("input of shape {got:?}, expected {input:?}")));
     }
@@ -233,7 +219,7 @@ pub(crate) fn check_interface(
         )));
     }
     for (i, want) in outputs.iter().enumerate() {
-        let got = dims(session, false, i).unwrap_or_default();
+        let got = feelforce_ort::tensor_dims(session, false, i).unwrap_or_default();
         if got != *want {
             return Err(bad(format!(
                 "output {i} of shape {got:?}, expected {want:?}"

@@ -61,6 +61,21 @@ pub fn environment() -> Result<&'static Environment, OrtError> {
     ENV.get_or_init(load).as_ref().map_err(Clone::clone)
 }
 
+/// The declared shape of a model's input (`input = true`) or output number `idx`, when the model
+/// declares a tensor shape there (-1 for a dynamic dimension).
+pub fn tensor_dims(session: &Session, input: bool, idx: usize) -> Option<Vec<i64>> {
+    let outlets = if input {
+        session.inputs()
+    } else {
+        session.outputs()
+    };
+    outlets
+        .get(idx)?
+        .dtype()
+        .tensor_shape()
+        .map(|s| s.iter().copied().collect())
+}
+
 /// Opens a model with `threads` intra-op threads (0: ONNX Runtime's choice). `hint` is added to
 /// the error when the file is missing (say which command makes it).
 pub fn session(model: &Path, threads: usize, hint: &str) -> Result<Session, OrtError> {

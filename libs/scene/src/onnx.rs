@@ -28,19 +28,6 @@ use crate::{Result, SceneError};
 
 const HINT: &str = "the learned backends take a model file you export yourself; leave the model unset for the OpenCV default";
 
-fn dims(session: &Session, input: bool, idx: usize) -> Option<Vec<i64>> {
-    let outlets = if input {
-        session.inputs()
-    } else {
-        session.outputs()
-    };
-    outlets
-        .get(idx)?
-        .dtype()
-        .tensor_shape()
-        .map(|s| s.iter().copied().collect())
-}
-
 /// Resizes (when `size` is given) and converts a BGR/grey frame to planar RGB float, `scale`
 /// times the 8-bit value. Returns the planes and the (width, height) fed.
 fn planar_rgb(image: &Mat, size: Option<(i32, i32)>, scale: f32) -> Result<(Vec<f32>, i32, i32)> {
@@ -198,7 +185,8 @@ impl OnnxFeatures {
             path: path.to_path_buf(),
             reason,
         };
-        let input_dims = dims(&session, true, 0).ok_or_else(|| bad("no tensor input".into()))?;
+        let input_dims = feelforce_ort::tensor_dims(&session, true, 0)
+            .ok_or_else(|| bad("no tensor input".into()))?;
         if session.inputs().len() != 1
             || input_dims.len() != 4
             || (input_dims[1] != 3 && input_dims[1] > 0)
@@ -209,7 +197,8 @@ impl OnnxFeatures {
                 input_dims
             )));
         }
-        let out_dims = dims(&session, false, 0).ok_or_else(|| bad("no tensor output".into()))?;
+        let out_dims = feelforce_ort::tensor_dims(&session, false, 0)
+            .ok_or_else(|| bad("no tensor output".into()))?;
         if out_dims.len() != 4 {
             return Err(bad(format!(
                 "the feature output must be [1, C, h, w], not {out_dims:?}"
@@ -319,7 +308,7 @@ impl OnnxOnlineTracker {
             )));
         }
         let vi = names.iter().position(|n| *n == "video").unwrap_or(0);
-        let vd = dims(&session, true, vi).unwrap_or_default();
+        let vd = feelforce_ort::tensor_dims(&session, true, vi).unwrap_or_default();
         if vd.len() != 5 {
             return Err(bad(format!(
                 "video must be [1, T, 3, H, W], the model declares {vd:?}"
