@@ -122,17 +122,26 @@ fn a_trained_policy_follows_a_held_out_demo_in_a_dataflow() {
     assert!(problems.is_empty(), "{problems:?}");
     let poses: Vec<EePose> = decode_all(&rec["ee_pose"]);
     let grips: Vec<GripperCommand> = decode_all(&rec["gripper_command"]);
-    assert_eq!(poses.len(), len, "one action per robot state");
-    assert_eq!(grips.len(), len);
-    assert_eq!(rec["chunk"].len(), len);
+    // One action per robot state once the object points are known. dora does not order two
+    // inputs against each other: the first state may come before the first object points,
+    // and then has no action.
+    let skipped = len - poses.len();
+    assert!(
+        skipped <= 1,
+        "{} actions for {len} robot states",
+        poses.len()
+    );
+    assert_eq!(grips.len(), poses.len());
+    assert_eq!(rec["chunk"].len(), poses.len());
     // the action after observation t targets frame t + 1
-    let errors: Vec<f64> = (0..len)
-        .map(|t| {
+    let errors: Vec<f64> = (0..poses.len())
+        .map(|k| {
+            let t = k + skipped;
             let want = frame_pose(&ds, ep, (t + 1).min(len - 1));
-            (poses[t].base_from_ee.translation.vector - want.translation.vector).norm()
+            (poses[k].base_from_ee.translation.vector - want.translation.vector).norm()
         })
         .collect();
-    let mean = errors.iter().sum::<f64>() / len as f64;
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
     eprintln!(
         "held-out pose error: mean {:.1} mm, max {:.1} mm",
         1e3 * mean,
