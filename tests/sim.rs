@@ -1,0 +1,135 @@
+//! The simulator as the robot in a dataflow: ff-sim (ticked by a dora timer) is the arm of
+//! ff-franka-sink's sim backend; replayed targets go through the sink's limits to the simulated
+//! Panda, which reaches them, opens its hand as told, and streams its state, both cameras'
+//! images and the fingertip AnySkin (raw frames and force) into a recording.
+
+use feelforce_mcap::{LogWriter, WriteOptions};
+use feelforce_schemas::{
+    AnySkinFrame, ArrowMessage, EePose, ForceSample, GripperAction, GripperCommand, Header, Image,
+    RobotState,
+};
+use feelforce_tests::{Flow, decode_all, read_recording, text};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+const FLOW: &str = r#"
+nodes:
+  - id: sim
+    path: {bin:ff-sim}
+    env: { FF_SIM_DURATION_S: "3" }
+    inputs:
+      tick: dora/timer/millis/10
+      pose: arm/sim_pose
+      gripper: arm/sim_gripper
+    outputs: [robot_state, camera_1, camera_2, skin, force]
+  - id: targets
+    path: {bin:ff-replay}
+    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1" }
+    outputs: [pose, gripper]
+  - id: arm
+    path: {bin:ff-franka-sink}
+    env: { FF_SINK_BACKEND: sim, FF_SINK_WATCHDOG_S: "5" }
+    inputs:
+      sim_state: sim/robot_state
+      pose: targets/pose
+      gripper: targets/gripper
+    outputs: [sim_pose, sim_gripper, event]
+  - id: recorder
+    path: {bin:ff-recorder}
+    env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
+    inputs:
+      robot_state: { source: sim/robot_state, queue_size: 1000, queue_policy: backpressure }
+      camera_1: { source: sim/camera_1, queue_size: 64, queue_policy: backpressure }
+      camera_2: { source: sim/camera_2, queue_size: 64, queue_policy: backpressure }
+      skin: { source: sim/skin, queue_size: 1000, queue_policy: backpressure }
+      force: { source: sim/force, queue_size: 1000, queue_policy: backpressure }
+"#;
+
+fn down() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+}
+
+#[test]
+fn the_simulated_panda_follows_limited_targets_and_streams_its_sensors() {
+    let flow = Flow::new(FLOW);
+    // targets from the Panda's home TCP (0.307, 0, 0.487 in the base frame) to a point lower,
+    // further out and to the side, over 1 s after a 1 s pause; then the hand closes to 2 cm
+    let (from, to) = (
+        Vector3::new(0.307, 0.0, 0.487),
+        Vector3::new(0.45, 0.1, 0.35),
+    );
+    let mut w = LogWriter::create(flow.path("targets.mcap"), WriteOptions::default()).unwrap();
+    let steps = 20;
+    for i in 0..=steps {
+        let stamp = 1_000_000_000 + i as i64 * 50_000_000;
+        let p = from + (to - from) * (i as f64 / steps as f64);
+        let msg = EePose {
+            header: Header::new(stamp, "base"),
+            child_frame_id: "ee".into(),
+            base_from_ee: Isometry3::from_parts(Translation3::from(p), down()),
+        };
+        let (a, m) = msg.to_arrow().unwrap();
+        w.write("pose", &a, &m, stamp as u64, stamp as u64).unwrap();
+    }
+    let g = GripperCommand {
+        header: Header::new(2_100_000_000, "base"),
+        action: GripperAction::Move,
+        width_m: 0.02,
+        speed_m_s: 0.1,
+        force_n: 0.0,
+    };
+    let (a, m) = g.to_arrow().unwrap();
+    w.write("gripper", &a, &m, 2_100_000_000, 2_100_000_000)
+        .unwrap();
+    w.finish().unwrap();
+
+    let out = flow.run(120);
+    assert!(out.status.success(), "{}", text(&out));
+    let (rec, problems) = read_recording(&flow.path("out.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    let states: Vec<RobotState> = decode_all(&rec["robot_state"]);
+    assert_eq!(
+        states.len(),
+        300,
+        "one state per 10 ms tick over 3 simulated seconds"
+    );
+    let start = states[0].base_from_ee.translation.vector;
+    assert!((start - from).norm() < 0.01, "starts at home: {start}");
+    let last = states.last().unwrap();
+    let err = (last.base_from_ee.translation.vector - to).norm();
+    assert!(err < 0.02, "ends {err} m from the last target");
+    assert!(
+        (last.gripper_width_m - 0.02).abs() < 0.005,
+        "width {}",
+        last.gripper_width_m
+    );
+    for cam in ["camera_1", "camera_2"] {
+        let images: Vec<Image> = decode_all(&rec[cam]);
+        assert!(
+            (85..=92).contains(&images.len()),
+            "{cam}: {} images in 3 s at 30 Hz",
+            images.len()
+        );
+        assert!(
+            images
+                .iter()
+                .all(|i| i.width == 640 && i.height == 480 && i.header.frame_id == cam)
+        );
+    }
+    let skin: Vec<AnySkinFrame> = decode_all(&rec["skin"]);
+    assert_eq!(skin.len(), 300);
+    assert!(
+        skin.iter()
+            .all(|f| f.magnetometers.len() == 5 && f.header.frame_id == "robot_finger")
+    );
+    let force: Vec<ForceSample> = decode_all(&rec["force"]);
+    assert!(
+        force.len() >= 290,
+        "force once the baseline is known: {}",
+        force.len()
+    );
+    let max = force.iter().map(|f| f.force).fold(0.0, f64::max);
+    assert!(
+        max < 3.0,
+        "nothing touches the pad, yet the force reached {max}"
+    );
+}
