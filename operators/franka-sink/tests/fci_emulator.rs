@@ -363,7 +363,14 @@ fn lost_udp_is_a_network_timeout() {
     let emulator2 = Emulator::start(EmulatorConfig::default()).unwrap();
     let robot2 = connect(&emulator2);
     emulator2.drop_udp(true);
-    let error = within(5.0, "read_once", move || robot2.read_once()).expect_err("no state");
+    // states already in the socket's buffer are still read; then the timeout
+    let error = within(5.0, "read_once", move || -> Result<(), FrankaError> {
+        for _ in 0..100 {
+            robot2.read_once()?;
+        }
+        Ok(())
+    })
+    .expect_err("no state once the buffered ones are read");
     assert!(matches!(error, FrankaError::Network(_)), "{error:?}");
     drop(robot);
 }
