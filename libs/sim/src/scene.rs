@@ -205,7 +205,6 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
     // the hand without its wrist site (the arm has one of the same name), turned -45 deg about
     // the flange's z axis as on the real robot
     let mut hand_text = String::new();
-    let hb = &hand_src[hand_body.range()];
     let mut cut = hand_body.range().start;
     for s in hand_body
         .children()
@@ -219,7 +218,6 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
         Some(q) => hand_text.replacen(&hand_src[q.range()], "quat=\"0.9238795 0 0 -0.3826834\"", 1),
         None => hand_text.replacen("<body", "<body quat=\"0.9238795 0 0 -0.3826834\"", 1),
     };
-    let _ = hb;
     let l8 = link8.range();
     let close = arm_src[l8.clone()]
         .rfind("</body>")
