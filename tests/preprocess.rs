@@ -28,19 +28,18 @@ fn write_inputs(dir: &Path) {
     stereo::write_annotation(dir, &motion[0]).unwrap();
 }
 
+/// Runs `feelforce preprocess` in `dir` with relative paths (as a user in that folder would).
 fn preprocess(dir: &Path, out: &str) -> std::process::Output {
     Command::new(node_bin("feelforce"))
-        .arg("preprocess")
-        .arg(dir.join("demo_a.mcap"))
-        .arg(dir.join("demo_b.mcap"))
-        .arg("--calibration")
-        .arg(dir.join("calibration.yml"))
-        .arg("--annotation")
-        .arg(dir.join("scene.yml"))
-        .arg("--out")
-        .arg(dir.join(out))
-        .arg("--work")
-        .arg(dir.join("work"))
+        .current_dir(dir)
+        .args(["preprocess", "demo_a.mcap", "demo_b.mcap"])
+        .args([
+            "--calibration",
+            "calibration.yml",
+            "--annotation",
+            "scene.yml",
+        ])
+        .args(["--out", out, "--work", "work"])
         .args(["--jobs", "2", "--task", "wave at the camera"])
         .output()
         .expect("feelforce")

@@ -242,7 +242,8 @@ fn run_one(
                     .arg(format!("{}s", args.timeout_s));
             }
         }
-        let progress = work.join("progress");
+        // absolute: the replay runs in the work folder, this process may not
+        let progress = absolute(work)?.join("progress");
         let _ = std::fs::remove_file(&progress);
         let mut child = cmd
             .current_dir(work)
