@@ -33,6 +33,17 @@ pub struct Keypoint2d {
     pub interpolated: bool,
 }
 
+impl Keypoint2d {
+    /// A point not seen: NaN coordinates, confidence 0, not visible, not interpolated.
+    pub const MISSING: Self = Self {
+        u_px: f64::NAN,
+        v_px: f64::NAN,
+        confidence: 0.0,
+        visible: false,
+        interpolated: false,
+    };
+}
+
 /// Keypoints detected in one image.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Keypoints2d {

@@ -154,11 +154,7 @@ pub fn fill_gaps(frames: &mut [Keypoints2d], cfg: &GapFill) -> Result<GapReport>
                 (None, None) => usize::MAX,
             };
             if prev.is_none() && next.is_none() || cfg.max_gap_frames.is_some_and(|m| gap > m) {
-                let p = &mut frames[i].points[k];
-                p.visible = false;
-                p.u_px = f64::NAN;
-                p.v_px = f64::NAN;
-                p.confidence = 0.0;
+                frames[i].points[k] = feelforce_schemas::Keypoint2d::MISSING;
                 report.missing += 1;
                 continue;
             }
@@ -219,13 +215,7 @@ mod tests {
                         visible: true,
                         interpolated: false,
                     },
-                    None => Keypoint2d {
-                        u_px: f64::NAN,
-                        v_px: f64::NAN,
-                        confidence: 0.0,
-                        visible: false,
-                        interpolated: false,
-                    },
+                    None => Keypoint2d::MISSING,
                 }],
             })
             .collect()

@@ -29,13 +29,7 @@ pub fn hand_keypoints(
                 visible: true,
                 interpolated: false,
             },
-            None => Keypoint2d {
-                u_px: f64::NAN,
-                v_px: f64::NAN,
-                confidence: 0.0,
-                visible: false,
-                interpolated: false,
-            },
+            None => Keypoint2d::MISSING,
         })
         .collect();
     Keypoints2d {

@@ -4,12 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use feelforce_ort::ort::session::Session;
-use feelforce_ort::ort::value::TensorRef;
 use opencv::core::Mat;
 
+use crate::Result;
 use crate::palm::check_interface;
 use crate::rect::{Border, NormRect, image_to_tensor, unpad};
-use crate::{HandsError, Result};
 
 /// Input side of the landmark model (pixels, square).
 pub const LANDMARK_INPUT: i32 = 224;
@@ -74,39 +73,38 @@ impl LandmarkModel {
             LANDMARK_INPUT,
             Border::Replicate,
         )?;
-        let path = self.path.clone();
-        let rt = move |e: feelforce_ort::ort::Error| HandsError::Model {
-            path: path.clone(),
-            reason: e.to_string(),
-        };
         let side = LANDMARK_INPUT as usize;
-        let t = TensorRef::from_array_view(([1usize, side, side, 3], tensor.as_slice()))
-            .map_err(rt.clone())?;
-        let outputs = self
-            .session
-            .run(feelforce_ort::ort::inputs![self.input.as_str() => t])
-            .map_err(rt.clone())?;
-        let (_, raw) = outputs[0].try_extract_tensor::<f32>().map_err(rt.clone())?;
-        let (_, presence) = outputs[1].try_extract_tensor::<f32>().map_err(rt.clone())?;
-        let (_, hand) = outputs[2].try_extract_tensor::<f32>().map_err(rt)?;
-        let s = LANDMARK_INPUT as f32;
-        let mut points = [[0.0f32; 3]; NUM_LANDMARKS];
-        for (i, p) in points.iter_mut().enumerate() {
-            let (x, y) = unpad(raw[3 * i] / s, raw[3 * i + 1] / s, &pad);
-            let z = raw[3 * i + 2] / s / NORMALIZE_Z / (1.0 - pad[0] - pad[2]);
-            let (u, v) = rect.project(x, y);
-            *p = [u, v, z * rect.width];
-        }
-        // binary classification: the output is the probability of MediaPipe's label 0 ("Left")
-        let left = hand[0];
-        let handedness = if left >= 0.5 {
-            (Handedness::Left, left)
-        } else {
-            (Handedness::Right, 1.0 - left)
-        };
+        let (points, presence, handedness) = crate::palm::run_square(
+            &mut self.session,
+            &self.input,
+            &self.path,
+            side,
+            &tensor,
+            3,
+            |o| {
+                let (raw, presence, hand) = (o[0], o[1], o[2]);
+                let s = LANDMARK_INPUT as f32;
+                let mut points = [[0.0f32; 3]; NUM_LANDMARKS];
+                for (i, p) in points.iter_mut().enumerate() {
+                    let (x, y) = unpad(raw[3 * i] / s, raw[3 * i + 1] / s, &pad);
+                    let z = raw[3 * i + 2] / s / NORMALIZE_Z / (1.0 - pad[0] - pad[2]);
+                    let (u, v) = rect.project(x, y);
+                    *p = [u, v, z * rect.width];
+                }
+                // binary classification: the output is the probability of MediaPipe's label 0
+                // ("Left")
+                let left = hand[0];
+                let handedness = if left >= 0.5 {
+                    (Handedness::Left, left)
+                } else {
+                    (Handedness::Right, 1.0 - left)
+                };
+                (points, presence[0], handedness)
+            },
+        )?;
         Ok(HandLandmarks {
             points,
-            presence: presence[0],
+            presence,
             handedness,
         })
     }

@@ -187,6 +187,32 @@ fn remove_letterbox(d: &mut PalmDetection, p: &Padding) {
     }
 }
 
+/// Runs a model whose one input is a `[1, side, side, 3]` tensor and hands its first `n`
+/// outputs (as f32 slices, no copy) to `f`; any ONNX Runtime failure names the model file.
+pub(crate) fn run_square<T>(
+    session: &mut Session,
+    input: &str,
+    path: &Path,
+    side: usize,
+    tensor: &[f32],
+    n: usize,
+    f: impl FnOnce(&[&[f32]]) -> T,
+) -> Result<T> {
+    let rt = |e: feelforce_ort::ort::Error| HandsError::Model {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    };
+    let t = TensorRef::from_array_view(([1usize, side, side, 3], tensor)).map_err(rt)?;
+    let outputs = session
+        .run(feelforce_ort::ort::inputs![input => t])
+        .map_err(rt)?;
+    let mut views = Vec::with_capacity(n);
+    for i in 0..n {
+        views.push(outputs[i].try_extract_tensor::<f32>().map_err(rt)?.1);
+    }
+    Ok(f(&views))
+}
+
 /// Checks a model's single NHWC input and its outputs' shapes against the MediaPipe model's.
 pub(crate) fn check_interface(
     session: &Session,
@@ -263,23 +289,17 @@ impl PalmDetector {
     /// Palms in an 8-bit BGR image, best first, in normalised image coordinates.
     pub fn detect(&mut self, bgr: &Mat) -> Result<Vec<PalmDetection>> {
         let (tensor, pad) = image_to_tensor(bgr, None, PALM_INPUT, PALM_INPUT, Border::Zero)?;
-        let path = self.path.clone();
-        let rt = move |e: feelforce_ort::ort::Error| HandsError::Model {
-            path: path.clone(),
-            reason: e.to_string(),
-        };
-        let t = TensorRef::from_array_view((
-            [1usize, PALM_INPUT as usize, PALM_INPUT as usize, 3],
-            tensor.as_slice(),
-        ))
-        .map_err(rt.clone())?;
-        let outputs = self
-            .session
-            .run(feelforce_ort::ort::inputs![self.input.as_str() => t])
-            .map_err(rt.clone())?;
-        let (_, boxes) = outputs[0].try_extract_tensor::<f32>().map_err(rt.clone())?;
-        let (_, scores) = outputs[1].try_extract_tensor::<f32>().map_err(rt)?;
-        let mut dets = weighted_nms(decode(boxes, scores, &self.anchors, self.min_score));
+        let side = PALM_INPUT as usize;
+        let (anchors, min_score) = (&self.anchors, self.min_score);
+        let mut dets = run_square(
+            &mut self.session,
+            &self.input,
+            &self.path,
+            side,
+            &tensor,
+            2,
+            |o| weighted_nms(decode(o[0], o[1], anchors, min_score)),
+        )?;
         for d in &mut dets {
             remove_letterbox(d, &pad);
         }
