@@ -87,6 +87,12 @@ pub struct SceneSpec {
     pub cameras: Vec<CameraSpec>,
     /// Free boxes.
     pub boxes: Vec<BoxSpec>,
+    /// More bodies for the world body, MJCF text (a task's objects, see [`crate::tasks`]).
+    pub objects_xml: String,
+    /// More equality constraints, MJCF text.
+    pub equality_xml: String,
+    /// Add the synthetic human hand (a floating thumb and index finger, see [`HUMAN_HAND`]).
+    pub human_hand: bool,
     /// Image size of the offscreen buffer.
     pub image_px: (u32, u32),
     /// Physics time step, seconds.
@@ -124,9 +130,40 @@ impl Default for SceneSpec {
             }],
             image_px: (640, 480),
             timestep_s: 0.002,
+            objects_xml: String::new(),
+            equality_xml: String::new(),
+            human_hand: false,
         }
     }
 }
+
+/// The synthetic human hand: a palm (pulled by the mocap body `human_target`) with a thumb and
+/// an index finger on slide joints across the hand's y axis, closed by one actuator on their
+/// tendon like the Panda's hand. Its frame is the Panda TCP's convention (z along the fingers,
+/// the origin between the fingertips); `human_thumb_pad` carries the glove's AnySkin.
+pub const HUMAN_HAND: &str = "human_hand";
+/// Radius of the human fingers (capsules), metres.
+pub const HUMAN_FINGER_RADIUS_M: f64 = 0.008;
+/// Widest opening between the human fingers, metres.
+pub const HUMAN_MAX_WIDTH_M: f64 = 0.1;
+const HUMAN_HAND_BODY: &str = r#"    <body name="human_target" mocap="true"/>
+    <body name="human_hand" pos="0.45 0 0.9" quat="0 1 0 0" gravcomp="1">
+      <freejoint name="human_hand_free"/>
+      <geom name="human_palm" type="box" pos="0.02 0 -0.1" size="0.045 0.04 0.012" mass="0.4" rgba="0.85 0.65 0.55 1" contype="0" conaffinity="0"/>
+      <body name="human_thumb" gravcomp="1">
+        <joint name="human_thumb_slide" type="slide" axis="0 -1 0" range="0 0.05" damping="5" armature="0.05"/>
+        <geom name="human_thumb_pad" type="capsule" fromto="0 -0.008 -0.025 0 -0.008 0.002" size="0.008" mass="0.03" friction="1.2 0.02 0.001" rgba="0.9 0.7 0.6 1"/>
+        <geom type="capsule" fromto="0.01 -0.025 -0.09 0 -0.016 -0.03" size="0.009" mass="0.02" rgba="0.9 0.7 0.6 1" contype="0" conaffinity="0"/>
+      </body>
+      <body name="human_index" gravcomp="1">
+        <joint name="human_index_slide" type="slide" axis="0 1 0" range="0 0.05" damping="5" armature="0.05"/>
+        <geom name="human_index_pad" type="capsule" fromto="0 0.008 -0.025 0 0.008 0.002" size="0.008" mass="0.03" friction="1.2 0.02 0.001" rgba="0.9 0.7 0.6 1"/>
+        <geom type="capsule" fromto="0.01 0.035 -0.09 0 0.016 -0.03" size="0.009" mass="0.02" rgba="0.9 0.7 0.6 1" contype="0" conaffinity="0"/>
+      </body>
+    </body>"#;
+const HUMAN_HAND_EQUALITY: &str = r#"    <weld name="human_pull" body1="human_target" body2="human_hand" relpose="0 0 0 1 0 0 0" solref="0.02 1"/>
+    <joint name="human_couple" joint1="human_thumb_slide" joint2="human_index_slide" solimp="0.95 0.99 0.001" solref="0.005 1"/>"#;
+const HUMAN_HAND_TENDON: &str = r#"    <fixed name="human_split"><joint joint="human_thumb_slide" coef="0.5"/><joint joint="human_index_slide" coef="0.5"/></fixed>"#;
 
 fn xml_err(path: &Path, e: impl std::fmt::Display) -> SimError {
     SimError::Assets(format!("{}: {e}", path.display()))
@@ -245,7 +282,7 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
     )?;
     writeln!(
         x,
-        "  <option timestep=\"{}\" integrator=\"implicitfast\"/>",
+        "  <option timestep=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"10\"/>",
         spec.timestep_s
     )?;
     writeln!(
@@ -318,6 +355,10 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
             n = o.name
         )?;
     }
+    x.push_str(&spec.objects_xml);
+    if spec.human_hand {
+        writeln!(x, "{HUMAN_HAND_BODY}")?;
+    }
     writeln!(
         x,
         "    <body name=\"ee_target\" mocap=\"true\"><geom type=\"sphere\" size=\"0.01\" rgba=\"1 0 0 0.3\" contype=\"0\" conaffinity=\"0\" group=\"5\"/></body>"
@@ -326,9 +367,17 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
     writeln!(x, "  <equality>\n    {}", section("equality"))?;
     writeln!(
         x,
-        "    <weld name=\"ee_pull\" body1=\"ee_target\" body2=\"panda_hand\" relpose=\"0 0 0 1 0 0 0\" solref=\"0.02 1\"/>\n  </equality>"
+        "    <weld name=\"ee_pull\" body1=\"ee_target\" body2=\"panda_hand\" relpose=\"0 0 0 1 0 0 0\" solref=\"0.02 1\"/>"
     )?;
-    writeln!(x, "  <tendon>\n    {}\n  </tendon>", section("tendon"))?;
+    if spec.human_hand {
+        writeln!(x, "{HUMAN_HAND_EQUALITY}")?;
+    }
+    writeln!(x, "{}\n  </equality>", spec.equality_xml)?;
+    writeln!(x, "  <tendon>\n    {}", section("tendon"))?;
+    if spec.human_hand {
+        writeln!(x, "{HUMAN_HAND_TENDON}")?;
+    }
+    writeln!(x, "  </tendon>")?;
     // the hand's actuator as in panda_hand.xml (24 * ctrl - 600 * opening - 50 * velocity on
     // the fingers' tendon), with a control range that also squeezes: the package's stops at
     // ctrl 0, i.e. at 600 N/m times the opening (7 N per finger on a 5 cm object), while the
@@ -337,9 +386,17 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
     writeln!(x, "  <actuator>\n    {arm_actuators}")?;
     writeln!(
         x,
-        "    <general name=\"panda_hand_actuator\" tendon=\"split\" biastype=\"affine\" gainprm=\"24 0 0\" biasprm=\"0 -600 -50\" ctrllimited=\"true\" ctrlrange=\"{} 1\" forcelimited=\"true\" forcerange=\"-140 140\"/>\n  </actuator>",
+        "    <general name=\"panda_hand_actuator\" tendon=\"split\" biastype=\"affine\" gainprm=\"24 0 0\" biasprm=\"0 -600 -50\" ctrllimited=\"true\" ctrlrange=\"{} 1\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
         crate::sim::MIN_CTRL
     )?;
+    if spec.human_hand {
+        writeln!(
+            x,
+            "    <general name=\"human_hand_actuator\" tendon=\"human_split\" biastype=\"affine\" gainprm=\"24 0 0\" biasprm=\"0 -600 -50\" ctrllimited=\"true\" ctrlrange=\"{} 2\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
+            crate::sim::MIN_CTRL
+        )?;
+    }
+    writeln!(x, "  </actuator>")?;
     writeln!(x, "  <sensor>\n    {}\n  </sensor>", section("sensor"))?;
     writeln!(x, "</mujoco>")?;
     Ok(x)

@@ -16,11 +16,10 @@ pub const HOME_Q: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
 pub const MAX_WIDTH_M: f64 = 0.08;
 /// TCP offset along the hand's z axis (the hand model's `TCP` site).
 const TCP_Z_M: f64 = 0.1034;
-// The hand actuator: force = GAIN * ctrl - STIFF * length - DAMP * velocity on the tendon
+// The hand actuator: force = GAIN * ctrl - STIFF * length - 50 * velocity on the tendon
 // (the mean finger opening); ctrl in [0, 1].
 const GAIN: f64 = 24.0;
 const STIFF: f64 = 600.0;
-const DAMP: f64 = 50.0;
 /// Lowest hand control: -6 * 24 = -144 N on the tendon, past the 140 N force limit.
 pub(crate) const MIN_CTRL: f64 = -6.0;
 
@@ -47,6 +46,38 @@ pub struct Sim {
     hand_act: usize,
     tendon: usize,
     hand: HandCommand,
+    squeeze_from_s: f64,
+    ee_mocap: usize,
+    human: Option<Human>,
+}
+
+/// The synthetic human hand's parts (scenes with [`SceneSpec::human_hand`]).
+struct Human {
+    mocap: usize,
+    body: usize,
+    slides: [usize; 2],
+    thumb_pad: usize,
+    act: usize,
+    tendon: usize,
+    hand: HandCommand,
+    squeeze_from_s: f64,
+}
+
+/// How fast a squeeze builds up, newtons per second per finger.
+pub const SQUEEZE_RATE_N_S: f64 = 100.0;
+
+/// One actuator on a two-finger tendon: `force = GAIN ctrl - STIFF length - 50 velocity`.
+fn hand_ctrl(cmd: HandCommand, len: f64, max_width_m: f64, min_ctrl: f64) -> f64 {
+    match cmd {
+        // the tendon's length is half the opening: ctrl = STIFF * width / 2 / GAIN
+        HandCommand::Width(w) => (STIFF * w.clamp(0.0, max_width_m) / 2.0 / GAIN).clamp(0.0, 2.0),
+        HandCommand::Squeeze(f) => {
+            // the tendon carries both fingers (coefficients 0.5): twice the finger force; the
+            // stiffness is cancelled, the damping kept (fingers close at a finite speed)
+            let tendon_n = 2.0 * f.clamp(0.0, 70.0);
+            ((STIFF * len - tendon_n) / GAIN).clamp(min_ctrl, 2.0)
+        }
+    }
 }
 
 fn quat_of(q: [f64; 4]) -> UnitQuaternion<f64> {
@@ -94,6 +125,35 @@ impl Sim {
                 )?,
             ));
         }
+        let ee_target = id("body ee_target", model.body("ee_target").map(|b| b.id))?;
+        let ee_mocap = model.body_mocapid()[ee_target] as usize;
+        let human = if spec.human_hand {
+            let mocap_body = id(
+                "body human_target",
+                model.body("human_target").map(|b| b.id),
+            )?;
+            Some(Human {
+                mocap: model.body_mocapid()[mocap_body] as usize,
+                body: id("body human_hand", model.body("human_hand").map(|b| b.id))?,
+                slides: [qadr("human_thumb_slide")?, qadr("human_index_slide")?],
+                thumb_pad: id(
+                    "geom human_thumb_pad",
+                    model.geom("human_thumb_pad").map(|g| g.id),
+                )?,
+                act: id(
+                    "actuator human_hand_actuator",
+                    model.actuator("human_hand_actuator").map(|a| a.id),
+                )?,
+                tendon: id(
+                    "tendon human_split",
+                    model.tendon("human_split").map(|t| t.id),
+                )?,
+                hand: HandCommand::Width(crate::scene::HUMAN_MAX_WIDTH_M),
+                squeeze_from_s: 0.0,
+            })
+        } else {
+            None
+        };
         let mut data = MjData::new(model.clone());
         for (i, q) in HOME_Q.iter().enumerate() {
             let a = qadr(&format!("panda_joint{}", i + 1))?;
@@ -101,6 +161,11 @@ impl Sim {
         }
         data.qpos_mut()[finger_q[0]] = MAX_WIDTH_M / 2.0;
         data.qpos_mut()[finger_q[1]] = MAX_WIDTH_M / 2.0;
+        if let Some(h) = &human {
+            for a in h.slides {
+                data.qpos_mut()[a] = crate::scene::HUMAN_MAX_WIDTH_M / 2.0;
+            }
+        }
         data.forward();
         let mut sim = Self {
             data,
@@ -115,6 +180,9 @@ impl Sim {
             hand_act,
             tendon,
             hand: HandCommand::Width(MAX_WIDTH_M),
+            squeeze_from_s: 0.0,
+            ee_mocap,
+            human,
         };
         // the target where the hand is: nothing moves until told
         let tcp = sim.tcp_pose();
@@ -147,12 +215,17 @@ impl Sim {
         let hand = world_from_tcp * Isometry3::translation(0.0, 0.0, -TCP_Z_M);
         let t = hand.translation.vector;
         let q = hand.rotation.into_inner();
-        self.data.mocap_pos_mut()[0] = [t.x, t.y, t.z];
-        self.data.mocap_quat_mut()[0] = [q.w, q.i, q.j, q.k];
+        self.data.mocap_pos_mut()[self.ee_mocap] = [t.x, t.y, t.z];
+        self.data.mocap_quat_mut()[self.ee_mocap] = [q.w, q.i, q.j, q.k];
     }
 
-    /// The hand's next command.
+    /// The hand's next command. A squeeze builds up at [`SQUEEZE_RATE_N_S`] from the moment
+    /// it is first asked for, as a gripper's grasp closes at a finite speed.
     pub fn set_hand(&mut self, cmd: HandCommand) {
+        if !matches!(self.hand, HandCommand::Squeeze(_)) || !matches!(cmd, HandCommand::Squeeze(_))
+        {
+            self.squeeze_from_s = self.data.time();
+        }
         self.hand = cmd;
     }
 
@@ -189,26 +262,181 @@ impl Sim {
     }
 
     fn apply_hand(&mut self) {
-        let ctrl = match self.hand {
-            HandCommand::Width(w) => (w.clamp(0.0, MAX_WIDTH_M) / MAX_WIDTH_M).clamp(0.0, 1.0),
+        let ramp = |cmd: HandCommand, from_s: f64, now_s: f64| match cmd {
             HandCommand::Squeeze(f) => {
-                // the tendon carries both fingers (coefficients 0.5): twice the finger force
-                let len = self.data.ten_length()[self.tendon];
-                let vel = self.data.ten_velocity()[self.tendon];
-                let tendon_n = 2.0 * f.clamp(0.0, 70.0);
-                ((STIFF * len + DAMP * vel - tendon_n) / GAIN).clamp(MIN_CTRL, 1.0)
+                HandCommand::Squeeze(f.min(SQUEEZE_RATE_N_S * (now_s - from_s).max(0.0)))
             }
+            c => c,
         };
+        let now = self.data.time();
+        let len = self.data.ten_length()[self.tendon];
+        let cmd = ramp(self.hand, self.squeeze_from_s, now);
+        let ctrl = hand_ctrl(cmd, len, MAX_WIDTH_M, MIN_CTRL).min(1.0);
         self.data.ctrl_mut()[self.hand_act] = ctrl;
+        if let Some(h) = &self.human {
+            let len = self.data.ten_length()[h.tendon];
+            let cmd = ramp(h.hand, h.squeeze_from_s, now);
+            let ctrl = hand_ctrl(cmd, len, crate::scene::HUMAN_MAX_WIDTH_M, MIN_CTRL);
+            self.data.ctrl_mut()[h.act] = ctrl;
+        }
     }
 
     /// Advances the physics by `seconds` (whole steps).
     pub fn advance(&mut self, seconds: f64) {
         let n = (seconds / self.timestep_s()).round().max(1.0) as usize;
         for _ in 0..n {
-            self.apply_hand();
-            self.data.step();
+            self.step();
         }
+    }
+
+    /// One physics step.
+    pub fn step(&mut self) {
+        self.apply_hand();
+        self.data.step();
+    }
+
+    fn human(&self) -> Result<&Human> {
+        self.human
+            .as_ref()
+            .ok_or_else(|| SimError::Model("this scene has no human hand".into()))
+    }
+
+    /// Moves the human hand's target (the point between its fingertips, the Panda TCP's axes).
+    pub fn set_human_target(&mut self, world_from_hand: &Isometry3<f64>) -> Result<()> {
+        let m = self.human()?.mocap;
+        let t = world_from_hand.translation.vector;
+        let q = world_from_hand.rotation.into_inner();
+        self.data.mocap_pos_mut()[m] = [t.x, t.y, t.z];
+        self.data.mocap_quat_mut()[m] = [q.w, q.i, q.j, q.k];
+        Ok(())
+    }
+
+    /// The human hand's next command (width between the finger surfaces, or squeeze).
+    pub fn set_human_hand(&mut self, cmd: HandCommand) -> Result<()> {
+        self.human()?;
+        let now = self.data.time();
+        if let Some(h) = self.human.as_mut() {
+            if !matches!(h.hand, HandCommand::Squeeze(_)) || !matches!(cmd, HandCommand::Squeeze(_))
+            {
+                h.squeeze_from_s = now;
+            }
+            h.hand = cmd;
+        }
+        Ok(())
+    }
+
+    /// The human hand's pose (its frame: origin between the fingertips, z along the fingers).
+    pub fn human_pose(&self) -> Result<Isometry3<f64>> {
+        let b = self.human()?.body;
+        let p = self.data.xpos()[b];
+        Ok(Isometry3::from_parts(
+            Translation3::new(p[0], p[1], p[2]),
+            quat_of(self.data.xquat()[b]),
+        ))
+    }
+
+    /// The human fingers' slide positions (thumb, index), metres from closed.
+    pub fn human_fingers_m(&self) -> Result<[f64; 2]> {
+        let h = self.human()?;
+        let q = self.data.qpos();
+        Ok([q[h.slides[0]], q[h.slides[1]]])
+    }
+
+    /// Normal contact force on the human thumb's pad (the glove's AnySkin), newtons.
+    pub fn thumb_force_n(&self) -> Result<f64> {
+        let pad = self.human()?.thumb_pad;
+        Ok(self.contact_normal_force_n(&[pad], None))
+    }
+
+    /// Sum of normal contact forces between geoms in `a` and geoms in `b` (any geom if `None`),
+    /// newtons.
+    pub fn contact_normal_force_n(&self, a: &[usize], b: Option<&[usize]>) -> f64 {
+        let mut f = 0.0;
+        for (i, c) in self.data.contact().iter().enumerate() {
+            let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
+            let hit = |x: usize, y: usize| a.contains(&x) && b.is_none_or(|b| b.contains(&y));
+            if hit(g1, g2) || hit(g2, g1) {
+                f += self.data.contact_force(i)[0].abs();
+            }
+        }
+        f
+    }
+
+    /// A geom's id by name.
+    pub fn geom_id(&self, name: &str) -> Result<usize> {
+        self.model
+            .geom(name)
+            .map(|g| g.id)
+            .ok_or_else(|| SimError::Model(format!("no geom {name:?}")))
+    }
+
+    /// The geoms of a body (by body name).
+    pub fn body_geoms(&self, body: &str) -> Result<Vec<usize>> {
+        let b = self
+            .model
+            .body(body)
+            .ok_or_else(|| SimError::Model(format!("no body {body:?}")))?
+            .id as i32;
+        Ok(self
+            .model
+            .geom_bodyid()
+            .iter()
+            .enumerate()
+            .filter(|(_, id)| **id == b)
+            .map(|(g, _)| g)
+            .collect())
+    }
+
+    /// The pose of a body, world frame.
+    pub fn body_pose(&self, name: &str) -> Result<Isometry3<f64>> {
+        let b = self
+            .model
+            .body(name)
+            .ok_or_else(|| SimError::Model(format!("no body {name:?}")))?;
+        let p = self.data.xpos()[b.id];
+        Ok(Isometry3::from_parts(
+            Translation3::new(p[0], p[1], p[2]),
+            quat_of(self.data.xquat()[b.id]),
+        ))
+    }
+
+    /// A scalar joint's position (hinge: radians, slide: metres).
+    pub fn joint_position(&self, name: &str) -> Result<f64> {
+        let j = self
+            .model
+            .joint(name)
+            .ok_or_else(|| SimError::Model(format!("no joint {name:?}")))?;
+        Ok(self.data.qpos()[self.model.jnt_qposadr()[j.id] as usize])
+    }
+
+    /// Turns an equality constraint on or off.
+    pub fn set_equality(&mut self, name: &str, active: bool) -> Result<()> {
+        let e = self
+            .model
+            .equality(name)
+            .ok_or_else(|| SimError::Model(format!("no equality constraint {name:?}")))?;
+        self.data.eq_active_mut()[e.id] = active;
+        Ok(())
+    }
+
+    /// Whether an equality constraint is on.
+    pub fn equality_active(&self, name: &str) -> Result<bool> {
+        let e = self
+            .model
+            .equality(name)
+            .ok_or_else(|| SimError::Model(format!("no equality constraint {name:?}")))?;
+        Ok(self.data.eq_active()[e.id])
+    }
+
+    /// The Panda fingers' collision geoms (left, right).
+    pub fn finger_geoms(&self) -> [usize; 2] {
+        [
+            self.finger_pad,
+            self.model
+                .geom("panda_rightfinger_collision")
+                .map(|g| g.id)
+                .unwrap_or(self.finger_pad),
+        ]
     }
 
     /// The camera names.
