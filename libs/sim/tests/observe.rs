@@ -1,0 +1,58 @@
+//! The sim's calibration agrees with MuJoCo's rendering; the human hand's keypoints put the
+//! gripper point between the pads.
+
+use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from_base};
+use feelforce_sim::{PandaAssets, Sim, Task, TaskSetup};
+use nalgebra::Point3;
+
+fn assets() -> PandaAssets {
+    PandaAssets::from_env().expect("FF_PANDA_ASSETS (run scripts/setup.sh, . ./.env.sh)")
+}
+
+#[test]
+fn projected_objects_land_on_their_rendered_pixels() {
+    let setup = TaskSetup::new(Task::Chips, 2);
+    let spec = setup.scene(false);
+    let mut sim = Sim::new(&assets(), &spec).unwrap();
+    let calib = calibration(&spec).unwrap();
+    let base_from_world = world_from_base(&spec).inverse();
+    let bag = base_from_world * Point3::from(sim.body_pose("chips").unwrap().translation.vector);
+    for cam in sim.camera_names() {
+        let rgb = sim.render(&cam).unwrap();
+        let c = calib.camera(&cam).unwrap();
+        let px = c.project(&bag).expect("the bag is in view");
+        let (w, _) = spec.image_px;
+        let i = (px.y.round() as usize * w as usize + px.x.round() as usize) * 3;
+        let (r, g, b) = (rgb[i], rgb[i + 1], rgb[i + 2]);
+        // the bag is red (0.9 0.2 0.15; its sides are in the light's shade)
+        let red =
+            |r: u8, g: u8, b: u8| r > 40 && r as f64 > 2.5 * g as f64 && r as f64 > 2.5 * b as f64;
+        assert!(red(r, g, b), "{cam} at {px:?}: rgb {r} {g} {b}");
+        // and 80 px to the side is not
+        let j = i + 80 * 3;
+        assert!(
+            !red(rgb[j], rgb[j + 1], rgb[j + 2]),
+            "{cam}: the whole picture is red?"
+        );
+    }
+}
+
+#[test]
+fn the_hand_keypoints_straddle_the_point_between_the_pads() {
+    let setup = TaskSetup::new(Task::Bread, 1);
+    let spec = setup.scene(true);
+    let sim = Sim::new(&assets(), &spec).unwrap();
+    let k = human_keypoints(&sim).unwrap();
+    assert_eq!(k.len(), 9);
+    let mid = Point3::from((k[4].coords + k[8].coords) / 2.0);
+    let origin = Point3::from(sim.human_pose().unwrap().translation.vector);
+    assert!((mid - origin).norm() < 1e-9);
+    // open: the tips 10 cm + two finger radii apart
+    assert!(((k[4] - k[8]).norm() - 0.116).abs() < 1e-6);
+    let mut p = Projector::new(calibration(&spec).unwrap(), 0.0, 0.0, 1);
+    let base_from_world = world_from_base(&spec).inverse();
+    let base: Vec<_> = k.iter().map(|q| base_from_world * q).collect();
+    let sets = p.project(5, 0, "ftf9", &base);
+    assert_eq!(sets.len(), 2);
+    assert!(sets.iter().all(|s| s.points.iter().all(|q| q.visible)));
+}
