@@ -18,6 +18,7 @@ mod calibrate;
 mod dataset;
 mod plot;
 mod preprocess;
+mod sim;
 mod train;
 
 #[derive(Debug, Parser)]
@@ -126,6 +127,11 @@ enum Command {
     /// filling, triangulation, retargeting, scene points, force (dataflows/preprocess.yml per
     /// demo, several at once, finished demos skipped on a re-run). Exit 1 if any demo failed.
     Preprocess(preprocess::PreprocessArgs),
+    /// The simulator: its cameras' calibration, synthetic demonstrations.
+    Sim {
+        #[command(subcommand)]
+        command: sim::SimCommand,
+    },
     /// Check or plot a LeRobot v3 dataset.
     Dataset {
         #[command(subcommand)]
@@ -211,6 +217,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } else {
             ExitCode::from(1)
         }),
+        Command::Sim { command } => {
+            sim::run(command)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Preprocess(args) => Ok(if preprocess::run(args)? == 0 {
             ExitCode::SUCCESS
         } else {

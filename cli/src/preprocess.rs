@@ -19,6 +19,8 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 /// The dataflow each demo runs (the file users run by hand, shipped in the repository).
 const DATAFLOW: &str = include_str!("../../dataflows/preprocess.yml");
+/// The synthetic demos' graph (keypoints already projected by the simulator).
+const DATAFLOW_SIM: &str = include_str!("../../dataflows/preprocess-sim.yml");
 /// Nodes the dataflow needs on PATH.
 const NODES: [&str; 8] = [
     "ff-recorder",
@@ -42,8 +44,13 @@ pub struct PreprocessArgs {
     #[arg(long)]
     pub calibration: PathBuf,
     /// Scene annotation YAML (`feelforce annotate`); propagated to each demo by the tracker.
+    #[arg(long, required_unless_present = "synthetic")]
+    pub annotation: Option<PathBuf>,
+    /// The recordings are synthetic demos (`feelforce sim demos`): their hand and scene
+    /// keypoints are already 2D, so dataflows/preprocess-sim.yml runs (no detector, no tracker,
+    /// no annotation).
     #[arg(long)]
-    pub annotation: PathBuf,
+    pub synthetic: bool,
     /// Output dataset folder (must not hold a dataset).
     #[arg(long)]
     pub out: PathBuf,
@@ -80,12 +87,12 @@ enum Outcome {
     Failed(String),
 }
 
-fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
+pub(crate) fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
     std::fs::canonicalize(p).with_context(|| format!("{} not found", p.display()))
 }
 
 /// The folder holding `feelforce` itself and PATH: where the node binaries are looked for.
-fn node_path() -> anyhow::Result<std::ffi::OsString> {
+pub(crate) fn node_path() -> anyhow::Result<std::ffi::OsString> {
     let mut dirs: Vec<PathBuf> = Vec::new();
     if let Some(d) = std::env::current_exe()
         .ok()
@@ -168,19 +175,22 @@ fn prepare(
         std::os::unix::fs::symlink(absolute(target)?, &link)
             .with_context(|| format!("linking {}", link.display()))?;
     }
-    let mut ann = Annotation::load(&args.annotation)?;
-    let cams: Vec<String> = ann.cameras.keys().cloned().collect();
-    for cam in cams {
-        if let Some(p) = ann.image_path(&args.annotation, &cam) {
-            let abs = absolute(&p)?;
-            if let Some(c) = ann.cameras.get_mut(&cam) {
-                c.image = Some(abs.display().to_string());
+    if let (Some(annotation), false) = (&args.annotation, args.synthetic) {
+        let mut ann = Annotation::load(annotation)?;
+        let cams: Vec<String> = ann.cameras.keys().cloned().collect();
+        for cam in cams {
+            if let Some(p) = ann.image_path(annotation, &cam) {
+                let abs = absolute(&p)?;
+                if let Some(c) = ann.cameras.get_mut(&cam) {
+                    c.image = Some(abs.display().to_string());
+                }
             }
         }
+        ann.save(&work.join("scene.yml"))?;
     }
-    ann.save(&work.join("scene.yml"))?;
     let task = serde_json::to_string(&args.task)?;
-    let yaml = DATAFLOW.replace(
+    let graph = if args.synthetic { DATAFLOW_SIM } else { DATAFLOW };
+    let yaml = graph.replace(
         "FF_WRITER_TASK: demonstration",
         &format!("FF_WRITER_TASK: {task}"),
     );
@@ -320,7 +330,7 @@ fn log_errors(log: &Path) -> String {
 }
 
 /// Merges the one-episode datasets, in order, into `out`.
-fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
+pub(crate) fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
     let first = Dataset::open(&episodes[0])?;
     let features: Vec<_> = first
         .info
@@ -414,7 +424,13 @@ pub fn run(mut args: PreprocessArgs) -> anyhow::Result<usize> {
         absolute(r)?;
     }
     absolute(&args.calibration)?;
-    Annotation::load(&args.annotation)?;
+    match (&args.annotation, args.synthetic) {
+        (Some(a), false) => {
+            Annotation::load(a)?;
+        }
+        (None, false) => bail!("--annotation is needed (or --synthetic for simulated demos)"),
+        _ => {}
+    }
     let path = node_path()?;
     let work_root = args
         .work

@@ -152,12 +152,12 @@ const HUMAN_HAND_BODY: &str = r#"    <body name="human_target" mocap="true"/>
       <geom name="human_palm" type="box" pos="0.02 0 -0.1" size="0.045 0.04 0.012" mass="0.4" rgba="0.85 0.65 0.55 1" contype="0" conaffinity="0"/>
       <body name="human_thumb" gravcomp="1">
         <joint name="human_thumb_slide" type="slide" axis="0 -1 0" range="0 0.05" damping="5" armature="0.05"/>
-        <geom name="human_thumb_pad" type="capsule" fromto="0 -0.008 -0.025 0 -0.008 0.002" size="0.008" mass="0.03" friction="1.2 0.02 0.001" rgba="0.9 0.7 0.6 1"/>
+        <geom name="human_thumb_pad" contype="2" conaffinity="2" type="capsule" fromto="0 -0.008 -0.025 0 -0.008 0.002" size="0.008" mass="0.03" friction="1.2 0.02 0.001" rgba="0.9 0.7 0.6 1"/>
         <geom type="capsule" fromto="0.01 -0.025 -0.09 0 -0.016 -0.03" size="0.009" mass="0.02" rgba="0.9 0.7 0.6 1" contype="0" conaffinity="0"/>
       </body>
       <body name="human_index" gravcomp="1">
         <joint name="human_index_slide" type="slide" axis="0 1 0" range="0 0.05" damping="5" armature="0.05"/>
-        <geom name="human_index_pad" type="capsule" fromto="0 0.008 -0.025 0 0.008 0.002" size="0.008" mass="0.03" friction="1.2 0.02 0.001" rgba="0.9 0.7 0.6 1"/>
+        <geom name="human_index_pad" contype="2" conaffinity="2" type="capsule" fromto="0 0.008 -0.025 0 0.008 0.002" size="0.008" mass="0.03" friction="1.2 0.02 0.001" rgba="0.9 0.7 0.6 1"/>
         <geom type="capsule" fromto="0.01 0.035 -0.09 0 0.016 -0.03" size="0.009" mass="0.02" rgba="0.9 0.7 0.6 1" contype="0" conaffinity="0"/>
       </body>
     </body>"#;
@@ -288,6 +288,12 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
     writeln!(
         x,
         "  <visual><global offwidth=\"{w}\" offheight=\"{h}\"/><quality shadowsize=\"0\" offsamples=\"0\"/></visual>"
+    )?;
+    // task objects (class `object`) collide with the robot (contype 1) and with the human
+    // hand (contype 2); the robot and the human hand pass through each other
+    writeln!(
+        x,
+        "  <default><default class=\"object\"><geom contype=\"3\" conaffinity=\"3\"/></default></default>"
     )?;
     writeln!(x, "  <asset>\n    {}", assets_xml.join("\n    "))?;
     writeln!(

@@ -400,6 +400,36 @@ impl Sim {
         ))
     }
 
+    /// Applies a force (newtons, world frame) at a body's centre of mass until changed
+    /// (zero to stop): a hand holding, pressing or pushing an object.
+    pub fn set_external_force(&mut self, body: &str, force_n: Vector3<f64>) -> Result<()> {
+        let b = self
+            .model
+            .body(body)
+            .ok_or_else(|| SimError::Model(format!("no body {body:?}")))?;
+        self.data.xfrc_applied_mut()[b.id] = [force_n.x, force_n.y, force_n.z, 0.0, 0.0, 0.0];
+        Ok(())
+    }
+
+    /// Puts a free body (an object) at a pose, at rest.
+    pub fn set_free_body_pose(&mut self, body: &str, world_from_body: &Isometry3<f64>) -> Result<()> {
+        let b = self
+            .model
+            .body(body)
+            .ok_or_else(|| SimError::Model(format!("no body {body:?}")))?;
+        let j = self.model.body_jntadr()[b.id];
+        if j < 0 {
+            return Err(SimError::Model(format!("body {body:?} has no free joint")));
+        }
+        let qa = self.model.jnt_qposadr()[j as usize] as usize;
+        let t = world_from_body.translation.vector;
+        let q = world_from_body.rotation.into_inner();
+        let qpos = self.data.qpos_mut();
+        qpos[qa..qa + 7].copy_from_slice(&[t.x, t.y, t.z, q.w, q.i, q.j, q.k]);
+        self.data.forward();
+        Ok(())
+    }
+
     /// A scalar joint's position (hinge: radians, slide: metres).
     pub fn joint_position(&self, name: &str) -> Result<f64> {
         let j = self

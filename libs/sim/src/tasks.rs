@@ -331,6 +331,9 @@ impl TaskSetup {
                     )
             }
         };
+        spec.objects_xml = spec
+            .objects_xml
+            .replace("<body name=", "<body childclass=\"object\" name=");
         spec.equality_xml = match self.task {
             Task::Cups => {
                 let d = -2.0 * object_half(Task::Cups).1;

@@ -9,6 +9,18 @@
 //! The simulated AnySkin: five magnetometers with fixed offsets; the centre one (index 0, the
 //! one the force is read from) moves by `FF_SIM_SKIN_GAIN` raw units per newton of pad contact
 //! force, plus Gaussian noise and a slow baseline drift, seeded.
+//!
+//! `FF_SIM_TASK` loads one of the paper's task scenes (feelforce-sim's `tasks`: bread, cups,
+//! egg, chips, cap; layout seeded by `FF_SIM_SEED`) and adds `scene_keypoints`: the task's
+//! object points projected into both cameras with detector-like noise (the sim's stand-in for
+//! the point tracker), at `FF_SIM_KEYPOINT_HZ`. At the end (`FF_SIM_DURATION_S`) the task's
+//! outcome, read from the physics, goes to the log and to `FF_SIM_OUTCOME_FILE` (JSON).
+//!
+//! `FF_SIM_MODE=human` is the synthetic human demonstrator: the scripted human hand (thumb and
+//! index finger) does the task with a force from the task's safe window; the node sends
+//! `hand_keypoints` (the hand's 9 keypoints projected into both cameras, noise and misses as a
+//! detector has), `scene_keypoints`, the glove's AnySkin (on the thumb pad) as `skin` + `force`,
+//! and images if `FF_SIM_CAMERA_HZ` > 0; it ends when the demonstration is over.
 #![warn(missing_docs)]
 
 use clap::Parser;
@@ -17,8 +29,32 @@ use feelforce_schemas::{
     AnySkinFrame, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header, Image,
     ImageEncoding, Magnetometer, RobotState,
 };
-use feelforce_sim::{HandCommand, PandaAssets, SceneSpec, Sim};
-use nalgebra::{Isometry3, Translation3};
+use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from_base};
+use feelforce_sim::scene::HUMAN_MAX_WIDTH_M;
+use feelforce_sim::{
+    Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style, Task,
+    TaskSetup,
+};
+use feelforce_schemas::Keypoints2d;
+use nalgebra::Isometry3;
+
+/// What the messages' stamps count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Clock {
+    /// The host's monotonic clock when the tick was handled (live runs with other nodes).
+    Host,
+    /// The node's start plus simulated time (recordings: the pace of the ticks does not matter).
+    Sim,
+}
+
+/// Who acts in the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// The Panda, commanded through `pose` and `gripper`.
+    Robot,
+    /// The synthetic human demonstrator (needs `FF_SIM_TASK`).
+    Human,
+}
 
 /// Configuration (env `FF_SIM_*`).
 #[derive(Debug, Clone, Parser)]
@@ -45,9 +81,30 @@ pub struct Config {
     /// Baseline drift, raw units per second.
     #[arg(long, env = "FF_SIM_SKIN_DRIFT", default_value_t = 0.05)]
     pub skin_drift: f64,
-    /// Seed of the sensor noise.
+    /// Seed of the sensor noise, the task layout and the demonstrator.
     #[arg(long, env = "FF_SIM_SEED", default_value_t = 1)]
     pub seed: u64,
+    /// Task scene (bread, cups, egg, chips, cap); unset: a cube on the table.
+    #[arg(long, env = "FF_SIM_TASK")]
+    pub task: Option<String>,
+    /// Who acts: robot or human.
+    #[arg(long, env = "FF_SIM_MODE", value_enum, default_value_t = Mode::Robot)]
+    pub mode: Mode,
+    /// Rate of the projected keypoints, Hz.
+    #[arg(long, env = "FF_SIM_KEYPOINT_HZ", default_value_t = 30.0)]
+    pub keypoint_hz: f64,
+    /// Pixel noise of the projected keypoints (standard deviation).
+    #[arg(long, env = "FF_SIM_KEYPOINT_NOISE_PX", default_value_t = 1.0)]
+    pub keypoint_noise_px: f64,
+    /// Chance per camera and frame that the hand is missed (as a detector misses).
+    #[arg(long, env = "FF_SIM_KEYPOINT_DROPOUT", default_value_t = 0.02)]
+    pub keypoint_dropout: f64,
+    /// What the stamps count: host (monotonic clock) or sim (start + simulated time).
+    #[arg(long, env = "FF_SIM_CLOCK", value_enum, default_value_t = Clock::Host)]
+    pub clock: Clock,
+    /// Where to write the task's outcome at the end (JSON), if set.
+    #[arg(long, env = "FF_SIM_OUTCOME_FILE")]
+    pub outcome_file: Option<std::path::PathBuf>,
 }
 
 /// What one tick produces.
@@ -61,6 +118,37 @@ pub struct TickOutput {
     pub skin: Option<AnySkinFrame>,
     /// Its force, once the baseline is known.
     pub force: Option<ForceSample>,
+    /// The human hand's keypoints per camera (human mode).
+    pub hand_keypoints: Vec<Keypoints2d>,
+    /// The task's object points per camera.
+    pub scene_keypoints: Vec<Keypoints2d>,
+}
+
+/// The end of a task trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialEnd {
+    /// The task.
+    pub task: Task,
+    /// The seed.
+    pub seed: u64,
+    /// What the physics says.
+    pub outcome: Outcome,
+    /// Largest finger force on the object, N.
+    pub max_force_n: f64,
+}
+
+impl TrialEnd {
+    /// As one line of JSON.
+    pub fn to_json(&self) -> String {
+        format!(
+            "{{\"task\": \"{}\", \"seed\": {}, \"outcome\": \"{}\", \"success\": {}, \"max_force_n\": {:.3}}}",
+            self.task,
+            self.seed,
+            self.outcome.name(),
+            self.outcome == Outcome::Success,
+            self.max_force_n
+        )
+    }
 }
 
 /// A small seeded generator (xorshift64*) with Gaussian samples.
@@ -84,11 +172,17 @@ impl Noise {
 pub struct SimNode {
     sim: Sim,
     cfg: Config,
+    spec: SceneSpec,
     world_from_base: Isometry3<f64>,
     next_frame_s: f64,
+    next_keypoints_s: f64,
     noise: Noise,
     estimator: ForceEstimator,
     closed: bool,
+    task: Option<(TaskSetup, Monitor)>,
+    script: Option<Script>,
+    projector: Projector,
+    hand_projector: Projector,
 }
 
 const BASELINE: [[f64; 3]; 5] = [
@@ -114,21 +208,104 @@ impl SimNode {
             "FF_SIM_CAMERA_HZ = {}: use 0 to 120",
             cfg.camera_hz
         );
-        let spec = SceneSpec::default();
-        let b = spec.base_m;
+        anyhow::ensure!(
+            cfg.keypoint_hz > 0.0 && cfg.keypoint_hz <= 120.0,
+            "FF_SIM_KEYPOINT_HZ = {}: use (0, 120]",
+            cfg.keypoint_hz
+        );
+        anyhow::ensure!(
+            cfg.keypoint_noise_px.is_finite()
+                && cfg.keypoint_noise_px >= 0.0
+                && (0.0..1.0).contains(&cfg.keypoint_dropout),
+            "FF_SIM_KEYPOINT_NOISE_PX must be >= 0 and FF_SIM_KEYPOINT_DROPOUT in [0, 1)"
+        );
+        let setup = cfg
+            .task
+            .as_deref()
+            .map(|t| Task::parse(t).map(|t| TaskSetup::new(t, cfg.seed)))
+            .transpose()
+            .map_err(|e| anyhow::anyhow!("FF_SIM_TASK: {e}"))?;
+        let human = cfg.mode == Mode::Human;
+        anyhow::ensure!(
+            setup.is_some() || !human,
+            "FF_SIM_MODE=human needs a task: set FF_SIM_TASK (bread, cups, egg, chips, cap)"
+        );
+        let spec = match &setup {
+            Some(s) => s.scene(human),
+            None => SceneSpec::default(),
+        };
         let sim = Sim::new(&PandaAssets::from_env()?, &spec)?;
+        let task = setup
+            .map(|s| Monitor::new(&s, &sim).map(|m| (s, m)))
+            .transpose()?;
+        let script = match (&task, human) {
+            (Some((s, _)), true) => Some(Script::demonstrate(
+                s,
+                &sim.tcp_pose(),
+                Style::default(),
+                cfg.seed,
+            )),
+            _ => None,
+        };
+        let calib = calibration(&spec)?;
         Ok(Self {
-            sim,
-            world_from_base: Isometry3::from_parts(
-                Translation3::new(b[0], b[1], b[2]),
-                Default::default(),
+            world_from_base: world_from_base(&spec),
+            projector: Projector::new(calib.clone(), cfg.keypoint_noise_px.min(0.5), 0.0, cfg.seed),
+            hand_projector: Projector::new(
+                calib,
+                cfg.keypoint_noise_px,
+                cfg.keypoint_dropout,
+                cfg.seed.wrapping_add(1),
             ),
+            sim,
+            spec,
             next_frame_s: 0.0,
+            next_keypoints_s: 0.0,
             noise: Noise(cfg.seed.max(1).wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1),
             estimator: ForceEstimator::new(0, 5)?,
             closed: false,
+            task,
+            script,
             cfg,
         })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// The simulator.
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+
+    /// The simulator, to push or hold objects (disturbances).
+    pub fn sim_mut(&mut self) -> &mut Sim {
+        &mut self.sim
+    }
+
+    /// The scene.
+    pub fn spec(&self) -> &SceneSpec {
+        &self.spec
+    }
+
+    /// The task's layout, if a task is loaded.
+    pub fn setup(&self) -> Option<&TaskSetup> {
+        self.task.as_ref().map(|(s, _)| s)
+    }
+
+    /// The task's outcome so far (final once the trial is over).
+    pub fn trial_end(&self) -> anyhow::Result<Option<TrialEnd>> {
+        let Some((setup, monitor)) = &self.task else {
+            return Ok(None);
+        };
+        Ok(Some(TrialEnd {
+            task: setup.task,
+            seed: setup.seed,
+            outcome: monitor.outcome(&self.sim)?,
+            max_force_n: monitor.max_force_n(),
+        }))
     }
 
     /// Simulated seconds so far.
@@ -136,9 +313,14 @@ impl SimNode {
         self.sim.time_s()
     }
 
-    /// Whether `FF_SIM_DURATION_S` has passed.
+    /// Whether `FF_SIM_DURATION_S` has passed, or the human demonstration is over.
     pub fn finished(&self) -> bool {
-        self.cfg.duration_s > 0.0 && self.sim.time_s() >= self.cfg.duration_s - 1e-9
+        let t = self.sim.time_s();
+        let over = self
+            .script
+            .as_ref()
+            .is_some_and(|s| t >= s.duration_s() + 0.5);
+        over || (self.cfg.duration_s > 0.0 && t >= self.cfg.duration_s - 1e-9)
     }
 
     /// A limited end-effector target (robot base frame).
@@ -164,9 +346,12 @@ impl SimNode {
         }
     }
 
-    fn skin_frame(&mut self, header: Header) -> AnySkinFrame {
+    fn skin_frame(&mut self, header: Header) -> anyhow::Result<AnySkinFrame> {
         let t = self.sim.time_s();
-        let f = self.sim.fingertip_force_n();
+        let f = match self.cfg.mode {
+            Mode::Robot => self.sim.fingertip_force_n(),
+            Mode::Human => self.sim.thumb_force_n()?,
+        };
         let magnetometers = BASELINE
             .iter()
             .enumerate()
@@ -191,18 +376,63 @@ impl SimNode {
                 }
             })
             .collect();
-        AnySkinFrame {
+        Ok(AnySkinFrame {
             header,
             magnetometers,
             unit: "raw".into(),
+        })
+    }
+
+    /// The demonstrator's command for now (human mode).
+    fn demonstrate(&mut self) -> anyhow::Result<()> {
+        if let Some(script) = &self.script {
+            let (pose, grip) = script.at(self.sim.time_s());
+            self.sim.set_human_target(&pose)?;
+            self.sim.set_human_hand(match grip {
+                Grip::Open => HandCommand::Width(HUMAN_MAX_WIDTH_M),
+                Grip::Squeeze(f) => HandCommand::Squeeze(f),
+            })?;
         }
+        Ok(())
+    }
+
+    fn keypoints(&mut self, stamp_ns: i64, seq: i64, out: &mut TickOutput) -> anyhow::Result<()> {
+        let base_from_world = self.world_from_base.inverse();
+        if let Some((setup, _)) = &self.task {
+            let pts: Vec<_> = setup
+                .object_points(&self.sim)?
+                .iter()
+                .map(|p| base_from_world * p)
+                .collect();
+            out.scene_keypoints = self.projector.project(stamp_ns, seq, "scene", &pts);
+        }
+        if self.cfg.mode == Mode::Human {
+            let pts: Vec<_> = human_keypoints(&self.sim)?
+                .iter()
+                .map(|p| base_from_world * p)
+                .collect();
+            out.hand_keypoints = self.hand_projector.project(stamp_ns, seq, "ftf9", &pts);
+        }
+        Ok(())
     }
 
     /// Advances one tick; `stamp_ns` stamps everything produced.
     pub fn tick(&mut self, stamp_ns: i64, seq: i64) -> anyhow::Result<TickOutput> {
-        self.sim.advance(self.cfg.tick_s);
+        let n = (self.cfg.tick_s / self.sim.timestep_s()).round().max(1.0) as usize;
+        for _ in 0..n {
+            self.demonstrate()?;
+            self.sim.step();
+        }
+        if let Some((_, monitor)) = &mut self.task {
+            monitor.observe(&mut self.sim)?;
+        }
         let mut out = TickOutput::default();
-        let skin = self.skin_frame(Header::new(stamp_ns, self.cfg.skin_id.clone()).with_seq(seq));
+        if self.sim.time_s() + 1e-9 >= self.next_keypoints_s {
+            self.next_keypoints_s += 1.0 / self.cfg.keypoint_hz;
+            self.keypoints(stamp_ns, seq, &mut out)?;
+        }
+        let skin =
+            self.skin_frame(Header::new(stamp_ns, self.cfg.skin_id.clone()).with_seq(seq))?;
         if let Some(force) = self.estimator.push(&skin.magnetometers)? {
             out.force = Some(ForceSample {
                 header: Header::new(stamp_ns, self.cfg.skin_id.clone()),
@@ -230,7 +460,7 @@ impl SimNode {
                 for px in data.chunks_exact_mut(3) {
                     px.swap(0, 2);
                 }
-                let (w, h) = SceneSpec::default().image_px;
+                let (w, h) = self.spec.image_px;
                 out.images.push(Image {
                     header: Header::new(stamp_ns, cam).with_seq(seq),
                     encoding: ImageEncoding::Bgr8,

@@ -1,0 +1,252 @@
+//! `feelforce sim`: the simulator's calibration and synthetic demonstrations.
+//!
+//! Human demos run `dataflows/collect-sim.yml` once per seed (`dora run`, the task and seed set
+//! in the graph's env, the recording named by the seed); robot-teleoperation demos run in this
+//! process (feelforce-eval's `robot_demo`) and go through the dataset writer.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::{Context, bail};
+use feelforce_sim::{PandaAssets, Task};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::preprocess::{absolute, merge, node_path};
+
+const COLLECT_SIM: &str = include_str!("../../dataflows/collect-sim.yml");
+
+#[derive(Debug, clap::Subcommand)]
+pub enum SimCommand {
+    /// Write the simulated cameras as a calibration YAML (robot base frame).
+    Calibration {
+        /// Output file.
+        #[arg(long, default_value = "calibration.yml")]
+        out: PathBuf,
+    },
+    /// Synthetic demonstrations of a task: human demos as recordings (collect-sim.yml, one
+    /// `dora run` per seed) plus `calibration.yml`, or with `--robot` scripted robot
+    /// teleoperation demos as one LeRobot v3 dataset.
+    Demos(DemosArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct DemosArgs {
+    /// Task: bread, cups, egg, chips or cap.
+    #[arg(long)]
+    pub task: String,
+    /// Number of demos (seeds first-seed, first-seed + 1, ...).
+    #[arg(long, default_value_t = 30)]
+    pub count: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Output folder (human: recordings + calibration.yml; robot: the dataset).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Robot teleoperation instead of a human hand.
+    #[arg(long)]
+    pub robot: bool,
+    /// Grasp force of the robot's gripper in teleoperation, N per finger.
+    #[arg(long, default_value_t = 10.0)]
+    pub grasp_force_n: f64,
+    /// Demos recorded at once.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+}
+
+pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
+    match cmd {
+        SimCommand::Calibration { out } => {
+            write_calibration(&out)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        SimCommand::Demos(a) => {
+            let task = Task::parse(&a.task)?;
+            if a.robot {
+                robot_demos(task, &a).map(|_| ())
+            } else {
+                human_demos(task, &a).map(|_| ())
+            }
+        }
+    }
+}
+
+/// Writes the simulated cameras' calibration.
+pub fn write_calibration(out: &Path) -> anyhow::Result<()> {
+    let spec = feelforce_sim::SceneSpec::default();
+    let calib = feelforce_sim::observe::calibration(&spec)?;
+    if let Some(d) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d)?;
+    }
+    std::fs::write(out, calib.to_yaml()).with_context(|| format!("writing {}", out.display()))
+}
+
+pub fn bar(n: u64, prefix: &str) -> ProgressBar {
+    let b = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        ProgressBar::new(n)
+    } else {
+        ProgressBar::hidden()
+    };
+    b.set_style(
+        ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {msg} {elapsed}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    b.set_prefix(prefix.to_string());
+    b
+}
+
+/// The collection graph for one demo: task, seed and the recording's path filled in.
+fn collect_yaml(task: Task, seed: u64, recording: &Path) -> anyhow::Result<String> {
+    let mut doc: serde_yaml::Value = serde_yaml::from_str(COLLECT_SIM)?;
+    let nodes = doc
+        .get_mut("nodes")
+        .and_then(|n| n.as_sequence_mut())
+        .context("collect-sim.yml has no nodes")?;
+    for node in nodes {
+        let id = node.get("id").and_then(|i| i.as_str()).unwrap_or("").to_string();
+        let env = node
+            .get_mut("env")
+            .and_then(|e| e.as_mapping_mut())
+            .with_context(|| format!("collect-sim.yml: node {id} has no env"))?;
+        match id.as_str() {
+            "sim" => {
+                env.insert("FF_SIM_TASK".into(), task.name().into());
+                env.insert("FF_SIM_SEED".into(), seed.to_string().into());
+            }
+            "recorder" => {
+                env.insert(
+                    "FF_RECORDER_PATH".into(),
+                    recording.display().to_string().into(),
+                );
+            }
+            _ => {}
+        }
+    }
+    Ok(serde_yaml::to_string(&doc)?)
+}
+
+/// Records the human demos; returns their paths.
+pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
+    PandaAssets::from_env()?;
+    if a.jobs == 0 || a.count == 0 {
+        bail!("--jobs and --count must be at least 1");
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let out = absolute(&a.out)?;
+    write_calibration(&out.join("calibration.yml"))?;
+    let path = node_path()?;
+    let seeds: Vec<u64> = (a.first_seed..a.first_seed + a.count).collect();
+    let b = bar(seeds.len() as u64, &format!("{task} demos"));
+    let next = AtomicUsize::new(0);
+    let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    let files: Mutex<Vec<(u64, PathBuf)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.min(seeds.len()) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(&seed) = seeds.get(i) else { break };
+                    let rec = out.join(format!("{task}_{seed:04}.mcap"));
+                    match record_one(task, seed, &rec, &out, &path) {
+                        Ok(()) => files.lock().expect("lock").push((seed, rec)),
+                        Err(e) => failures
+                            .lock()
+                            .expect("lock")
+                            .push(format!("seed {seed}: {e:#}")),
+                    }
+                    b.inc(1);
+                }
+            });
+        }
+    });
+    b.finish_and_clear();
+    let failures = failures.into_inner().expect("lock");
+    if !failures.is_empty() {
+        bail!("{} demo(s) failed:\n  {}", failures.len(), failures.join("\n  "));
+    }
+    let mut files = files.into_inner().expect("lock");
+    files.sort();
+    println!(
+        "{task}: {} human demos in {} (+ calibration.yml)",
+        files.len(),
+        out.display()
+    );
+    Ok(files.into_iter().map(|(_, p)| p).collect())
+}
+
+fn record_one(
+    task: Task,
+    seed: u64,
+    rec: &Path,
+    out: &Path,
+    path: &std::ffi::OsStr,
+) -> anyhow::Result<()> {
+    let work = out.join(".work").join(format!("{task}_{seed:04}"));
+    std::fs::create_dir_all(&work)?;
+    std::fs::write(work.join("collect-sim.yml"), collect_yaml(task, seed, rec)?)?;
+    let log = work.join("dora.log");
+    let status = std::process::Command::new("dora")
+        .args(["run", "collect-sim.yml", "--stop-after", "300s"])
+        .current_dir(&work)
+        .env("PATH", path)
+        .stdout(std::fs::File::create(&log)?)
+        .stderr(std::fs::File::create(work.join("dora.err"))?)
+        .status()
+        .context("running dora (is it on PATH? `. ./.env.sh`)")?;
+    if !status.success() || !rec.is_file() {
+        let err = std::fs::read_to_string(work.join("dora.err")).unwrap_or_default();
+        let tail: Vec<&str> = err.lines().rev().take(5).collect();
+        bail!(
+            "collect-sim.yml failed ({status}); log in {}: {}",
+            work.display(),
+            tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
+        );
+    }
+    std::fs::remove_dir_all(&work).ok();
+    Ok(())
+}
+
+/// Records robot-teleoperation demos into one dataset; returns how many went well.
+pub fn robot_demos(task: Task, a: &DemosArgs) -> anyhow::Result<usize> {
+    PandaAssets::from_env()?;
+    if a.out.join("meta/info.json").exists() {
+        bail!("{} already holds a dataset", a.out.display());
+    }
+    let work = PathBuf::from(format!("{}.work", a.out.display()));
+    std::fs::create_dir_all(&work)?;
+    let b = bar(a.count, &format!("{task} robot"));
+    let mut episodes = Vec::new();
+    let mut good = 0;
+    for seed in a.first_seed..a.first_seed + a.count {
+        let (mut ep, outcome) = feelforce_eval::robot_demo(task, seed, a.grasp_force_n)?;
+        good += usize::from(outcome == feelforce_sim::Outcome::Success);
+        let dir = work.join(format!("{task}_{seed:04}"));
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir)?;
+        }
+        let cfg = feelforce_dataset_writer::Config {
+            out: dir.clone(),
+            reference_hz: 30.0,
+            subsample: 3,
+            sync_ms: 50.0,
+            task: task.title().into(),
+            robot_type: "franka_panda".into(),
+        };
+        feelforce_dataset_writer::write_dataset(&cfg, &mut ep)?;
+        episodes.push(dir);
+        b.inc(1);
+    }
+    b.finish_and_clear();
+    let frames = merge(&episodes, &a.out)?;
+    std::fs::remove_dir_all(&work).ok();
+    println!(
+        "{task}: {} robot-teleoperation demos ({good} of them succeeded at {} N), {frames} frames in {}",
+        a.count,
+        a.grasp_force_n,
+        a.out.display()
+    );
+    Ok(good)
+}
