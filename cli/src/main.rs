@@ -16,6 +16,8 @@ use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
 mod annotate;
 mod calibrate;
 mod dataset;
+mod demo;
+mod eval;
 mod plot;
 mod preprocess;
 mod sim;
@@ -127,6 +129,14 @@ enum Command {
     /// filling, triangulation, retargeting, scene points, force (dataflows/preprocess.yml per
     /// demo, several at once, finished demos skipped on a re-run). Exit 1 if any demo failed.
     Preprocess(preprocess::PreprocessArgs),
+    /// The whole loop in the simulator: synthetic human demos, preprocessing, a small policy
+    /// per task and method (FTF, binary and continuous gripper), closed-loop trials, the
+    /// paper's table. Re-runs skip finished stages.
+    Demo(demo::DemoArgs),
+    /// Closed-loop trials of trained policies in the simulator's task scenes, printed as the
+    /// paper's Table 1 (successes per task and method, failure causes); results.md, results.csv
+    /// and a force/gripper plot per trial.
+    Eval(eval::EvalArgs),
     /// The simulator: its cameras' calibration, synthetic demonstrations.
     Sim {
         #[command(subcommand)]
@@ -217,6 +227,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } else {
             ExitCode::from(1)
         }),
+        Command::Demo(args) => {
+            demo::run(&args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Eval(args) => {
+            eval::run(&args)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Sim { command } => {
             sim::run(command)?;
             Ok(ExitCode::SUCCESS)

@@ -189,7 +189,11 @@ fn prepare(
         ann.save(&work.join("scene.yml"))?;
     }
     let task = serde_json::to_string(&args.task)?;
-    let graph = if args.synthetic { DATAFLOW_SIM } else { DATAFLOW };
+    let graph = if args.synthetic {
+        DATAFLOW_SIM
+    } else {
+        DATAFLOW
+    };
     let yaml = graph.replace(
         "FF_WRITER_TASK: demonstration",
         &format!("FF_WRITER_TASK: {task}"),

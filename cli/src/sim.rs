@@ -106,7 +106,11 @@ fn collect_yaml(task: Task, seed: u64, recording: &Path) -> anyhow::Result<Strin
         .and_then(|n| n.as_sequence_mut())
         .context("collect-sim.yml has no nodes")?;
     for node in nodes {
-        let id = node.get("id").and_then(|i| i.as_str()).unwrap_or("").to_string();
+        let id = node
+            .get("id")
+            .and_then(|i| i.as_str())
+            .unwrap_or("")
+            .to_string();
         let env = node
             .get_mut("env")
             .and_then(|e| e.as_mapping_mut())
@@ -165,7 +169,11 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
     b.finish_and_clear();
     let failures = failures.into_inner().expect("lock");
     if !failures.is_empty() {
-        bail!("{} demo(s) failed:\n  {}", failures.len(), failures.join("\n  "));
+        bail!(
+            "{} demo(s) failed:\n  {}",
+            failures.len(),
+            failures.join("\n  ")
+        );
     }
     let mut files = files.into_inner().expect("lock");
     files.sort();

@@ -322,13 +322,17 @@ pub fn run_trial(policy: &Path, spec: &TrialSpec) -> Result<TrialResult, EvalErr
                 grasping = a.gripper.action == GripperAction::Grasp;
                 match space {
                     ActionSpace::Ftf => {
-                        target = if grasping { a.gripper.force_n } else { f64::NAN };
-                        to_hand.extend(fc.on_policy(&a.gripper, now).into_iter().filter_map(
-                            |o| match o {
+                        target = if grasping {
+                            a.gripper.force_n
+                        } else {
+                            f64::NAN
+                        };
+                        to_hand.extend(fc.on_policy(&a.gripper, now).into_iter().filter_map(|o| {
+                            match o {
                                 Output::Gripper(g) => Some(g),
                                 Output::Event(_) => None,
-                            },
-                        ));
+                            }
+                        }));
                     }
                     _ => to_hand.push(a.gripper.clone()),
                 }
@@ -371,7 +375,11 @@ pub type Episode = feelforce_dataset_writer::Episode;
 /// the hand grasping at `grasp_force_n` (the Franka Hand's grasp force; the operator's button
 /// is binary). Robot states and object points at 30 Hz, the fingertip force at 100 Hz. Also
 /// returns the outcome of the demonstration itself.
-pub fn robot_demo(task: Task, seed: u64, grasp_force_n: f64) -> Result<(Episode, Outcome), EvalError> {
+pub fn robot_demo(
+    task: Task,
+    seed: u64,
+    grasp_force_n: f64,
+) -> Result<(Episode, Outcome), EvalError> {
     if !(grasp_force_n.is_finite() && grasp_force_n > 0.0 && grasp_force_n <= 70.0) {
         return Err(EvalError::Setup(format!(
             "grasp force {grasp_force_n} N: the Franka Hand grasps with 0-70 N"
@@ -394,7 +402,10 @@ pub fn robot_demo(task: Task, seed: u64, grasp_force_n: f64) -> Result<(Episode,
         },
         seed,
     );
-    let mut guard = ArmGuard::new(sim_arm_limits(), Some(base_from_world * node.sim().tcp_pose()));
+    let mut guard = ArmGuard::new(
+        sim_arm_limits(),
+        Some(base_from_world * node.sim().tcp_pose()),
+    );
     let offsets = default_keypoint_offsets();
     let mut ep = Episode::default();
     let ticks = ((script.duration_s() + 0.5) / node.config().tick_s).round() as u64;
@@ -429,7 +440,8 @@ pub fn robot_demo(task: Task, seed: u64, grasp_force_n: f64) -> Result<(Episode,
             ep.forces.push(f);
         }
         // one state per camera frame, as a human demo's retargeted states
-        if had_keypoints && node.time_s() > last_kp
+        if had_keypoints
+            && node.time_s() > last_kp
             && let Some(mut s) = out.state.take()
         {
             last_kp = node.time_s();

@@ -412,7 +412,11 @@ impl Sim {
     }
 
     /// Puts a free body (an object) at a pose, at rest.
-    pub fn set_free_body_pose(&mut self, body: &str, world_from_body: &Isometry3<f64>) -> Result<()> {
+    pub fn set_free_body_pose(
+        &mut self,
+        body: &str,
+        world_from_body: &Isometry3<f64>,
+    ) -> Result<()> {
         let b = self
             .model
             .body(body)

@@ -91,8 +91,14 @@ fn serve<A: Arm + Outbox>(
 ) -> anyhow::Result<()> {
     let mut result: Result<(), SinkError> = Ok(());
     while let Some(event) = events.recv() {
-        let Event::Input { id, metadata, data } = event else {
-            continue;
+        let (id, metadata, data) = match event {
+            Event::Input { id, metadata, data } => (id, metadata, data),
+            // the simulator ended: there is no arm left to command
+            Event::InputClosed { id } if sim && id.as_str() == "sim_state" => {
+                tracing::info!("sim_state closed: the simulator ended; stopping");
+                break;
+            }
+            _ => continue,
         };
         let t = t0.elapsed().as_secs_f64();
         let step: Result<(), SinkError> = match id.as_str() {

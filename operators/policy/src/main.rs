@@ -72,6 +72,11 @@ fn run() -> anyhow::Result<()> {
             // dora may announce the stop before the queued inputs are delivered: drain them,
             // the loop ends when the event stream does.
             Event::Stop(_) => None,
+            // the robot is gone (its node ended): nothing more to act on
+            Event::InputClosed { id } if id.as_str() == "robot_state" => {
+                tracing::info!("robot_state closed: the robot's node ended; stopping");
+                break;
+            }
             _ => None,
         };
         if let Some(a) = action {

@@ -25,6 +25,7 @@
 
 use clap::Parser;
 use feelforce_anyskin::force::ForceEstimator;
+use feelforce_schemas::Keypoints2d;
 use feelforce_schemas::{
     AnySkinFrame, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header, Image,
     ImageEncoding, Magnetometer, RobotState,
@@ -35,7 +36,6 @@ use feelforce_sim::{
     Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style, Task,
     TaskSetup,
 };
-use feelforce_schemas::Keypoints2d;
 use nalgebra::Isometry3;
 
 /// What the messages' stamps count.

@@ -1,0 +1,223 @@
+//! `feelforce demo`: the whole loop in the simulator, one command. Per task: synthetic human
+//! demos (collect-sim.yml), preprocessing (preprocess-sim.yml), a small policy per method
+//! (FTF and the paper's baselines), seeded closed-loop trials, the paper's table. Every stage
+//! shows progress and keeps its results: a re-run skips what is done.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use feelforce_sim::Task;
+
+use crate::eval::{self, EvalArgs};
+use crate::preprocess::{self, PreprocessArgs};
+use crate::sim::{self, DemosArgs};
+use crate::train::{self, TrainArgs};
+
+/// The training recipe `feelforce demo` uses unless given `--config`.
+const DEMO_CONFIG: &str = include_str!("../../examples/policy-sim.yml");
+
+#[derive(Debug, clap::Args)]
+pub struct DemoArgs {
+    /// Folder for everything (demos/, datasets/, policies/, policies/eval/).
+    #[arg(long, default_value = "demo")]
+    pub out: PathBuf,
+    /// Tasks.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "bread,cups,egg,chips,cap"
+    )]
+    pub tasks: Vec<String>,
+    /// Human demos per task (the paper: 30).
+    #[arg(long, default_value_t = 10)]
+    pub demos: u64,
+    /// Methods: ftf, binary_gripper, continuous_gripper, ftf_robot (FTF trained on
+    /// robot-teleoperation demos).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "ftf,binary_gripper,continuous_gripper"
+    )]
+    pub methods: Vec<String>,
+    /// Training recipe (default: examples/policy-sim.yml, bundled).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Training steps (the recipe has 2000: the full table's length; the default here keeps
+    /// the demo to minutes).
+    #[arg(long, default_value_t = 600)]
+    pub steps: u64,
+    /// Trials per task and method (the paper: 15).
+    #[arg(long, default_value_t = 5)]
+    pub trials: u64,
+    /// Disturbance tests on the chips task (hold, press, reorient).
+    #[arg(long, value_delimiter = ',')]
+    pub disturb: Vec<String>,
+    /// Grasp force of the robot-teleoperation demos, N.
+    #[arg(long, default_value_t = 10.0)]
+    pub teleop_grasp_force_n: f64,
+    /// Parallel jobs (demos, preprocessing, trials).
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+}
+
+fn stage(n: usize, of: usize, what: &str) {
+    println!("\n== [{n}/{of}] {what}");
+}
+
+fn mcaps(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.flatten()
+                .filter(|e| e.path().extension().is_some_and(|x| x == "mcap"))
+                .count()
+        })
+        .unwrap_or(0)
+}
+
+pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
+    feelforce_sim::PandaAssets::from_env()?;
+    let tasks: Vec<Task> = a
+        .tasks
+        .iter()
+        .map(|t| Task::parse(t))
+        .collect::<Result<_, _>>()?;
+    for m in &a.methods {
+        if !["ftf", "binary_gripper", "continuous_gripper", "ftf_robot"].contains(&m.as_str()) {
+            anyhow::bail!("method {m:?}: use ftf, binary_gripper, continuous_gripper or ftf_robot");
+        }
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let config = match &a.config {
+        Some(c) => c.clone(),
+        None => {
+            let c = a.out.join("policy-sim.yml");
+            std::fs::write(&c, DEMO_CONFIG)?;
+            c
+        }
+    };
+    let robot = a.methods.iter().any(|m| m == "ftf_robot");
+    let t0 = std::time::Instant::now();
+    stage(1, 4, &format!("{} synthetic human demos per task", a.demos));
+    for &task in &tasks {
+        let dir = a.out.join("demos").join(task.name());
+        if mcaps(&dir) as u64 >= a.demos && dir.join("calibration.yml").is_file() {
+            println!("{task}: {} demos already in {}", a.demos, dir.display());
+            continue;
+        }
+        sim::human_demos(
+            task,
+            &DemosArgs {
+                task: task.name().into(),
+                count: a.demos,
+                first_seed: 1,
+                out: dir,
+                robot: false,
+                grasp_force_n: a.teleop_grasp_force_n,
+                jobs: a.jobs,
+            },
+        )?;
+    }
+    stage(
+        2,
+        4,
+        "preprocessing (dataflows/preprocess-sim.yml per demo)",
+    );
+    for &task in &tasks {
+        let dir = a.out.join("demos").join(task.name());
+        let ds = a.out.join("datasets").join(task.name());
+        if ds.join("meta/info.json").is_file() {
+            println!("{task}: dataset already in {}", ds.display());
+        } else {
+            let failed = preprocess::run(PreprocessArgs {
+                recordings: vec![dir.clone()],
+                calibration: dir.join("calibration.yml"),
+                annotation: None,
+                synthetic: true,
+                out: ds,
+                jobs: a.jobs,
+                task: task.title().into(),
+                work: None,
+                timeout_s: 600,
+                coordinator_port: None,
+                machines: vec![],
+                force: false,
+            })?;
+            anyhow::ensure!(failed == 0, "{failed} {task} demo(s) failed to preprocess");
+        }
+        if robot {
+            let rds = a
+                .out
+                .join("datasets")
+                .join(format!("{}_robot", task.name()));
+            if !rds.join("meta/info.json").is_file() {
+                sim::robot_demos(
+                    task,
+                    &DemosArgs {
+                        task: task.name().into(),
+                        count: a.demos,
+                        first_seed: 1,
+                        out: rds,
+                        robot: true,
+                        grasp_force_n: a.teleop_grasp_force_n,
+                        jobs: 1,
+                    },
+                )?;
+            }
+        }
+    }
+    stage(3, 4, "training (one policy per task and method)");
+    for &task in &tasks {
+        for m in &a.methods {
+            let out = a.out.join("policies").join(task.name()).join(m);
+            if out.join("policy.onnx").is_file() {
+                println!("{task} {m}: policy already in {}", out.display());
+                continue;
+            }
+            let (dataset, space) = match m.as_str() {
+                "ftf_robot" => (
+                    a.out
+                        .join("datasets")
+                        .join(format!("{}_robot", task.name())),
+                    "ftf",
+                ),
+                other => (a.out.join("datasets").join(task.name()), other),
+            };
+            println!("{task} {m}:");
+            train::run(TrainArgs {
+                dataset,
+                out,
+                config: Some(config.clone()),
+                action_space: space.into(),
+                steps: Some(a.steps),
+                batch: None,
+                lr: None,
+                seed: None,
+                val_fraction: 0.1,
+                mask_force: false,
+                resume: false,
+            })?;
+        }
+    }
+    stage(
+        4,
+        4,
+        &format!("{} closed-loop trials per task and method", a.trials),
+    );
+    eval::run(&EvalArgs {
+        policies: a.out.join("policies"),
+        tasks: tasks.iter().map(|t| t.name().to_string()).collect(),
+        trials: a.trials,
+        first_seed: 1000,
+        disturb: a.disturb.clone(),
+        duration_s: 15.0,
+        out: None,
+        jobs: a.jobs,
+        no_plots: false,
+    })?;
+    println!(
+        "feelforce demo: done in {:.0} s; everything is in {}",
+        t0.elapsed().as_secs_f64(),
+        a.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,450 @@
+//! `feelforce eval`: seeded closed-loop trials of trained policies in the simulator's task
+//! scenes (feelforce-eval), printed as the paper's Table 1 (successes / trials per task and
+//! method, with the failure causes), written as `results.md` + `results.csv`, and a force /
+//! gripper plot per trial.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::{Context, bail};
+use feelforce_eval::{Disturbance, TrialResult, TrialSpec, run_trial};
+use feelforce_sim::{Outcome, Task};
+use plotters::style::RGBColor;
+
+use crate::plot::{Panel, Series, panels};
+use crate::sim::bar;
+
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// Policies: a folder `<task>/<method>/policy.onnx` (as `feelforce demo` writes), or one
+    /// policy folder (with `--tasks` naming its one task).
+    pub policies: PathBuf,
+    /// Tasks to evaluate (default: every task folder found).
+    #[arg(long, value_delimiter = ',')]
+    pub tasks: Vec<String>,
+    /// Trials per task and method (the paper: 15).
+    #[arg(long, default_value_t = 15)]
+    pub trials: u64,
+    /// Seed of the first trial (trial i uses first_seed + i: the same layouts for every method).
+    #[arg(long, default_value_t = 1000)]
+    pub first_seed: u64,
+    /// Also run the disturbance test (hold, press, reorient; comma separated) on the chips task.
+    #[arg(long, value_delimiter = ',')]
+    pub disturb: Vec<String>,
+    /// Simulated seconds per trial.
+    #[arg(long, default_value_t = 15.0)]
+    pub duration_s: f64,
+    /// Output folder (default: `<policies>/eval`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Trials run at once.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// No per-trial plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// The methods in the table's column order.
+const METHODS: [(&str, &str); 4] = [
+    ("ftf", "FTF"),
+    ("binary_gripper", "Binary gripper"),
+    ("continuous_gripper", "Continuous gripper"),
+    ("ftf_robot", "FTF (robot demos)"),
+];
+
+fn method_title(m: &str) -> String {
+    METHODS
+        .iter()
+        .find(|(k, _)| *k == m)
+        .map_or_else(|| m.to_string(), |(_, t)| t.to_string())
+}
+
+/// (task, method, policy.onnx) found under `root`.
+pub fn discover(root: &Path, tasks: &[String]) -> anyhow::Result<Vec<(Task, String, PathBuf)>> {
+    let wanted: Vec<Task> = tasks
+        .iter()
+        .map(|t| Task::parse(t))
+        .collect::<Result<_, _>>()?;
+    if root.join("policy.onnx").is_file() {
+        let [task] = wanted.as_slice() else {
+            bail!(
+                "{} is one policy: name its task with --tasks (one of bread, cups, egg, chips, cap)",
+                root.display()
+            );
+        };
+        let card = feelforce_policy::runtime::OrtPolicy::load(&root.join("policy.onnx"), 1)?;
+        let method = card.card().model.action_space.name().to_string();
+        return Ok(vec![(*task, method, root.join("policy.onnx"))]);
+    }
+    let mut found = Vec::new();
+    for task in Task::ALL {
+        if !wanted.is_empty() && !wanted.contains(&task) {
+            continue;
+        }
+        let dir = root.join(task.name());
+        let Ok(rd) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut methods: Vec<(String, PathBuf)> = rd
+            .flatten()
+            .filter(|e| e.path().join("policy.onnx").is_file())
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    e.path().join("policy.onnx"),
+                )
+            })
+            .collect();
+        methods.sort();
+        found.extend(methods.into_iter().map(|(m, p)| (task, m, p)));
+    }
+    if found.is_empty() {
+        bail!(
+            "no policies under {}: expected <task>/<method>/policy.onnx (feelforce demo writes them) or a policy folder",
+            root.display()
+        );
+    }
+    Ok(found)
+}
+
+/// One row of the table: a task, or a task under a disturbance.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+struct Row {
+    task: Task,
+    disturbance: Option<&'static str>,
+}
+
+/// A finished trial.
+pub struct Done {
+    row_task: Task,
+    disturbance: Option<&'static str>,
+    method: String,
+    result: TrialResult,
+}
+
+fn cell(results: &[&Done]) -> String {
+    let n = results.len();
+    let ok = results
+        .iter()
+        .filter(|d| d.result.outcome == Outcome::Success)
+        .count();
+    let mut causes: BTreeMap<Outcome, usize> = BTreeMap::new();
+    for d in results {
+        if d.result.outcome != Outcome::Success {
+            *causes.entry(d.result.outcome).or_default() += 1;
+        }
+    }
+    let why: Vec<String> = causes
+        .iter()
+        .map(|(o, c)| format!("{} {c}", o.name()))
+        .collect();
+    if why.is_empty() {
+        format!("{ok}/{n}")
+    } else {
+        format!("{ok}/{n} ({})", why.join(", "))
+    }
+}
+
+/// The paper's Table 1 layout as markdown.
+pub fn table(done: &[Done]) -> String {
+    let mut methods: Vec<String> = Vec::new();
+    for d in done {
+        if !methods.contains(&d.method) {
+            methods.push(d.method.clone());
+        }
+    }
+    methods.sort_by_key(|m| METHODS.iter().position(|(k, _)| k == m).unwrap_or(99));
+    let mut rows: Vec<Row> = done
+        .iter()
+        .map(|d| Row {
+            task: d.row_task,
+            disturbance: d.disturbance,
+        })
+        .collect();
+    rows.sort();
+    rows.dedup();
+    let mut s = String::from("| Task |");
+    for m in &methods {
+        s.push_str(&format!(" {} |", method_title(m)));
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(methods.len()));
+    s.push('\n');
+    for r in &rows {
+        let name = match r.disturbance {
+            Some(d) => format!("{} (disturbance: {d})", r.task.title()),
+            None => r.task.title().to_string(),
+        };
+        s.push_str(&format!("| {name} |"));
+        for m in &methods {
+            let here: Vec<&Done> = done
+                .iter()
+                .filter(|d| {
+                    d.row_task == r.task && d.disturbance == r.disturbance && &d.method == m
+                })
+                .collect();
+            s.push_str(&format!(
+                " {} |",
+                if here.is_empty() {
+                    "-".into()
+                } else {
+                    cell(&here)
+                }
+            ));
+        }
+        s.push('\n');
+    }
+    s.push_str("| **Overall** (undisturbed) |");
+    for m in &methods {
+        let here: Vec<&Done> = done
+            .iter()
+            .filter(|d| d.disturbance.is_none() && &d.method == m)
+            .collect();
+        let ok = here
+            .iter()
+            .filter(|d| d.result.outcome == Outcome::Success)
+            .count();
+        let pct = if here.is_empty() {
+            0.0
+        } else {
+            100.0 * ok as f64 / here.len() as f64
+        };
+        s.push_str(&format!(" {ok}/{} ({pct:.0}%) |", here.len()));
+    }
+    s.push('\n');
+    s
+}
+
+fn csv(done: &[Done]) -> String {
+    let mut s = String::from(
+        "task,disturbance,method,seed,outcome,success,max_force_n,policy_step_p50_ms,limited_targets\n",
+    );
+    for d in done {
+        let mut ms = d.result.step_ms.clone();
+        ms.sort_by(f64::total_cmp);
+        let p50 = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{:.3},{:.3},{}\n",
+            d.row_task,
+            d.disturbance.unwrap_or(""),
+            d.method,
+            d.result.spec.seed,
+            d.result.outcome.name(),
+            d.result.outcome == Outcome::Success,
+            d.result.max_force_n,
+            p50,
+            d.result.limited
+        ));
+    }
+    s
+}
+
+fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
+    let tr = &d.result.trace;
+    let pts = |f: &dyn Fn(&feelforce_eval::TraceRow) -> f64| -> Vec<(f64, f64)> {
+        tr.iter().map(|r| (r.t_s, f(r))).collect()
+    };
+    let target = pts(&|r| r.force_target);
+    let measured = pts(&|r| r.force_measured);
+    let grasp = pts(&|r| if r.grasping { 1.0 } else { 0.0 });
+    let width = pts(&|r| r.width_m * 100.0);
+    let z = pts(&|r| r.tcp_z_m * 100.0);
+    let title = format!(
+        "{} / {} / seed {}: {} (max {:.1} N on the object)",
+        d.row_task,
+        method_title(&d.method),
+        d.result.spec.seed,
+        d.result.outcome.name(),
+        d.result.max_force_n
+    );
+    panels(
+        path,
+        &title,
+        "simulated time (s)",
+        &[
+            Panel {
+                y_label: "fingertip force (sensor units)",
+                series: vec![
+                    Series {
+                        name: "measured",
+                        points: &measured,
+                        color: RGBColor(200, 60, 40),
+                        markers: false,
+                    },
+                    Series {
+                        name: "policy's target",
+                        points: &target,
+                        color: RGBColor(40, 90, 200),
+                        markers: false,
+                    },
+                ],
+            },
+            Panel {
+                y_label: "gripper",
+                series: vec![
+                    Series {
+                        name: "grasp (policy)",
+                        points: &grasp,
+                        color: RGBColor(30, 150, 60),
+                        markers: false,
+                    },
+                    Series {
+                        name: "opening (cm)",
+                        points: &width,
+                        color: RGBColor(120, 60, 160),
+                        markers: false,
+                    },
+                    Series {
+                        name: "TCP height (cm)",
+                        points: &z,
+                        color: RGBColor(90, 90, 90),
+                        markers: false,
+                    },
+                ],
+            },
+        ],
+    )
+}
+
+/// Runs the trials; returns them (for `feelforce demo`) after printing and writing the table.
+pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
+    if a.trials == 0 || a.jobs == 0 {
+        bail!("--trials and --jobs must be at least 1");
+    }
+    feelforce_sim::PandaAssets::from_env()?;
+    let found = discover(&a.policies, &a.tasks)?;
+    let disturbances: Vec<Disturbance> = a
+        .disturb
+        .iter()
+        .map(|d| Disturbance::parse(d))
+        .collect::<Result<_, _>>()?;
+    // (task, disturbance, method, policy, seed)
+    let mut jobs = Vec::new();
+    for (task, method, policy) in &found {
+        for i in 0..a.trials {
+            jobs.push((
+                *task,
+                None,
+                method.clone(),
+                policy.clone(),
+                a.first_seed + i,
+            ));
+        }
+        if *task == Task::Chips {
+            for d in &disturbances {
+                for i in 0..a.trials {
+                    jobs.push((
+                        *task,
+                        Some(*d),
+                        method.clone(),
+                        policy.clone(),
+                        a.first_seed + i,
+                    ));
+                }
+            }
+        }
+    }
+    let out = a.out.clone().unwrap_or_else(|| a.policies.join("eval"));
+    let plots = out.join("plots");
+    std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
+    println!(
+        "evaluating {} policies: {} trials ({} per task and method), {} at a time",
+        found.len(),
+        jobs.len(),
+        a.trials,
+        a.jobs
+    );
+    let b = bar(jobs.len() as u64, "trials");
+    let next = AtomicUsize::new(0);
+    let done: Mutex<Vec<Done>> = Mutex::new(Vec::new());
+    let errors: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.min(jobs.len()) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some((task, dist, method, policy, seed)) = jobs.get(i) else {
+                        break;
+                    };
+                    let spec = TrialSpec {
+                        duration_s: a.duration_s,
+                        disturbance: *dist,
+                        ..TrialSpec::new(*task, *seed)
+                    };
+                    match run_trial(policy, &spec) {
+                        Ok(result) => {
+                            let d = Done {
+                                row_task: *task,
+                                disturbance: dist.map(Disturbance::name),
+                                method: method.clone(),
+                                result,
+                            };
+                            if !a.no_plots {
+                                let name = format!(
+                                    "{task}{}_{method}_{seed:04}.png",
+                                    dist.map(|d| format!("_{}", d.name())).unwrap_or_default()
+                                );
+                                if let Err(e) = plot_trial(&plots.join(name), &d) {
+                                    errors.lock().expect("lock").push(format!("plot: {e:#}"));
+                                }
+                            }
+                            b.set_message(format!(
+                                "{task} {method} seed {seed}: {}",
+                                d.result.outcome.name()
+                            ));
+                            done.lock().expect("lock").push(d);
+                        }
+                        Err(e) => errors
+                            .lock()
+                            .expect("lock")
+                            .push(format!("{task} {method} seed {seed}: {e}")),
+                    }
+                    b.inc(1);
+                }
+            });
+        }
+    });
+    b.finish_and_clear();
+    let errors = errors.into_inner().expect("lock");
+    if !errors.is_empty() {
+        bail!(
+            "{} trial(s) failed to run:\n  {}",
+            errors.len(),
+            errors.join("\n  ")
+        );
+    }
+    let mut done = done.into_inner().expect("lock");
+    done.sort_by(|x, y| {
+        (x.row_task, x.disturbance, &x.method, x.result.spec.seed).cmp(&(
+            y.row_task,
+            y.disturbance,
+            &y.method,
+            y.result.spec.seed,
+        ))
+    });
+    let t = table(&done);
+    println!("\n{t}");
+    let header = format!(
+        "# feelforce eval\n\n`feelforce eval {}` ({} trials per task and method, seeds {}..{}, {} s each)\n\n",
+        a.policies.display(),
+        a.trials,
+        a.first_seed,
+        a.first_seed + a.trials - 1,
+        a.duration_s
+    );
+    std::fs::write(out.join("results.md"), header + &t)?;
+    std::fs::write(out.join("results.csv"), csv(&done))?;
+    println!(
+        "wrote {}/results.md, results.csv{}",
+        out.display(),
+        if a.no_plots {
+            ""
+        } else {
+            " and plots/ (force and gripper per trial)"
+        }
+    );
+    Ok(done)
+}
