@@ -2,7 +2,8 @@
 # The main job on the bundled example data (no hardware): synthesise the example recording and
 # videos if missing, run the record/replay dataflow and the file-sourced human collection
 # dataflow (video files + an emulated AnySkin glove on a pty) with dora, and summarise both;
-# then write a synthetic training dataset and train a small policy on it.
+# then write a synthetic training dataset and train a small policy on it; last, the simulator's
+# whole loop, small (synthetic demos -> preprocessing -> policies -> closed-loop trials -> table).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -25,3 +26,6 @@ if [ ! -f examples/data/dataset/meta/info.json ]; then
 fi
 rm -rf examples/data/policy
 feelforce train examples/data/dataset --config examples/policy-small.yml --out examples/data/policy
+# The simulator: feelforce demo, small (the full table: see README, Simulator)
+rm -rf examples/data/sim-demo
+feelforce demo --out examples/data/sim-demo --tasks bread,egg --demos 6 --steps 300 --trials 3

@@ -43,6 +43,17 @@ enum Bench {
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
     },
+    /// Transport through our operators' Arrow conversions (feelforce `Image` and `ForceSample`
+    /// encoded, sent, decoded) vs a raw two-node dora dataflow sending the same bytes:
+    /// latency p50/p99 at a camera-like rate, and unpaced throughput.
+    Transport {
+        /// Messages per run.
+        #[arg(long, default_value_t = 300)]
+        messages: u64,
+        /// Rate of the latency runs, Hz.
+        #[arg(long, default_value_t = 30.0)]
+        hz: f64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -257,6 +268,7 @@ fn preprocess_bench(seconds: f64) -> anyhow::Result<()> {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.bench {
         Bench::Preprocess { seconds } => preprocess_bench(seconds)?,
+        Bench::Transport { messages, hz } => transport_bench(messages, hz)?,
         Bench::Recorder { frames, hz, runs } => {
             let mut base = Vec::new();
             let mut rec = Vec::new();
@@ -289,6 +301,80 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let rate = |m: &Measure| m.messages.saturating_sub(1) as f64 / m.seconds.max(1e-9);
             row("raw dora: source -> counting sink", &b, 1.0);
             row("source -> ff-recorder (zstd MCAP)", &r, rate(&r) / rate(&b));
+        }
+    }
+    Ok(())
+}
+
+/// One transport run: (latencies ns, receive times ns).
+fn transport_run(
+    codec: &str,
+    payload: &str,
+    count: u64,
+    hz: f64,
+) -> anyhow::Result<(Vec<i64>, Vec<i64>)> {
+    let dir = tempfile::tempdir()?;
+    let result = dir.path().join("result.json");
+    let exe = bin("ff-bench-transport")?;
+    let yaml = format!(
+        "nodes:\n  - id: source\n    path: {exe}\n    env: {{ FF_BENCH_ROLE: source, FF_BENCH_CODEC: {codec}, FF_BENCH_PAYLOAD: {payload}, FF_BENCH_COUNT: \"{count}\", FF_BENCH_HZ: \"{hz}\" }}\n    outputs: [out]\n  - id: sink\n    path: {exe}\n    env: {{ FF_BENCH_ROLE: sink, FF_BENCH_CODEC: {codec}, FF_BENCH_PAYLOAD: {payload}, FF_BENCH_RESULT: \"{}\" }}\n    inputs:\n      data: {{ source: source/out, queue_size: 64, queue_policy: backpressure }}\n",
+        result.display(),
+        exe = exe.display()
+    );
+    dora_run(dir.path(), &yaml)?;
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&result)?)?;
+    let list = |k: &str| -> Vec<i64> {
+        v[k].as_array()
+            .map(|a| a.iter().filter_map(|x| x.as_i64()).collect())
+            .unwrap_or_default()
+    };
+    let (lat, recv) = (list("latency_ns"), list("recv_ns"));
+    if lat.len() as u64 != count {
+        bail!(
+            "{codec} {payload}: {} of {count} messages arrived",
+            lat.len()
+        );
+    }
+    Ok((lat, recv))
+}
+
+fn percentile_ms(v: &[i64], p: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_unstable();
+    let i = ((s.len() as f64 - 1.0) * p).round() as usize;
+    s.get(i).copied().unwrap_or(0) as f64 / 1e6
+}
+
+fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<()> {
+    anyhow::ensure!(messages >= 10 && hz > 0.0, "--messages >= 10 and --hz > 0");
+    println!(
+        "transport: {messages} messages per run; latency at {hz} Hz, throughput unpaced (backpressure)\n"
+    );
+    println!(
+        "| payload | path | latency p50 (ms) | p99 (ms) | throughput (msg/s) | p50 vs raw | p99 vs raw | throughput vs raw |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|---:|");
+    for (payload, what) in [
+        ("image", "640x480x3 image"),
+        ("small", "force sample (small)"),
+    ] {
+        let mut raw = None;
+        for (codec, path) in [
+            ("raw", "raw dora (bytes)"),
+            ("ff", "feelforce message (Arrow conversion both ends)"),
+        ] {
+            let (lat, _) = transport_run(codec, payload, messages, hz)?;
+            let (_, recv) = transport_run(codec, payload, messages, 0.0)?;
+            let secs = (recv[recv.len() - 1] - recv[0]) as f64 / 1e9;
+            let tput = (recv.len() - 1) as f64 / secs.max(1e-9);
+            let (p50, p99) = (percentile_ms(&lat, 0.5), percentile_ms(&lat, 0.99));
+            let (b50, b99, bt) = *raw.get_or_insert((p50, p99, tput));
+            println!(
+                "| {what} | {path} | {p50:.3} | {p99:.3} | {tput:.0} | {:.2} | {:.2} | {:.2} |",
+                p50 / b50,
+                p99 / b99,
+                tput / bt
+            );
         }
     }
     Ok(())
