@@ -46,6 +46,15 @@ enum Bench {
     /// Transport through our operators' Arrow conversions (feelforce `Image` and `ForceSample`
     /// encoded, sent, decoded) vs a raw two-node dora dataflow sending the same bytes:
     /// latency p50/p99 at a camera-like rate, and unpaced throughput.
+    /// The deploy loop in the simulator: the policy step in process (triangulated points in,
+    /// limited pose out; feelforce eval's loop) and dataflows/deploy-sim.yml as dora nodes
+    /// (robot state -> policy -> arm command latency, and the rate the policy keeps up when
+    /// stepped on every 100 Hz robot state), with the paper-sized model.
+    Deploy {
+        /// Simulated seconds of the dataflow run.
+        #[arg(long, default_value_t = 6.0)]
+        seconds: f64,
+    },
     Transport {
         /// Messages per run.
         #[arg(long, default_value_t = 300)]
@@ -269,6 +278,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.bench {
         Bench::Preprocess { seconds } => preprocess_bench(seconds)?,
         Bench::Transport { messages, hz } => transport_bench(messages, hz)?,
+        Bench::Deploy { seconds } => deploy_bench(seconds)?,
         Bench::Recorder { frames, hz, runs } => {
             let mut base = Vec::new();
             let mut rec = Vec::new();
@@ -377,5 +387,129 @@ fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+fn run_ok(cmd: &mut Command, what: &str) -> anyhow::Result<()> {
+    let out = cmd.output().with_context(|| format!("running {what}"))?;
+    if !out.status.success() {
+        bail!(
+            "{what} failed:\n{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(())
+}
+
+fn deploy_bench(seconds: f64) -> anyhow::Result<()> {
+    use feelforce_schemas::{ArrowMessage, EePose, RobotState};
+    anyhow::ensure!(seconds >= 2.0, "--seconds must be at least 2");
+    let dir = tempfile::tempdir()?;
+    let d = dir.path();
+    // a policy of the paper's size (its weights barely trained: the cost does not depend on them)
+    let ff = bin("feelforce")?;
+    run_ok(
+        Command::new(&ff)
+            .args([
+                "sim", "demos", "--task", "bread", "--count", "3", "--robot", "--out",
+            ])
+            .arg(d.join("ds")),
+        "feelforce sim demos --robot",
+    )?;
+    run_ok(
+        Command::new(&ff)
+            .arg("train")
+            .arg(d.join("ds"))
+            .args(["--steps", "1", "--batch", "4", "--out"])
+            .arg(d.join("policy")),
+        "feelforce train",
+    )?;
+    let model = d.join("policy/policy.onnx");
+    // in process: feelforce eval's loop
+    let mut steps = Vec::new();
+    for seed in 0..3 {
+        let r = feelforce_eval::run_trial(
+            &model,
+            &feelforce_eval::TrialSpec {
+                duration_s: 8.0,
+                ..feelforce_eval::TrialSpec::new(feelforce_sim::Task::Bread, 1000 + seed)
+            },
+        )?;
+        steps.extend(r.step_ms);
+    }
+    let ms = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() as f64 - 1.0) * p).round() as usize]
+    };
+    let (s50, s99) = (ms(&mut steps, 0.5), ms(&mut steps, 0.99));
+    // as dora nodes: the policy stepped on every robot state (100 Hz)
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let yaml = std::fs::read_to_string(root.join("dataflows/deploy-sim.yml"))?
+        .replace("FF_POLICY_TRIGGER: tick", "FF_POLICY_TRIGGER: robot_state")
+        .replace(
+            "FF_SIM_DURATION_S: \"15\"",
+            &format!("FF_SIM_DURATION_S: \"{seconds}\""),
+        )
+        .replace(
+            "path: ff-",
+            &format!(
+                "path: {}/ff-",
+                bin("ff-sim")?.parent().context("bin dir")?.display()
+            ),
+        );
+    std::fs::copy(
+        root.join("dataflows/sim-calibration.yml"),
+        d.join("sim-calibration.yml"),
+    )?;
+    dora_run(d, &yaml)?;
+    let bytes = std::fs::read(d.join("out/deploy-sim.mcap"))?;
+    let mut state_at: std::collections::HashMap<i64, u64> = Default::default();
+    let mut poses: Vec<(i64, u64)> = Vec::new();
+    let (mut states, mut t_first, mut t_last) = (0u64, u64::MAX, 0u64);
+    for item in LogReader::new(&bytes)? {
+        let ReadItem::Message(m) = item else { continue };
+        let topic = m.channel.topic.as_str();
+        if topic != "robot_state" && topic != "ee_pose" {
+            continue;
+        }
+        let (array, meta) = feelforce_mcap::codec::decode(topic, &m.data)?;
+        if topic == "robot_state" {
+            let s = RobotState::from_arrow(array.as_ref(), &meta)?;
+            state_at.insert(s.header.stamp_ns, m.log_time);
+            states += 1;
+        } else {
+            let p = EePose::from_arrow(array.as_ref(), &meta)?;
+            poses.push((p.header.stamp_ns, m.log_time));
+            t_first = t_first.min(m.log_time);
+            t_last = t_last.max(m.log_time);
+        }
+    }
+    let mut lat: Vec<f64> = poses
+        .iter()
+        .filter_map(|(stamp, t)| state_at.get(stamp).map(|s| (*t as f64 - *s as f64) / 1e6))
+        .collect();
+    anyhow::ensure!(!lat.is_empty(), "no arm commands matched a robot state");
+    let (l50, l99) = (ms(&mut lat, 0.5), ms(&mut lat, 0.99));
+    let rate = (poses.len() as f64 - 1.0) / ((t_last - t_first) as f64 / 1e9).max(1e-9);
+    let state_rate = states as f64 / seconds;
+    println!(
+        "deploy loop, paper-sized policy (width 256, 4 layers, history 10, chunk 20), bread task\n"
+    );
+    println!(
+        "| path | p50 (ms) | p99 (ms) | rate (Hz) | vs 30 Hz camera rate | vs the paper's 6 Hz |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|");
+    println!(
+        "| in process: triangulation + policy + aggregation + rigid fit + limits, per step | {s50:.2} | {s99:.2} | {:.0} (compute bound) | {:.1}x | {:.1}x |",
+        1000.0 / s50,
+        1000.0 / s50 / 30.0,
+        1000.0 / s50 / 6.0
+    );
+    println!(
+        "| deploy-sim.yml: robot state -> ff-policy -> arm command (recorder receive times), policy on every state | {l50:.2} | {l99:.2} | {rate:.1} of {state_rate:.0} states/s | {:.1}x | {:.1}x |",
+        rate / 30.0,
+        rate / 6.0
+    );
     Ok(())
 }
