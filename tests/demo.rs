@@ -1,7 +1,7 @@
 //! The simulator's whole loop, reduced for CI (the full table is `feelforce demo --demos 30
 //! --trials 15 --steps 2000`, see README): `feelforce demo` on the chips task with 4 synthetic
 //! human demos (collect-sim.yml through dora), preprocessing (preprocess-sim.yml through dora),
-//! FTF and the binary-gripper baseline trained briefly, 2 seeded trials each plus the hold-down
+//! FTF, the binary-gripper baseline and FTF on robot-teleoperation demos trained briefly, 2 seeded trials each plus the hold-down
 //! disturbance; the table is printed and written, a plot per trial. `feelforce eval` again gives
 //! the same results (seeded). The trained policy then runs in dataflows/deploy-sim.yml, the
 //! nodes as separate processes, until the simulator ends the trial.
@@ -21,7 +21,12 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
         .args([
             "--tasks", "chips", "--demos", "4", "--steps", "120", "--trials", "2",
         ])
-        .args(["--methods", "ftf,binary_gripper", "--disturb", "hold"])
+        .args([
+            "--methods",
+            "ftf,binary_gripper,ftf_robot",
+            "--disturb",
+            "hold",
+        ])
         .output()
         .expect("feelforce");
     let t = text(&run);
@@ -53,7 +58,7 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     assert!(ds.info.total_frames > 4 * 60, "{}", ds.info.total_frames);
     // the table: both methods, the disturbance row, the overall row
     for needle in [
-        "| Task | FTF | Binary gripper |",
+        "| Task | FTF | Binary gripper | FTF (robot demos) |",
         "| Place bag of chips on plate |",
         "(disturbance: hold)",
         "| **Overall** (undisturbed) |",
@@ -62,10 +67,13 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     }
     let eval = out.join("policies/eval");
     let csv = std::fs::read_to_string(eval.join("results.csv")).unwrap();
-    // 2 methods x (2 trials + 2 disturbed trials)
-    assert_eq!(csv.lines().count(), 1 + 8, "{csv}");
+    // 3 methods x (2 trials + 2 disturbed trials)
+    assert_eq!(csv.lines().count(), 1 + 12, "{csv}");
     let plots = std::fs::read_dir(eval.join("plots")).unwrap().count();
-    assert_eq!(plots, 8);
+    assert_eq!(plots, 12);
+    // the robot-teleoperation dataset went through the same writer
+    let robot = Dataset::open(&out.join("datasets/chips_robot")).unwrap();
+    assert_eq!(robot.info.total_episodes, 4);
     // seeded: the same trials again give the same results
     let again = Command::new(node_bin("feelforce"))
         .arg("eval")

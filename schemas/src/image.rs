@@ -73,6 +73,19 @@ pub struct Image {
 }
 
 impl Image {
+    /// The metadata of a valid image.
+    fn checked_meta(&self) -> Result<Meta> {
+        self.check_size(self.data.len())?;
+        let mut meta = header_meta(Self::KIND, &self.header);
+        meta.insert(
+            keys::ENCODING.into(),
+            MetaValue::Str(self.encoding.as_str().into()),
+        );
+        meta.insert(keys::WIDTH.into(), MetaValue::Int(self.width.into()));
+        meta.insert(keys::HEIGHT.into(), MetaValue::Int(self.height.into()));
+        Ok(meta)
+    }
+
     fn check_size(&self, len: usize) -> Result<()> {
         if let Some(bpp) = self.encoding.bytes_per_pixel() {
             let expected = self.width as usize * self.height as usize * bpp;
@@ -109,15 +122,14 @@ impl ArrowMessage for Image {
     }
 
     fn to_arrow(&self) -> Result<(ArrayRef, Meta)> {
-        self.check_size(self.data.len())?;
-        let mut meta = header_meta(Self::KIND, &self.header);
-        meta.insert(
-            keys::ENCODING.into(),
-            MetaValue::Str(self.encoding.as_str().into()),
-        );
-        meta.insert(keys::WIDTH.into(), MetaValue::Int(self.width.into()));
-        meta.insert(keys::HEIGHT.into(), MetaValue::Int(self.height.into()));
+        let meta = self.checked_meta()?;
         Ok((Arc::new(UInt8Array::from(self.data.clone())), meta))
+    }
+
+    fn into_arrow(self) -> Result<(ArrayRef, Meta)> {
+        let meta = self.checked_meta()?;
+        // the pixel buffer becomes the Arrow buffer: no copy
+        Ok((Arc::new(UInt8Array::from(self.data)), meta))
     }
 
     fn from_arrow(array: &dyn Array, meta: &Meta) -> Result<Self> {

@@ -94,6 +94,12 @@ pub trait ArrowMessage: Sized {
 
     /// Decodes and validates a payload.
     fn from_arrow(array: &dyn Array, meta: &Meta) -> Result<Self>;
+
+    /// Encodes the message, consuming it: large payloads (images) move into the Arrow buffer
+    /// instead of being copied.
+    fn into_arrow(self) -> Result<(ArrayRef, Meta)> {
+        self.to_arrow()
+    }
 }
 
 /// Returns the message kind declared in `meta` (`ff.kind`), if any.

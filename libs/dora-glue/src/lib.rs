@@ -118,6 +118,16 @@ pub fn send<M: ArrowMessage>(node: &mut DoraNode, output: &str, msg: &M) -> Resu
     send_array(node, output, array, &meta)
 }
 
+/// Encodes and sends a message it consumes (an image's pixels move into the Arrow buffer
+/// instead of being copied).
+pub fn send_owned<M: ArrowMessage>(node: &mut DoraNode, output: &str, msg: M) -> Result<()> {
+    let (array, meta) = msg.into_arrow().map_err(|source| GlueError::Encode {
+        output: output.to_owned(),
+        source,
+    })?;
+    send_array(node, output, array, &meta)
+}
+
 /// The sender's dora timestamp in nanoseconds since the UNIX epoch.
 pub fn dora_time_ns(metadata: &Metadata) -> u64 {
     let d = metadata.timestamp().get_time().to_duration();

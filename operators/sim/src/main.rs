@@ -39,9 +39,9 @@ fn run() -> anyhow::Result<()> {
                 if let Some(s) = &out.state {
                     feelforce_dora::send(&mut node, "robot_state", s)?;
                 }
-                for img in &out.images {
+                for img in out.images {
                     let output = img.header.frame_id.clone();
-                    feelforce_dora::send(&mut node, &output, img)?;
+                    feelforce_dora::send_owned(&mut node, &output, img)?;
                 }
                 if let Some(s) = &out.skin {
                     feelforce_dora::send(&mut node, "skin", s)?;

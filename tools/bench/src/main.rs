@@ -369,10 +369,19 @@ fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<()> {
         ("small", "force sample (small)"),
     ] {
         let mut raw = None;
-        for (codec, path) in [
-            ("raw", "raw dora (bytes)"),
-            ("ff", "feelforce message (Arrow conversion both ends)"),
-        ] {
+        let paths: &[(&str, &str)] = if payload == "image" {
+            &[
+                ("raw", "raw dora (bytes)"),
+                ("ff", "feelforce `Image`: send (copy) + decode"),
+                ("ff-owned", "feelforce `Image`: send_owned (moved) + decode"),
+            ]
+        } else {
+            &[
+                ("raw", "raw dora (bytes)"),
+                ("ff", "feelforce `ForceSample`: send + decode"),
+            ]
+        };
+        for &(codec, path) in paths {
             let (lat, _) = transport_run(codec, payload, messages, hz)?;
             let (_, recv) = transport_run(codec, payload, messages, 0.0)?;
             let secs = (recv[recv.len() - 1] - recv[0]) as f64 / 1e9;

@@ -4,7 +4,8 @@
 //! takes them) of `FF_BENCH_PAYLOAD` (`image`: 640x480x3 bgr8; `small`: one force sample);
 //! `FF_BENCH_CODEC=raw` sends the bare bytes (a `UInt8Array`) with the send time in a metadata
 //! parameter, as a plain dora node would; `ff` sends feelforce messages (`Image`, `ForceSample`)
-//! through feelforce-dora's Arrow conversion, the send time in `stamp_ns`.
+//! through feelforce-dora's Arrow conversion, the send time in `stamp_ns`; `ff-owned` sends
+//! images with `send_owned` (the pixels move into the Arrow buffer, no copy).
 //! `FF_BENCH_ROLE=sink` receives them (decoding `ff` messages back into feelforce types, as
 //! our operators do) and writes each message's latency (receive - send, host monotonic clock)
 //! and the receive times to `FF_BENCH_RESULT` (JSON).
@@ -36,8 +37,12 @@ fn run() -> anyhow::Result<()> {
     let role = env("FF_BENCH_ROLE")?;
     let codec = env("FF_BENCH_CODEC")?;
     let payload = env("FF_BENCH_PAYLOAD")?;
-    if !["raw", "ff"].contains(&codec.as_str()) || !["image", "small"].contains(&payload.as_str()) {
-        bail!("FF_BENCH_CODEC raw|ff and FF_BENCH_PAYLOAD image|small, got {codec} {payload}");
+    if !["raw", "ff", "ff-owned"].contains(&codec.as_str())
+        || !["image", "small"].contains(&payload.as_str())
+    {
+        bail!(
+            "FF_BENCH_CODEC raw|ff|ff-owned and FF_BENCH_PAYLOAD image|small, got {codec} {payload}"
+        );
     }
     match role.as_str() {
         "source" => source(&codec, &payload),
@@ -80,7 +85,12 @@ fn source(codec: &str, payload: &str) -> anyhow::Result<()> {
                     height: h,
                     data: bytes.clone(),
                 };
-                feelforce_dora::send(&mut node, "out", &img)?;
+                if codec == "ff" {
+                    feelforce_dora::send(&mut node, "out", &img)?;
+                } else {
+                    // ff-owned: the pixels move into the Arrow buffer
+                    feelforce_dora::send_owned(&mut node, "out", img)?;
+                }
             }
             _ => {
                 let f = ForceSample {
