@@ -442,3 +442,19 @@ fn missing_stamp_is_named() {
     let err = AnySkinFrame::from_arrow(arr.as_ref(), &meta).unwrap_err();
     assert!(err.to_string().contains("stamp_ns"), "{err}");
 }
+
+#[test]
+fn an_image_moved_into_arrow_is_the_same_message_and_still_checked() {
+    let img = image();
+    let (copied, meta_c) = img.to_arrow().unwrap();
+    let (moved, meta_m) = img.clone().into_arrow().unwrap();
+    assert_eq!(meta_c, meta_m);
+    assert_eq!(copied.to_data(), moved.to_data());
+    assert_eq!(Image::from_arrow(moved.as_ref(), &meta_m).unwrap(), img);
+    let mut bad = image();
+    bad.data.pop();
+    assert!(matches!(
+        bad.into_arrow(),
+        Err(SchemaError::WrongShape { .. })
+    ));
+}

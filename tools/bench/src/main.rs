@@ -55,6 +55,8 @@ enum Bench {
         #[arg(long, default_value_t = 6.0)]
         seconds: f64,
     },
+    /// Transport, deploy loop and preprocessing in one run, then one table of every goal.
+    All,
     Transport {
         /// Messages per run.
         #[arg(long, default_value_t = 300)]
@@ -85,6 +87,14 @@ fn bin(name: &str) -> anyhow::Result<PathBuf> {
         );
     }
     Ok(p)
+}
+
+/// One figure against its goal, for `ff-bench all`'s summary.
+struct Goal {
+    figure: String,
+    measured: String,
+    goal: &'static str,
+    met: bool,
 }
 
 struct Measure {
@@ -177,7 +187,7 @@ fn timed_run(dir: &Path, yaml: &str) -> anyhow::Result<f64> {
     Ok(t0.elapsed().as_secs_f64())
 }
 
-fn preprocess_bench(seconds: f64) -> anyhow::Result<()> {
+fn preprocess_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
     use feelforce_synth::stereo;
     let frames = (seconds * 30.0).round().max(10.0) as usize;
     let inputs = tempfile::tempdir()?;
@@ -271,14 +281,53 @@ fn preprocess_bench(seconds: f64) -> anyhow::Result<()> {
             wall / base
         );
     }
-    Ok(())
+    Ok(rows
+        .iter()
+        .filter(|(n, _)| n.contains("full models"))
+        .map(|(n, wall)| Goal {
+            figure: format!("preprocessing real-time factor ({n})"),
+            measured: format!("{:.2}x", recorded / wall),
+            goal: ">= 2x",
+            met: recorded / wall >= 2.0,
+        })
+        .collect())
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.bench {
-        Bench::Preprocess { seconds } => preprocess_bench(seconds)?,
-        Bench::Transport { messages, hz } => transport_bench(messages, hz)?,
-        Bench::Deploy { seconds } => deploy_bench(seconds)?,
+        Bench::Preprocess { seconds } => {
+            preprocess_bench(seconds)?;
+        }
+        Bench::Transport { messages, hz } => {
+            transport_bench(messages, hz)?;
+        }
+        Bench::Deploy { seconds } => {
+            deploy_bench(seconds)?;
+        }
+        Bench::All => {
+            let mut goals = Vec::new();
+            println!("## transport\n");
+            goals.extend(transport_bench(300, 30.0)?);
+            println!("\n## deploy loop\n");
+            goals.extend(deploy_bench(6.0)?);
+            println!("\n## preprocessing\n");
+            goals.extend(preprocess_bench(10.0)?);
+            println!("\n## summary: each goal of issue #10 measured by this command\n");
+            println!("| figure | measured | goal | met |");
+            println!("|---|---|---|---|");
+            for g in &goals {
+                println!(
+                    "| {} | {} | {} | {} |",
+                    g.figure,
+                    g.measured,
+                    g.goal,
+                    if g.met { "yes" } else { "no" }
+                );
+            }
+            println!(
+                "\nNot measured by this command: the hand detector vs MediaPipe (`cargo bench -p feelforce-hands --bench detector`: it needs MediaPipe's Python pipeline), training steps/s (`cargo bench -p feelforce-policy --bench policy`), the simulator (`cargo bench -p feelforce-sim --bench sim`); see docs/performance.md."
+            );
+        }
         Bench::Recorder { frames, hz, runs } => {
             let mut base = Vec::new();
             let mut rec = Vec::new();
@@ -355,7 +404,8 @@ fn percentile_ms(v: &[i64], p: f64) -> f64 {
     s.get(i).copied().unwrap_or(0) as f64 / 1e6
 }
 
-fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<()> {
+fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<Vec<Goal>> {
+    let mut goals = Vec::new();
     anyhow::ensure!(messages >= 10 && hz > 0.0, "--messages >= 10 and --hz > 0");
     println!(
         "transport: {messages} messages per run; latency at {hz} Hz, throughput unpaced (backpressure)\n"
@@ -394,9 +444,17 @@ fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<()> {
                 p99 / b99,
                 tput / bt
             );
+            if codec != "raw" && codec != "ff" || payload == "small" && codec == "ff" {
+                goals.push(Goal {
+                    figure: format!("transport latency, {what}: {path}, vs raw dora"),
+                    measured: format!("p50 {:.2}x, p99 {:.2}x", p50 / b50, p99 / b99),
+                    goal: "<= 1.2x",
+                    met: p50 / b50 <= 1.2,
+                });
+            }
         }
     }
-    Ok(())
+    Ok(goals)
 }
 
 fn run_ok(cmd: &mut Command, what: &str) -> anyhow::Result<()> {
@@ -411,7 +469,7 @@ fn run_ok(cmd: &mut Command, what: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn deploy_bench(seconds: f64) -> anyhow::Result<()> {
+fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
     use feelforce_schemas::{ArrowMessage, EePose, RobotState};
     anyhow::ensure!(seconds >= 2.0, "--seconds must be at least 2");
     let dir = tempfile::tempdir()?;
@@ -435,6 +493,27 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<()> {
         "feelforce train",
     )?;
     let model = d.join("policy/policy.onnx");
+    // the policy alone, through ONNX Runtime (one thread, as ff-policy)
+    let mut ort = feelforce_policy::runtime::OrtPolicy::load(&model, 1)?;
+    let card = ort.card().clone();
+    let mut hist = feelforce_policy::runtime::ObservationHistory::new(card.model.history);
+    for _ in 0..card.model.history {
+        hist.push(
+            vec![0.3; 3 * card.model.robot_points],
+            vec![0.4; 3 * card.model.object_points],
+            -1.0,
+            0.0,
+        );
+    }
+    let window = hist.window().context("observation window")?;
+    let mut infer = Vec::new();
+    for i in 0..220 {
+        let t = std::time::Instant::now();
+        std::hint::black_box(ort.predict(&window)?);
+        if i >= 20 {
+            infer.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
     // in process: feelforce eval's loop
     let mut steps = Vec::new();
     for seed in 0..3 {
@@ -452,6 +531,7 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<()> {
         v[((v.len() as f64 - 1.0) * p).round() as usize]
     };
     let (s50, s99) = (ms(&mut steps, 0.5), ms(&mut steps, 0.99));
+    let (i50, i99) = (ms(&mut infer, 0.5), ms(&mut infer, 0.99));
     // as dora nodes: the policy stepped on every robot state (100 Hz)
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let yaml = std::fs::read_to_string(root.join("dataflows/deploy-sim.yml"))?
@@ -510,6 +590,12 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<()> {
     );
     println!("|---|---:|---:|---:|---:|---:|");
     println!(
+        "| the policy alone (ONNX Runtime, 1 thread) | {i50:.2} | {i99:.2} | {:.0} (compute bound) | {:.1}x | {:.1}x |",
+        1000.0 / i50,
+        1000.0 / i50 / 30.0,
+        1000.0 / i50 / 6.0
+    );
+    println!(
         "| in process: triangulation + policy + aggregation + rigid fit + limits, per step | {s50:.2} | {s99:.2} | {:.0} (compute bound) | {:.1}x | {:.1}x |",
         1000.0 / s50,
         1000.0 / s50 / 30.0,
@@ -520,5 +606,18 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<()> {
         rate / 30.0,
         rate / 6.0
     );
-    Ok(())
+    Ok(vec![
+        Goal {
+            figure: "policy inference, paper-sized model, ONNX Runtime".into(),
+            measured: format!("p50 {i50:.2} ms, p99 {i99:.2} ms"),
+            goal: "<= 2 ms",
+            met: i50 <= 2.0,
+        },
+        Goal {
+            figure: "deploy loop rate in deploy-sim.yml (policy on every robot state)".into(),
+            measured: format!("{rate:.0} Hz (state -> command p50 {l50:.1} ms, p99 {l99:.1} ms)"),
+            goal: ">= 30 Hz",
+            met: rate >= 30.0,
+        },
+    ])
 }
