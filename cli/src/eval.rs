@@ -252,6 +252,13 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
     let grasp = pts(&|r| if r.grasping { 1.0 } else { 0.0 });
     let width = pts(&|r| r.width_m * 100.0);
     let z = pts(&|r| r.tcp_z_m * 100.0);
+    // the simulated AnySkin reads 12 sensor units per newton (ff-sim's FF_SIM_SKIN_GAIN)
+    let object = pts(&|r| r.object_force_n * 12.0);
+    let limit: Vec<(f64, f64)> = d
+        .row_task
+        .crush_n()
+        .map(|c| tr.iter().map(|r| (r.t_s, c * 12.0)).collect())
+        .unwrap_or_default();
     let title = format!(
         "{} / {} / seed {}: {} (max {:.1} N on the object)",
         d.row_task,
@@ -278,6 +285,18 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
                         name: "policy's target",
                         points: &target,
                         color: RGBColor(40, 90, 200),
+                        markers: false,
+                    },
+                    Series {
+                        name: "on the object (physics, N x 12)",
+                        points: &object,
+                        color: RGBColor(240, 160, 40),
+                        markers: false,
+                    },
+                    Series {
+                        name: "crush limit",
+                        points: &limit,
+                        color: RGBColor(0, 0, 0),
                         markers: false,
                     },
                 ],

@@ -347,7 +347,7 @@ pub fn run_trial(policy: &Path, spec: &TrialSpec) -> Result<TrialResult, EvalErr
             t_s: t,
             force_target: target,
             force_measured,
-            object_force_n: 0.0,
+            object_force_n: node.object_force_n(),
             grasping,
             width_m: node.sim().gripper_width_m(),
             tcp_z_m: tcp.translation.z - node.spec().table_top_m,

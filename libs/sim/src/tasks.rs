@@ -640,11 +640,9 @@ impl Script {
         add(&mut r, 1.0, grasp, rot, Grip::Open);
         // hold still while closing
         add(&mut r, 0.8, grasp, rot, Grip::Squeeze(force));
-        let lift = grasp + Vector3::new(0.0, 0.0, 0.12);
         match setup.task {
             Task::Cap => {
                 // twist about the cap's axis: the hand's offset from it turns along
-                let _ = lift;
                 let held = w.last().map_or(grasp, |x| x.1.translation.vector);
                 let mut p = held;
                 let mut turned = rot;
@@ -671,6 +669,7 @@ impl Script {
                 w.push((t + 0.8, up, Grip::Squeeze(force)));
             }
             _ => {
+                let lift = grasp + Vector3::new(0.0, 0.0, 0.12);
                 add(&mut r, 1.0, lift, rot, Grip::Squeeze(force));
                 let release = setup.release_point();
                 let over = Vector3::new(release.x, release.y, lift.z);

@@ -30,6 +30,7 @@ fn run() -> anyhow::Result<()> {
         "policy loaded"
     );
     let (mut node, mut events) = DoraNode::init_from_env().context("connecting to dora")?;
+    let mut robot_gone = false;
     while let Some(event) = events.recv() {
         let action = match event {
             Event::Input { id, metadata, data } => {
@@ -46,6 +47,10 @@ fn run() -> anyhow::Result<()> {
                             None
                         })
                         .map_err(anyhow::Error::from),
+                    "tick" if robot_gone => {
+                        tracing::info!("robot_state closed: the robot's node ended; stopping");
+                        break;
+                    }
                     "tick" => Ok(policy.step(feelforce_dora::monotonic_ns())?),
                     "reset" => {
                         policy.reset();
@@ -72,10 +77,13 @@ fn run() -> anyhow::Result<()> {
             // dora may announce the stop before the queued inputs are delivered: drain them,
             // the loop ends when the event stream does.
             Event::Stop(_) => None,
-            // the robot is gone (its node ended): nothing more to act on
+            // The robot's node ended. Stepped by robot states, the node ends by itself once
+            // every input is closed; stepped by a timer it would run on, so it stops at the
+            // next tick (dora may announce the close before the last queued states, which
+            // are still handled until then).
             Event::InputClosed { id } if id.as_str() == "robot_state" => {
-                tracing::info!("robot_state closed: the robot's node ended; stopping");
-                break;
+                robot_gone = true;
+                None
             }
             _ => None,
         };

@@ -295,6 +295,11 @@ impl SimNode {
         self.task.as_ref().map(|(s, _)| s)
     }
 
+    /// The finger force on the task's object now (filtered), N; 0 without a task.
+    pub fn object_force_n(&self) -> f64 {
+        self.task.as_ref().map_or(0.0, |(_, m)| m.force_n())
+    }
+
     /// The task's outcome so far (final once the trial is over).
     pub fn trial_end(&self) -> anyhow::Result<Option<TrialEnd>> {
         let Some((setup, monitor)) = &self.task else {
