@@ -252,6 +252,7 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
     let grasp = pts(&|r| if r.grasping { 1.0 } else { 0.0 });
     let width = pts(&|r| r.width_m * 100.0);
     let z = pts(&|r| r.tcp_z_m * 100.0);
+    let yaw = pts(&|r| r.tcp_yaw_rad * 10.0);
     // the simulated AnySkin reads 12 sensor units per newton (ff-sim's FF_SIM_SKIN_GAIN)
     let object = pts(&|r| r.object_force_n * 12.0);
     let limit: Vec<(f64, f64)> = d
@@ -320,6 +321,12 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
                         name: "TCP height (cm)",
                         points: &z,
                         color: RGBColor(90, 90, 90),
+                        markers: false,
+                    },
+                    Series {
+                        name: "TCP turn about the vertical (rad x 10)",
+                        points: &yaw,
+                        color: RGBColor(200, 120, 0),
                         markers: false,
                     },
                 ],

@@ -137,6 +137,8 @@ pub struct TraceRow {
     pub width_m: f64,
     /// TCP height above the table, m.
     pub tcp_z_m: f64,
+    /// TCP rotation about the vertical from where it started, rad (the cap's twist).
+    pub tcp_yaw_rad: f64,
 }
 
 /// What a trial gave.
@@ -252,6 +254,7 @@ pub fn run_trial(policy: &Path, spec: &TrialSpec) -> Result<TrialResult, EvalErr
             .map_err(setup_err)?;
     }
     let start = base_from_world * node.sim().tcp_pose();
+    let yaw0 = node.sim().tcp_pose().rotation;
     let mut guard = ArmGuard::new(sim_arm_limits(), Some(start));
     let period = (100.0 / spec.policy_hz).round().max(1.0) as u64;
     let ticks = (spec.duration_s / node.config().tick_s).round() as u64;
@@ -351,6 +354,11 @@ pub fn run_trial(policy: &Path, spec: &TrialSpec) -> Result<TrialResult, EvalErr
             grasping,
             width_m: node.sim().gripper_width_m(),
             tcp_z_m: tcp.translation.z - node.spec().table_top_m,
+            tcp_yaw_rad: {
+                let r = tcp.rotation * yaw0.inverse();
+                let a = r.scaled_axis();
+                a.z
+            },
         });
     }
     let end = node

@@ -384,21 +384,25 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
         writeln!(x, "{HUMAN_HAND_TENDON}")?;
     }
     writeln!(x, "  </tendon>")?;
-    // the hand's actuator as in panda_hand.xml (24 * ctrl - 600 * opening - 50 * velocity on
-    // the fingers' tendon), with a control range that also squeezes: the package's stops at
-    // ctrl 0, i.e. at 600 N/m times the opening (7 N per finger on a 5 cm object), while the
-    // Franka Hand grasps with up to 70 N per finger (140 N on the tendon)
+    // the hand's actuator of panda_hand.xml (24 * ctrl - 600 * opening - 50 * velocity on the
+    // fingers' tendon) made 5x stiffer (see sim::PANDA_HAND), with a control range that also
+    // squeezes: the package's stops at ctrl 0, while the Franka Hand grasps with up to 70 N
+    // per finger (140 N on the tendon)
     let arm_actuators = children_text(&arm_src, child(ar, "actuator"), |_| false).join("\n    ");
     writeln!(x, "  <actuator>\n    {arm_actuators}")?;
     writeln!(
         x,
-        "    <general name=\"panda_hand_actuator\" tendon=\"split\" biastype=\"affine\" gainprm=\"24 0 0\" biasprm=\"0 -600 -50\" ctrllimited=\"true\" ctrlrange=\"{} 1\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
+        "    <general name=\"panda_hand_actuator\" tendon=\"split\" biastype=\"affine\" gainprm=\"{} 0 0\" biasprm=\"0 -{} -50\" ctrllimited=\"true\" ctrlrange=\"{} 1\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
+        crate::sim::PANDA_HAND.gain,
+        crate::sim::PANDA_HAND.stiffness_n_m,
         crate::sim::MIN_CTRL
     )?;
     if spec.human_hand {
         writeln!(
             x,
-            "    <general name=\"human_hand_actuator\" tendon=\"human_split\" biastype=\"affine\" gainprm=\"24 0 0\" biasprm=\"0 -600 -50\" ctrllimited=\"true\" ctrlrange=\"{} 2\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
+            "    <general name=\"human_hand_actuator\" tendon=\"human_split\" biastype=\"affine\" gainprm=\"{} 0 0\" biasprm=\"0 -{} -50\" ctrllimited=\"true\" ctrlrange=\"{} 2\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
+            crate::sim::HUMAN_HAND.gain,
+            crate::sim::HUMAN_HAND.stiffness_n_m,
             crate::sim::MIN_CTRL
         )?;
     }

@@ -16,11 +16,28 @@ pub const HOME_Q: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
 pub const MAX_WIDTH_M: f64 = 0.08;
 /// TCP offset along the hand's z axis (the hand model's `TCP` site).
 const TCP_Z_M: f64 = 0.1034;
-// The hand actuator: force = GAIN * ctrl - STIFF * length - 50 * velocity on the tendon
-// (the mean finger opening); ctrl in [0, 1].
-const GAIN: f64 = 24.0;
-const STIFF: f64 = 600.0;
-/// Lowest hand control: -6 * 24 = -144 N on the tendon, past the 140 N force limit.
+/// A hand actuator on its fingers' tendon (the mean finger opening):
+/// `force = gain * ctrl - stiffness * length - 50 * velocity`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct HandGains {
+    pub gain: f64,
+    pub stiffness_n_m: f64,
+}
+
+/// The Panda's hand: panda_hand.xml's actuator (24, 600 N/m) made 5x stiffer. With the
+/// package's 600 N/m a position command can press a 3 cm object with at most ~5 N per
+/// finger (the spring law at a zero-width command), below what the cap task needs; the
+/// Franka Hand's position control is stiff. 5x keeps the fingers critically damped.
+pub(crate) const PANDA_HAND: HandGains = HandGains {
+    gain: 120.0,
+    stiffness_n_m: 3000.0,
+};
+/// The synthetic human hand's actuator (it squeezes by force; the gains set how it opens).
+pub(crate) const HUMAN_HAND: HandGains = HandGains {
+    gain: 24.0,
+    stiffness_n_m: 600.0,
+};
+/// Lowest hand control: at least -6 * 24 = -144 N on the tendon, past the 140 N force limit.
 pub(crate) const MIN_CTRL: f64 = -6.0;
 
 /// What the hand is asked to do.
@@ -66,16 +83,17 @@ struct Human {
 /// How fast a squeeze builds up, newtons per second per finger.
 pub const SQUEEZE_RATE_N_S: f64 = 100.0;
 
-/// One actuator on a two-finger tendon: `force = GAIN ctrl - STIFF length - 50 velocity`.
-fn hand_ctrl(cmd: HandCommand, len: f64, max_width_m: f64, min_ctrl: f64) -> f64 {
+/// The control of one hand actuator for a command.
+fn hand_ctrl(cmd: HandCommand, g: HandGains, len: f64, max_width_m: f64, min_ctrl: f64) -> f64 {
+    let (gain, stiff) = (g.gain, g.stiffness_n_m);
     match cmd {
-        // the tendon's length is half the opening: ctrl = STIFF * width / 2 / GAIN
-        HandCommand::Width(w) => (STIFF * w.clamp(0.0, max_width_m) / 2.0 / GAIN).clamp(0.0, 2.0),
+        // the tendon's length is half the opening: ctrl = stiffness * width / 2 / gain
+        HandCommand::Width(w) => (stiff * w.clamp(0.0, max_width_m) / 2.0 / gain).clamp(0.0, 2.0),
         HandCommand::Squeeze(f) => {
             // the tendon carries both fingers (coefficients 0.5): twice the finger force; the
             // stiffness is cancelled, the damping kept (fingers close at a finite speed)
             let tendon_n = 2.0 * f.clamp(0.0, 70.0);
-            ((STIFF * len - tendon_n) / GAIN).clamp(min_ctrl, 2.0)
+            ((stiff * len - tendon_n) / gain).clamp(min_ctrl, 2.0)
         }
     }
 }
@@ -271,12 +289,18 @@ impl Sim {
         let now = self.data.time();
         let len = self.data.ten_length()[self.tendon];
         let cmd = ramp(self.hand, self.squeeze_from_s, now);
-        let ctrl = hand_ctrl(cmd, len, MAX_WIDTH_M, MIN_CTRL).min(1.0);
+        let ctrl = hand_ctrl(cmd, PANDA_HAND, len, MAX_WIDTH_M, MIN_CTRL).min(1.0);
         self.data.ctrl_mut()[self.hand_act] = ctrl;
         if let Some(h) = &self.human {
             let len = self.data.ten_length()[h.tendon];
             let cmd = ramp(h.hand, h.squeeze_from_s, now);
-            let ctrl = hand_ctrl(cmd, len, crate::scene::HUMAN_MAX_WIDTH_M, MIN_CTRL);
+            let ctrl = hand_ctrl(
+                cmd,
+                HUMAN_HAND,
+                len,
+                crate::scene::HUMAN_MAX_WIDTH_M,
+                MIN_CTRL,
+            );
             self.data.ctrl_mut()[h.act] = ctrl;
         }
     }

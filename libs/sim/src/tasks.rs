@@ -198,7 +198,7 @@ fn object_half(task: Task) -> (f64, f64) {
         Task::Cups => (0.024, 0.025),
         Task::Egg => (0.022, 0.022),
         Task::Chips => (0.018, 0.05),
-        Task::Cap => (0.016, 0.012),
+        Task::Cap => (0.016, 0.018),
     }
 }
 
@@ -357,6 +357,8 @@ impl TaskSetup {
             // the upper half of a tall object
             Task::Chips => z + 0.5 * h,
             Task::Bread => z + 0.2 * h,
+            // the cap's upper part: the fingertips clear the bottle's neck
+            Task::Cap => z + 0.3 * h,
             _ => z,
         };
         Vector3::new(self.object_xy[0], self.object_xy[1], z)
