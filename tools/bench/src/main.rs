@@ -57,6 +57,9 @@ enum Bench {
     },
     /// Transport, deploy loop and preprocessing in one run, then one table of every goal.
     All,
+    /// How costs grow: the paper-sized policy's inference with 0-10 object points, and the
+    /// triangulation of one frame of 9 hand points seen by 2, 3 or 4 cameras.
+    Scaling,
     Transport {
         /// Messages per run.
         #[arg(long, default_value_t = 300)]
@@ -304,8 +307,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Bench::Deploy { seconds } => {
             deploy_bench(seconds)?;
         }
+        Bench::Scaling => scaling_bench()?,
         Bench::All => {
             let mut goals = Vec::new();
+            println!("## scaling\n");
+            scaling_bench()?;
             println!("## transport\n");
             goals.extend(transport_bench(300, 30.0)?);
             println!("\n## deploy loop\n");
@@ -620,4 +626,129 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
             met: rate >= 30.0,
         },
     ])
+}
+
+fn median_ms(mut v: Vec<f64>) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (
+        v[v.len() / 2],
+        v[((v.len() as f64 - 1.0) * 0.99).round() as usize],
+    )
+}
+
+fn scaling_bench() -> anyhow::Result<()> {
+    use feelforce_geometry::triangulate::{Observation, TriangulateOptions, triangulate};
+    use feelforce_geometry::{PinholeCamera, base_from_camera_looking_at};
+    use feelforce_policy::config::{Normalization, PolicyConfig};
+    use nalgebra::{Matrix3, Point3, Vector3};
+    let dir = tempfile::tempdir()?;
+    println!(
+        "policy inference vs object points (paper-sized model, untrained weights, ONNX Runtime, 1 thread)\n"
+    );
+    println!("| object points | tokens | p50 (ms) | p99 (ms) | p50 vs 2 points |");
+    println!("|---:|---:|---:|---:|---:|");
+    let mut base = None;
+    for n in [0usize, 2, 5, 10] {
+        let cfg = PolicyConfig {
+            object_points: n,
+            ..PolicyConfig::default()
+        };
+        let model = match feelforce_policy::model::PolicyModel::new(
+            cfg.clone(),
+            Normalization::unit(&cfg),
+            1,
+        ) {
+            Ok(m) => m,
+            Err(e) => {
+                println!("| {n} | - | - | - | not supported: {e} |");
+                continue;
+            }
+        };
+        let path = dir.path().join(format!("p{n}.onnx"));
+        feelforce_policy::onnx::export(&model, 0, &path)?;
+        let mut ort = feelforce_policy::runtime::OrtPolicy::load(&path, 1)?;
+        let mut hist = feelforce_policy::runtime::ObservationHistory::new(cfg.history);
+        for _ in 0..cfg.history {
+            hist.push(vec![0.3; 3 * cfg.robot_points], vec![0.4; 3 * n], -1.0, 0.0);
+        }
+        let window = hist.window().context("window")?;
+        let mut t = Vec::new();
+        for i in 0..220 {
+            let s0 = std::time::Instant::now();
+            std::hint::black_box(ort.predict(&window)?);
+            if i >= 20 {
+                t.push(s0.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        let (p50, p99) = median_ms(t);
+        if n == 2 {
+            base = Some(p50);
+        }
+        let rel = base.map_or("-".to_string(), |b| format!("{:.2}", p50 / b));
+        println!(
+            "| {n} | {} | {p50:.2} | {p99:.2} | {rel} |",
+            cfg.robot_points + n + 2
+        );
+    }
+    println!("\ntriangulation of one frame (9 hand points, DLT + refinement) vs cameras\n");
+    println!("| cameras | us/frame p50 | vs 2 cameras |");
+    println!("|---:|---:|---:|");
+    let k = Matrix3::new(600.0, 0.0, 320.0, 0.0, 600.0, 240.0, 0.0, 0.0, 1.0);
+    let target = Point3::new(0.5, 0.0, 0.1);
+    let all: Vec<PinholeCamera> = (0..4)
+        .map(|i| {
+            let a = i as f64 * std::f64::consts::FRAC_PI_2 * 0.6 - 0.9;
+            let eye = Point3::new(0.5 + 1.2 * a.cos(), 1.2 * a.sin(), 0.8);
+            PinholeCamera::new(
+                format!("camera_{}", i + 1),
+                640,
+                480,
+                k,
+                &[],
+                base_from_camera_looking_at(eye, target, Vector3::z()),
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    let pts: Vec<Point3<f64>> = (0..9)
+        .map(|j| {
+            Point3::new(
+                0.45 + 0.01 * j as f64,
+                -0.03 + 0.007 * j as f64,
+                0.08 + 0.005 * j as f64,
+            )
+        })
+        .collect();
+    let mut two = None;
+    for n in [2usize, 3, 4] {
+        let cams = &all[..n];
+        let px: Vec<Vec<nalgebra::Point2<f64>>> = pts
+            .iter()
+            .map(|p| {
+                cams.iter()
+                    .map(|c| c.project(p).expect("in view"))
+                    .collect()
+            })
+            .collect();
+        let mut t = Vec::new();
+        for _ in 0..300 {
+            let s0 = std::time::Instant::now();
+            for views in &px {
+                let obs: Vec<Observation<'_>> = cams
+                    .iter()
+                    .zip(views)
+                    .map(|(c, p)| Observation {
+                        camera: c,
+                        pixel: *p,
+                        weight: 1.0,
+                    })
+                    .collect();
+                std::hint::black_box(triangulate(&obs, TriangulateOptions::default())?);
+            }
+            t.push(s0.elapsed().as_secs_f64() * 1e6);
+        }
+        let (p50, _) = median_ms(t);
+        let b = *two.get_or_insert(p50);
+        println!("| {n} | {p50:.1} | {:.2} |", p50 / b);
+    }
+    Ok(())
 }
