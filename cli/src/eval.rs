@@ -5,8 +5,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, bail};
 use feelforce_eval::{Disturbance, TrialResult, TrialSpec, run_trial};
@@ -14,7 +12,7 @@ use feelforce_sim::{Outcome, Task};
 use plotters::style::RGBColor;
 
 use crate::plot::{Panel, Series, panels};
-use crate::sim::bar;
+use crate::sim::{bar, parallel};
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
@@ -384,57 +382,46 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         a.jobs
     );
     let b = bar(jobs.len() as u64, "trials");
-    let next = AtomicUsize::new(0);
-    let done: Mutex<Vec<Done>> = Mutex::new(Vec::new());
-    let errors: Mutex<Vec<String>> = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..a.jobs.min(jobs.len()) {
-            s.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some((task, dist, method, policy, seed)) = jobs.get(i) else {
-                        break;
-                    };
-                    let spec = TrialSpec {
-                        duration_s: a.duration_s,
-                        disturbance: *dist,
-                        ..TrialSpec::new(*task, *seed)
-                    };
-                    match run_trial(policy, &spec) {
-                        Ok(result) => {
-                            let d = Done {
-                                row_task: *task,
-                                disturbance: dist.map(Disturbance::name),
-                                method: method.clone(),
-                                result,
-                            };
-                            if !a.no_plots {
-                                let name = format!(
-                                    "{task}{}_{method}_{seed:04}.png",
-                                    dist.map(|d| format!("_{}", d.name())).unwrap_or_default()
-                                );
-                                if let Err(e) = plot_trial(&plots.join(name), &d) {
-                                    errors.lock().expect("lock").push(format!("plot: {e:#}"));
-                                }
-                            }
-                            b.set_message(format!(
-                                "{task} {method} seed {seed}: {}",
-                                d.result.outcome.name()
-                            ));
-                            done.lock().expect("lock").push(d);
-                        }
-                        Err(e) => errors
-                            .lock()
-                            .expect("lock")
-                            .push(format!("{task} {method} seed {seed}: {e}")),
-                    }
-                    b.inc(1);
-                }
-            });
+    // each trial: its result (or why it failed to run) and any plot error
+    let results = parallel(&jobs, a.jobs, &b, |(task, dist, method, policy, seed)| {
+        let spec = TrialSpec {
+            duration_s: a.duration_s,
+            disturbance: *dist,
+            ..TrialSpec::new(*task, *seed)
+        };
+        let result = match run_trial(policy, &spec) {
+            Ok(r) => r,
+            Err(e) => return (None, vec![format!("{task} {method} seed {seed}: {e}")]),
+        };
+        let d = Done {
+            row_task: *task,
+            disturbance: dist.map(Disturbance::name),
+            method: method.clone(),
+            result,
+        };
+        let mut errors = Vec::new();
+        if !a.no_plots {
+            let name = format!(
+                "{task}{}_{method}_{seed:04}.png",
+                dist.map(|d| format!("_{}", d.name())).unwrap_or_default()
+            );
+            if let Err(e) = plot_trial(&plots.join(name), &d) {
+                errors.push(format!("plot: {e:#}"));
+            }
         }
+        b.set_message(format!(
+            "{task} {method} seed {seed}: {}",
+            d.result.outcome.name()
+        ));
+        (Some(d), errors)
     });
     b.finish_and_clear();
-    let errors = errors.into_inner().expect("lock");
+    let mut done: Vec<Done> = Vec::new();
+    let mut errors: Vec<String> = Vec::new();
+    for (d, e) in results {
+        done.extend(d);
+        errors.extend(e);
+    }
     if !errors.is_empty() {
         bail!(
             "{} trial(s) failed to run:\n  {}",
@@ -442,7 +429,6 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
             errors.join("\n  ")
         );
     }
-    let mut done = done.into_inner().expect("lock");
     done.sort_by(|x, y| {
         (x.row_task, x.disturbance, &x.method, x.result.spec.seed).cmp(&(
             y.row_task,

@@ -98,6 +98,34 @@ pub fn bar(n: u64, prefix: &str) -> ProgressBar {
     b
 }
 
+/// Runs `work` on every item, `jobs` at a time, advancing `bar` after each; the results in
+/// the items' order.
+pub fn parallel<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    bar: &ProgressBar,
+    work: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<(usize, R)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(items.len()) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(item) = items.get(i) else { break };
+                    let r = work(item);
+                    out.lock().expect("lock").push((i, r));
+                    bar.inc(1);
+                }
+            });
+        }
+    });
+    let mut v = out.into_inner().expect("lock");
+    v.sort_by_key(|(i, _)| *i);
+    v.into_iter().map(|(_, r)| r).collect()
+}
+
 /// The collection graph for one demo: task, seed and the recording's path filled in.
 fn collect_yaml(task: Task, seed: u64, recording: &Path) -> anyhow::Result<String> {
     let mut doc: serde_yaml::Value = serde_yaml::from_str(COLLECT_SIM)?;
@@ -144,30 +172,15 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
     let path = node_path()?;
     let seeds: Vec<u64> = (a.first_seed..a.first_seed + a.count).collect();
     let b = bar(seeds.len() as u64, &format!("{task} demos"));
-    let next = AtomicUsize::new(0);
-    let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
-    let files: Mutex<Vec<(u64, PathBuf)>> = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..a.jobs.min(seeds.len()) {
-            s.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(&seed) = seeds.get(i) else { break };
-                    let rec = out.join(format!("{task}_{seed:04}.mcap"));
-                    match record_one(task, seed, &rec, &out, &path) {
-                        Ok(()) => files.lock().expect("lock").push((seed, rec)),
-                        Err(e) => failures
-                            .lock()
-                            .expect("lock")
-                            .push(format!("seed {seed}: {e:#}")),
-                    }
-                    b.inc(1);
-                }
-            });
-        }
+    let results = parallel(&seeds, a.jobs, &b, |&seed| {
+        let rec = out.join(format!("{task}_{seed:04}.mcap"));
+        record_one(task, seed, &rec, &out, &path)
+            .map(|()| rec)
+            .map_err(|e| format!("seed {seed}: {e:#}"))
     });
     b.finish_and_clear();
-    let failures = failures.into_inner().expect("lock");
+    let (files, failures): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
+    let failures: Vec<String> = failures.into_iter().filter_map(Result::err).collect();
     if !failures.is_empty() {
         bail!(
             "{} demo(s) failed:\n  {}",
@@ -175,14 +188,13 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
             failures.join("\n  ")
         );
     }
-    let mut files = files.into_inner().expect("lock");
-    files.sort();
+    let files: Vec<PathBuf> = files.into_iter().filter_map(Result::ok).collect();
     println!(
         "{task}: {} human demos in {} (+ calibration.yml)",
         files.len(),
         out.display()
     );
-    Ok(files.into_iter().map(|(_, p)| p).collect())
+    Ok(files)
 }
 
 fn record_one(

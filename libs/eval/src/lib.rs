@@ -221,6 +221,14 @@ fn force_controller() -> Result<ForceController, EvalError> {
     ForceController::new(cfg).map_err(setup_err)
 }
 
+/// The force controller's commands for the hand (its events are not needed here).
+fn gripper_commands(outputs: Vec<Output>) -> impl Iterator<Item = GripperCommand> {
+    outputs.into_iter().filter_map(|o| match o {
+        Output::Gripper(g) => Some(g),
+        Output::Event(_) => None,
+    })
+}
+
 /// Runs one trial of `policy` (an exported `policy.onnx`).
 pub fn run_trial(policy: &Path, spec: &TrialSpec) -> Result<TrialResult, EvalError> {
     if !(spec.duration_s > 0.0 && spec.policy_hz > 0.0 && spec.policy_hz <= 100.0) {
@@ -278,10 +286,7 @@ pub fn run_trial(policy: &Path, spec: &TrialSpec) -> Result<TrialResult, EvalErr
             force_measured = f.force;
             pol.on_force(f);
             if space == ActionSpace::Ftf {
-                to_hand.extend(fc.on_force(f).into_iter().filter_map(|o| match o {
-                    Output::Gripper(g) => Some(g),
-                    Output::Event(_) => None,
-                }));
+                to_hand.extend(gripper_commands(fc.on_force(f)));
             }
         }
         // disturbances by a person's hand, as forces on the object
@@ -330,12 +335,7 @@ pub fn run_trial(policy: &Path, spec: &TrialSpec) -> Result<TrialResult, EvalErr
                         } else {
                             f64::NAN
                         };
-                        to_hand.extend(fc.on_policy(&a.gripper, now).into_iter().filter_map(|o| {
-                            match o {
-                                Output::Gripper(g) => Some(g),
-                                Output::Event(_) => None,
-                            }
-                        }));
+                        to_hand.extend(gripper_commands(fc.on_policy(&a.gripper, now)));
                     }
                     _ => to_hand.push(a.gripper.clone()),
                 }

@@ -157,6 +157,10 @@ impl Rng {
         r.uniform();
         r
     }
+    /// From a raw generator state (any non-zero value), unmixed.
+    pub fn from_state(state: u64) -> Self {
+        Rng(state.max(1))
+    }
     /// Uniform in [0, 1).
     pub fn uniform(&mut self) -> f64 {
         self.0 ^= self.0 >> 12;

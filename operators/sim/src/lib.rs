@@ -32,6 +32,7 @@ use feelforce_schemas::{
 };
 use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from_base};
 use feelforce_sim::scene::HUMAN_MAX_WIDTH_M;
+use feelforce_sim::tasks::Rng;
 use feelforce_sim::{
     Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style, Task,
     TaskSetup,
@@ -151,23 +152,6 @@ impl TrialEnd {
     }
 }
 
-/// A small seeded generator (xorshift64*) with Gaussian samples.
-struct Noise(u64);
-
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn gauss(&mut self) -> f64 {
-        let u = self.uniform().max(1e-12);
-        let v = self.uniform();
-        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-    }
-}
-
 /// The simulator node's state.
 pub struct SimNode {
     sim: Sim,
@@ -176,7 +160,7 @@ pub struct SimNode {
     world_from_base: Isometry3<f64>,
     next_frame_s: f64,
     next_keypoints_s: f64,
-    noise: Noise,
+    noise: Rng,
     estimator: ForceEstimator,
     closed: bool,
     task: Option<(TaskSetup, Monitor)>,
@@ -261,7 +245,7 @@ impl SimNode {
             spec,
             next_frame_s: 0.0,
             next_keypoints_s: 0.0,
-            noise: Noise(cfg.seed.max(1).wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1),
+            noise: Rng::from_state(cfg.seed.max(1).wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1),
             estimator: ForceEstimator::new(0, 5)?,
             closed: false,
             task,

@@ -403,11 +403,11 @@ fn transport_run(
     Ok((lat, recv))
 }
 
-fn percentile_ms(v: &[i64], p: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_unstable();
-    let i = ((s.len() as f64 - 1.0) * p).round() as usize;
-    s.get(i).copied().unwrap_or(0) as f64 / 1e6
+/// p50 and p99 of samples (nearest rank).
+fn p50_p99(mut v: Vec<f64>) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    let at = |p: f64| v[((v.len() as f64 - 1.0) * p).round() as usize];
+    (at(0.5), at(0.99))
 }
 
 fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<Vec<Goal>> {
@@ -442,7 +442,7 @@ fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<Vec<Goal>> {
             let (_, recv) = transport_run(codec, payload, messages, 0.0)?;
             let secs = (recv[recv.len() - 1] - recv[0]) as f64 / 1e9;
             let tput = (recv.len() - 1) as f64 / secs.max(1e-9);
-            let (p50, p99) = (percentile_ms(&lat, 0.5), percentile_ms(&lat, 0.99));
+            let (p50, p99) = p50_p99(lat.iter().map(|&ns| ns as f64 / 1e6).collect());
             let (b50, b99, bt) = *raw.get_or_insert((p50, p99, tput));
             println!(
                 "| {what} | {path} | {p50:.3} | {p99:.3} | {tput:.0} | {:.2} | {:.2} | {:.2} |",
@@ -532,12 +532,8 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
         )?;
         steps.extend(r.step_ms);
     }
-    let ms = |v: &mut Vec<f64>, p: f64| {
-        v.sort_by(f64::total_cmp);
-        v[((v.len() as f64 - 1.0) * p).round() as usize]
-    };
-    let (s50, s99) = (ms(&mut steps, 0.5), ms(&mut steps, 0.99));
-    let (i50, i99) = (ms(&mut infer, 0.5), ms(&mut infer, 0.99));
+    let (s50, s99) = p50_p99(steps);
+    let (i50, i99) = p50_p99(infer);
     // as dora nodes: the policy stepped on every robot state (100 Hz)
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let yaml = std::fs::read_to_string(root.join("dataflows/deploy-sim.yml"))?
@@ -580,12 +576,12 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
             t_last = t_last.max(m.log_time);
         }
     }
-    let mut lat: Vec<f64> = poses
+    let lat: Vec<f64> = poses
         .iter()
         .filter_map(|(stamp, t)| state_at.get(stamp).map(|s| (*t as f64 - *s as f64) / 1e6))
         .collect();
     anyhow::ensure!(!lat.is_empty(), "no arm commands matched a robot state");
-    let (l50, l99) = (ms(&mut lat, 0.5), ms(&mut lat, 0.99));
+    let (l50, l99) = p50_p99(lat);
     let rate = (poses.len() as f64 - 1.0) / ((t_last - t_first) as f64 / 1e9).max(1e-9);
     let state_rate = states as f64 / seconds;
     println!(
@@ -626,14 +622,6 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
             met: rate >= 30.0,
         },
     ])
-}
-
-fn median_ms(mut v: Vec<f64>) -> (f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (
-        v[v.len() / 2],
-        v[((v.len() as f64 - 1.0) * 0.99).round() as usize],
-    )
 }
 
 fn scaling_bench() -> anyhow::Result<()> {
@@ -680,7 +668,7 @@ fn scaling_bench() -> anyhow::Result<()> {
                 t.push(s0.elapsed().as_secs_f64() * 1e3);
             }
         }
-        let (p50, p99) = median_ms(t);
+        let (p50, p99) = p50_p99(t);
         if n == 2 {
             base = Some(p50);
         }
@@ -746,7 +734,7 @@ fn scaling_bench() -> anyhow::Result<()> {
             }
             t.push(s0.elapsed().as_secs_f64() * 1e6);
         }
-        let (p50, _) = median_ms(t);
+        let (p50, _) = p50_p99(t);
         let b = *two.get_or_insert(p50);
         println!("| {n} | {p50:.1} | {:.2} |", p50 / b);
     }
