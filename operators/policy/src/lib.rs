@@ -54,7 +54,9 @@ pub struct Config {
     /// the ones the training data used (default: the authors' 9 points).
     #[arg(long, env = "FF_POLICY_KEYPOINT_OFFSETS")]
     pub keypoint_offsets: Option<String>,
-    /// What triggers a policy step: every `robot_state`, or a `tick` input (a dora timer).
+    /// What triggers a policy step: every `robot_state`, a `tick` input (a dora timer), or
+    /// every `object_points` (each new camera observation; the action carries its capture
+    /// stamp).
     #[arg(long, env = "FF_POLICY_TRIGGER", default_value = "robot_state")]
     pub trigger: String,
 }
@@ -113,9 +115,9 @@ pub struct PolicyNode {
 
 impl PolicyNode {
     pub fn new(cfg: Config) -> Result<Self, NodeError> {
-        if !["robot_state", "tick"].contains(&cfg.trigger.as_str()) {
+        if !["robot_state", "tick", "object_points"].contains(&cfg.trigger.as_str()) {
             return Err(NodeError::Config(format!(
-                "trigger {:?}: use robot_state or tick",
+                "trigger {:?}: use robot_state, tick or object_points",
                 cfg.trigger
             )));
         }
@@ -163,8 +165,9 @@ impl PolicyNode {
         self.cfg.trigger == "robot_state"
     }
 
-    /// Latest object points; an invalid point keeps its last valid position.
-    pub fn on_object_points(&mut self, p: &Points3d) -> Result<(), NodeError> {
+    /// Latest object points; an invalid point keeps its last valid position. Steps the policy
+    /// (at the points' stamp) when the trigger is `object_points`.
+    pub fn on_object_points(&mut self, p: &Points3d) -> Result<Option<Action>, NodeError> {
         if p.points.len() != self.objects.len() {
             return Err(NodeError::Observation(format!(
                 "object_points has {} points, the policy was trained on {}",
@@ -178,7 +181,11 @@ impl PolicyNode {
                 *slot = Some([q.x as f32, q.y as f32, q.z as f32]);
             }
         }
-        Ok(())
+        if self.cfg.trigger == "object_points" {
+            self.step(p.header.stamp_ns)
+        } else {
+            Ok(None)
+        }
     }
 
     /// Fingertip force (replaces the robot state's force channel when present).

@@ -2,7 +2,7 @@
 //!
 //! Inputs: `robot_state` (RobotState), `object_points` (Points3d, when the model has object
 //! points), `force` (fingertip ForceSample, optional), `tick` (optional timer when
-//! FF_POLICY_TRIGGER=tick), `reset` (any message: new episode). Outputs: `ee_pose` (EePose),
+//! FF_POLICY_TRIGGER=tick; with FF_POLICY_TRIGGER=object_points each new object_points steps it), `reset` (any message: new episode). Outputs: `ee_pose` (EePose),
 //! `gripper_command` (GripperCommand), `chunk` (ActionChunk, the raw prediction).
 
 use std::process::ExitCode;
@@ -40,7 +40,7 @@ fn run() -> anyhow::Result<()> {
                         .and_then(|s| Ok(policy.on_robot_state(&s)?)),
                     "object_points" => feelforce_dora::decode::<Points3d>(&id, &metadata, &data)
                         .map_err(anyhow::Error::from)
-                        .and_then(|p| Ok(policy.on_object_points(&p).map(|_| None)?)),
+                        .and_then(|p| Ok(policy.on_object_points(&p)?)),
                     "force" => feelforce_dora::decode::<ForceSample>(&id, &metadata, &data)
                         .map(|f| {
                             policy.on_force(&f);

@@ -210,3 +210,27 @@ fn a_robot_state_without_keypoints_gets_them_from_its_pose() {
     let b = without.on_robot_state(&bare).unwrap().unwrap();
     assert_eq!(a.chunk, b.chunk, "the same observation either way");
 }
+
+#[test]
+fn an_object_points_trigger_steps_on_each_observation_at_its_capture_stamp() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = constant_policy(dir.path(), 0.8, 30.0, ActionSpace::Ftf);
+    let mut c = config(model);
+    c.trigger = "object_points".into();
+    let mut node = PolicyNode::new(c).unwrap();
+    // points before any robot state: nothing to step on yet
+    assert!(node.on_object_points(&objects()).unwrap().is_none());
+    // robot states only update the observation
+    assert!(node.on_robot_state(&state(5)).unwrap().is_none());
+    let mut seen = objects();
+    seen.header.stamp_ns = 123_456_789;
+    let a = node.on_object_points(&seen).unwrap().unwrap();
+    assert_eq!(a.pose.header.stamp_ns, 123_456_789);
+    assert_eq!(a.gripper.header.stamp_ns, 123_456_789);
+    assert_eq!(a.gripper.action, GripperAction::Grasp);
+    // an unknown trigger names the choices
+    let mut bad = config(constant_policy(dir.path(), 0.0, 0.0, ActionSpace::Ftf));
+    bad.trigger = "camera".into();
+    let e = PolicyNode::new(bad).err().unwrap().to_string();
+    assert!(e.contains("object_points"), "{e}");
+}

@@ -4,8 +4,12 @@
 //! ```text
 //! ff-bench recorder --frames 600     # recorder throughput vs a raw two-node dora dataflow
 //! ff-bench preprocess --seconds 10   # preprocessing real-time factor vs a replay-only baseline
+//! ff-bench cameras --seconds 8       # camera frame -> arm command in the deploy loop, 1/2/4 cameras
+//! ff-bench all                       # everything above but the recorder, then the goals
 //! ```
 //! Needs `dora` and the node binaries on PATH (`. ./.env.sh`).
+
+mod cameras;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -57,6 +61,14 @@ enum Bench {
     },
     /// Transport, deploy loop and preprocessing in one run, then one table of every goal.
     All,
+    /// The deploy loop from camera frames as dora nodes (video files paced at 30 fps ->
+    /// point tracker -> triangulator -> policy on each observation -> controller + arm) with
+    /// 1, 2 and 4 cameras: capture -> command latency and the rate it keeps.
+    Cameras {
+        /// Seconds of video per camera.
+        #[arg(long, default_value_t = 8.0)]
+        seconds: f64,
+    },
     /// How costs grow: the paper-sized policy's inference with 0-10 object points, and the
     /// triangulation of one frame of 9 hand points seen by 2, 3 or 4 cameras.
     Scaling,
@@ -308,6 +320,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             deploy_bench(seconds)?;
         }
         Bench::Scaling => scaling_bench()?,
+        Bench::Cameras { seconds } => {
+            cameras::cameras_bench(seconds)?;
+        }
         Bench::All => {
             let mut goals = Vec::new();
             println!("## scaling\n");
@@ -316,6 +331,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             goals.extend(transport_bench(300, 30.0)?);
             println!("\n## deploy loop\n");
             goals.extend(deploy_bench(6.0)?);
+            println!("\n## deploy loop from camera frames\n");
+            goals.extend(cameras::cameras_bench(8.0)?);
             println!("\n## preprocessing\n");
             goals.extend(preprocess_bench(10.0)?);
             println!("\n## summary: each goal of issue #10 measured by this command\n");
