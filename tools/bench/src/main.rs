@@ -5,11 +5,13 @@
 //! ff-bench recorder --frames 600     # recorder throughput vs a raw two-node dora dataflow
 //! ff-bench preprocess --seconds 10   # preprocessing real-time factor vs a replay-only baseline
 //! ff-bench cameras --seconds 8       # camera frame -> arm command in the deploy loop, 1/2/4 cameras
+//! ff-bench parallel --demos 4        # feelforce preprocess with 1/2/4 demos at a time
 //! ff-bench all                       # everything above but the recorder, then the goals
 //! ```
 //! Needs `dora` and the node binaries on PATH (`. ./.env.sh`).
 
 mod cameras;
+mod parallel;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -67,6 +69,16 @@ enum Bench {
     Cameras {
         /// Seconds of video per camera.
         #[arg(long, default_value_t = 8.0)]
+        seconds: f64,
+    },
+    /// `feelforce preprocess` with 1, 2 and 4 demos at a time (`--jobs`): wall time and
+    /// speed-up.
+    Parallel {
+        /// Demos to preprocess.
+        #[arg(long, default_value_t = 4)]
+        demos: usize,
+        /// Seconds of recording per demo.
+        #[arg(long, default_value_t = 5.0)]
         seconds: f64,
     },
     /// How costs grow: the paper-sized policy's inference with 0-10 object points, and the
@@ -320,6 +332,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             deploy_bench(seconds)?;
         }
         Bench::Scaling => scaling_bench()?,
+        Bench::Parallel { demos, seconds } => parallel::parallel_bench(demos, seconds)?,
         Bench::Cameras { seconds } => {
             cameras::cameras_bench(seconds)?;
         }
@@ -335,6 +348,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             goals.extend(cameras::cameras_bench(8.0)?);
             println!("\n## preprocessing\n");
             goals.extend(preprocess_bench(10.0)?);
+            println!("\n## demos preprocessed in parallel\n");
+            parallel::parallel_bench(4, 5.0)?;
             println!("\n## summary: each goal of issue #10 measured by this command\n");
             println!("| figure | measured | goal | met |");
             println!("|---|---|---|---|");
