@@ -291,11 +291,13 @@ pub fn image_to_tensor(
         border_mode,
         Scalar::all(0.0),
     )?;
-    let bytes = warped.data_bytes()?;
-    let mut out = Vec::with_capacity(bytes.len());
-    for px in bytes.chunks_exact(3) {
-        out.extend([px[2], px[1], px[0]].map(|v| v as f32 / 255.0));
-    }
+    // BGR -> RGB and u8 -> [0, 1] in OpenCV's vectorised kernels: a per-pixel Rust loop cost
+    // more than both networks in the dev profile (docs/performance.md, "Profile and fix").
+    let mut rgb = Mat::default();
+    opencv::imgproc::cvt_color_def(&warped, &mut rgb, opencv::imgproc::COLOR_BGR2RGB)?;
+    let mut unit = Mat::default();
+    rgb.convert_to(&mut unit, opencv::core::CV_32FC3, 1.0 / 255.0, 0.0)?;
+    let out = unit.reshape(1, 0)?.data_typed::<f32>()?.to_vec();
     Ok((out, padding))
 }
 
@@ -392,5 +394,24 @@ mod tests {
         assert_eq!(t[0], 0.0);
         assert!((t[(96 * 192 + 96) * 3] - 1.0).abs() < 1e-6);
         assert_eq!(unpad(0.5, 0.125, &pad), (0.5, 0.0));
+    }
+
+    #[test]
+    fn the_tensor_is_rgb_in_unit_range() {
+        // BGR (10, 128, 250): the tensor holds R, G, B = 250, 128, 10 over 255
+        let img = Mat::new_rows_cols_with_default(
+            64,
+            64,
+            opencv::core::CV_8UC3,
+            Scalar::new(10.0, 128.0, 250.0, 0.0),
+        )
+        .unwrap();
+        let (t, _) = image_to_tensor(&img, None, 32, 32, Border::Replicate).unwrap();
+        assert_eq!(t.len(), 32 * 32 * 3);
+        for px in t.chunks_exact(3) {
+            for (got, want) in px.iter().zip([250.0f32, 128.0, 10.0]) {
+                assert!((got - want / 255.0).abs() < 1e-6, "{px:?}");
+            }
+        }
     }
 }

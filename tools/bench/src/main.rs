@@ -48,6 +48,9 @@ enum Bench {
         /// Length of the recording, seconds.
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
+        /// Repetitions of each pipeline (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
     },
     /// Transport through our operators' Arrow conversions (feelforce `Image` and `ForceSample`
     /// encoded, sent, decoded) vs a raw two-node dora dataflow sending the same bytes:
@@ -214,7 +217,7 @@ fn timed_run(dir: &Path, yaml: &str) -> anyhow::Result<f64> {
     Ok(t0.elapsed().as_secs_f64())
 }
 
-fn preprocess_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
+fn preprocess_bench(seconds: f64, runs: usize) -> anyhow::Result<Vec<Goal>> {
     use feelforce_synth::stereo;
     let frames = (seconds * 30.0).round().max(10.0) as usize;
     let inputs = tempfile::tempdir()?;
@@ -246,18 +249,14 @@ fn preprocess_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
         Ok(())
     };
     // baseline: the same recording replayed into a recorder (decode + transport + write)
-    let base_dir = tempfile::tempdir()?;
-    work(base_dir.path())?;
     let base_yaml = format!(
         "nodes:\n  - id: replay\n    path: {}\n    env: {{ FF_REPLAY_PATH: demo.mcap, FF_REPLAY_SPEED: \"0\" }}\n    outputs: [camera_1, camera_2, force]\n  - id: recorder\n    path: {}\n    env: {{ FF_RECORDER_PATH: copy.mcap }}\n    inputs:\n      camera_1: {{ source: replay/camera_1, queue_size: 64, queue_policy: backpressure }}\n      camera_2: {{ source: replay/camera_2, queue_size: 64, queue_policy: backpressure }}\n      force: {{ source: replay/force, queue_size: 1000, queue_policy: backpressure }}\n",
         bin("ff-replay")?.display(),
         bin("ff-recorder")?.display()
     );
-    eprintln!("baseline: replay -> recorder");
-    let base = timed_run(base_dir.path(), &base_yaml)?;
-    let mut rows = vec![(
+    let mut pipelines = vec![(
         "replay -> ff-recorder (baseline: decode, transport, write)".to_string(),
-        base,
+        base_yaml,
     )];
     for (name, extra) in [
         ("dataflows/preprocess.yml, full models", ""),
@@ -266,8 +265,6 @@ fn preprocess_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
             "\n      FF_DETECTOR_COMPLEXITY: \"0\"",
         ),
     ] {
-        let dir = tempfile::tempdir()?;
-        work(dir.path())?;
         let yaml = PREPROCESS.replace(
             "FF_DETECTOR_MODE: tracking",
             &format!("FF_DETECTOR_MODE: tracking{extra}"),
@@ -283,15 +280,29 @@ fn preprocess_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
             })
             .collect::<anyhow::Result<Vec<_>>>()?
             .join("\n");
-        eprintln!("{name}");
-        let wall = timed_run(dir.path(), &yaml)?;
-        if !dir.path().join("episode/meta/info.json").is_file() {
-            bail!("{name}: the dataflow wrote no episode");
-        }
-        rows.push((name.to_string(), wall));
+        pipelines.push((name.to_string(), yaml));
     }
+    // the pipelines interleaved, `runs` times: drift of the machine touches them alike
+    let mut walls = vec![Vec::new(); pipelines.len()];
+    for run in 0..runs.max(1) {
+        for (i, (name, yaml)) in pipelines.iter().enumerate() {
+            eprintln!("run {}/{runs}: {name}", run + 1);
+            let dir = tempfile::tempdir()?;
+            work(dir.path())?;
+            walls[i].push(timed_run(dir.path(), yaml)?);
+            if i > 0 && !dir.path().join("episode/meta/info.json").is_file() {
+                bail!("{name}: the dataflow wrote no episode");
+            }
+        }
+    }
+    let rows: Vec<(String, f64)> = pipelines
+        .iter()
+        .zip(walls)
+        .map(|((name, _), w)| (name.clone(), p50_p99(w).0))
+        .collect();
+    let base = rows[0].1;
     println!(
-        "preprocessing speed, {frames} frame pairs (2 cameras, 640x480, 30 fps = {recorded:.1} s), {} cores",
+        "preprocessing speed, {frames} frame pairs (2 cameras, 640x480, 30 fps = {recorded:.1} s), {} cores, median of {runs} runs",
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(1)
@@ -322,8 +333,8 @@ fn preprocess_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.bench {
-        Bench::Preprocess { seconds } => {
-            preprocess_bench(seconds)?;
+        Bench::Preprocess { seconds, runs } => {
+            preprocess_bench(seconds, runs)?;
         }
         Bench::Transport { messages, hz } => {
             transport_bench(messages, hz)?;
@@ -347,7 +358,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("\n## deploy loop from camera frames\n");
             goals.extend(cameras::cameras_bench(8.0)?);
             println!("\n## preprocessing\n");
-            goals.extend(preprocess_bench(10.0)?);
+            goals.extend(preprocess_bench(10.0, 3)?);
             println!("\n## demos preprocessed in parallel\n");
             parallel::parallel_bench(4, 5.0)?;
             println!("\n## summary: each goal of issue #10 measured by this command\n");
