@@ -8,107 +8,18 @@
 //! MediaPipe's pipeline uses: its CPU time equals its wall time) and with 2. Prints a markdown
 //! table.
 
-use std::path::Path;
-use std::process::Command;
-use std::time::Instant;
-
 use feelforce_hands::photos::{load_photo, moving_sequence, parity_frames, photo_dir};
-use feelforce_hands::{Complexity, DetectorConfig, HandDetector, Mode};
+use feelforce_hands::speed::{
+    mediapipe_seconds_per_frame, seconds_per_frame, two_cameras_seconds_per_frame, write_frames,
+};
+use feelforce_hands::{Complexity, Mode};
 use opencv::core::Mat;
 
 const REPEAT: usize = 3;
 
-fn mediapipe_seconds_per_frame(dir: &Path, video: bool, complexity: u8) -> f64 {
-    let python = std::env::var_os("FF_MEDIAPIPE_PYTHON")
-        .expect("FF_MEDIAPIPE_PYTHON is not set: run `bash scripts/setup.sh` and `. ./.env.sh`");
-    let out = dir.join("mediapipe.json");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/mediapipe_hands.py");
-    let mut cmd = Command::new(python);
-    cmd.arg(script).arg(dir).arg(&out).args([
-        "--repeat",
-        &REPEAT.to_string(),
-        "--complexity",
-        &complexity.to_string(),
-    ]);
-    if video {
-        cmd.arg("--video");
-    }
-    let o = cmd.output().expect("running MediaPipe");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(out).unwrap()).unwrap();
-    v["seconds_per_frame"].as_f64().unwrap()
-}
-
-fn ours_seconds_per_frame(
-    frames: &[Mat],
-    mode: Mode,
-    complexity: Complexity,
-    threads: usize,
-) -> (f64, u64) {
-    let mut det = HandDetector::from_env(DetectorConfig {
-        mode,
-        complexity,
-        threads,
-        ..DetectorConfig::default()
-    })
-    .unwrap();
-    det.detect(&frames[0]).unwrap(); // warm-up
-    let mut total = 0.0;
-    let mut runs = 0;
-    for _ in 0..REPEAT {
-        det.reset();
-        let before = det.palm_runs();
-        let t0 = Instant::now();
-        for f in frames {
-            std::hint::black_box(det.detect(f).unwrap());
-        }
-        total += t0.elapsed().as_secs_f64();
-        runs = det.palm_runs() - before;
-    }
-    (total / (REPEAT * frames.len()) as f64, runs)
-}
-
-/// Two cameras at once: each half of `frames` on its own thread with its own detector (1 ONNX
-/// Runtime thread each), as ff-keypoint-detector runs two cameras. Seconds per frame overall.
-fn ours_two_cameras(frames: &[Mat], complexity: Complexity) -> f64 {
-    let half = frames.len() / 2;
-    let (a, b) = frames.split_at(half);
-    let mut dets: Vec<HandDetector> = (0..2)
-        .map(|_| {
-            HandDetector::from_env(DetectorConfig {
-                complexity,
-                ..DetectorConfig::default()
-            })
-            .unwrap()
-        })
-        .collect();
-    for d in &mut dets {
-        d.detect(&frames[0]).unwrap();
-    }
-    let mut total = 0.0;
-    for _ in 0..REPEAT {
-        dets.iter_mut().for_each(HandDetector::reset);
-        let t0 = Instant::now();
-        std::thread::scope(|s| {
-            for (d, part) in dets.iter_mut().zip([a, b]) {
-                s.spawn(move || {
-                    for f in part {
-                        std::hint::black_box(d.detect(f).unwrap());
-                    }
-                });
-            }
-        });
-        total += t0.elapsed().as_secs_f64();
-    }
-    total / (REPEAT * frames.len()) as f64
-}
-
-fn write_frames(frames: &[Mat]) -> tempfile::TempDir {
+fn frames_dir(frames: &[Mat]) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
-    for (i, f) in frames.iter().enumerate() {
-        let p = dir.path().join(format!("{i:03}.png"));
-        assert!(opencv::imgcodecs::imwrite_def(&p, f).unwrap());
-    }
+    write_frames(dir.path(), frames).unwrap();
     dir
 }
 
@@ -129,8 +40,8 @@ fn main() {
     )
     .unwrap();
     video.extend(moving_sequence(&load_photo(&photos, "handDst.jpg").unwrap(), 60).unwrap());
-    let still_dir = write_frames(&still);
-    let video_dir = write_frames(&video);
+    let still_dir = frames_dir(&still);
+    let video_dir = frames_dir(&video);
 
     println!(
         "| workload | models | MediaPipe Python ms/frame (fps) | feelforce 1 thread ms/frame (fps) | speed-up | feelforce 2 threads ms/frame (fps) | speed-up | feelforce palm runs |"
@@ -145,14 +56,19 @@ fn main() {
             Mode::Tracking,
         ),
     ] {
-        for (cx, c) in [(1u8, Complexity::Full), (0u8, Complexity::Lite)] {
-            let mp = mediapipe_seconds_per_frame(dir.path(), mode == Mode::Tracking, cx);
-            let (one, palm_runs) = ours_seconds_per_frame(frames, mode, c, 1);
-            let (two, _) = ours_seconds_per_frame(frames, mode, c, 2);
+        for c in [Complexity::Full, Complexity::Lite] {
+            let mp =
+                mediapipe_seconds_per_frame(dir.path(), mode == Mode::Tracking, c, REPEAT).unwrap();
+            let (one, palm_runs) = seconds_per_frame(frames, mode, c, 1, REPEAT).unwrap();
+            let (two, _) = seconds_per_frame(frames, mode, c, 2, REPEAT).unwrap();
             let cell = |s: f64| format!("{:.2} ({:.0})", s * 1e3, 1.0 / s);
             println!(
                 "| {name} | {} | {} | {} | {:.2}x | {} | {:.2}x | {palm_runs} / {} |",
-                if cx == 1 { "full" } else { "lite" },
+                if c == Complexity::Full {
+                    "full"
+                } else {
+                    "lite"
+                },
                 cell(mp),
                 cell(one),
                 mp / one,
@@ -167,12 +83,16 @@ fn main() {
         "| two cameras (the two videos at once, one detector per camera on its own core) | models | MediaPipe Python ms/frame (fps), one pipeline | feelforce ms/frame (fps) | speed-up |"
     );
     println!("|---|---|---|---|---|");
-    for (cx, c) in [(1u8, Complexity::Full), (0u8, Complexity::Lite)] {
-        let mp = mediapipe_seconds_per_frame(video_dir.path(), true, cx);
-        let two = ours_two_cameras(&video, c);
+    for c in [Complexity::Full, Complexity::Lite] {
+        let mp = mediapipe_seconds_per_frame(video_dir.path(), true, c, REPEAT).unwrap();
+        let two = two_cameras_seconds_per_frame(&video, c, REPEAT).unwrap();
         println!(
             "| 2 x 60 frames, tracking mode | {} | {:.2} ({:.0}) | {:.2} ({:.0}) | {:.2}x |",
-            if cx == 1 { "full" } else { "lite" },
+            if c == Complexity::Full {
+                "full"
+            } else {
+                "lite"
+            },
             mp * 1e3,
             1.0 / mp,
             two * 1e3,

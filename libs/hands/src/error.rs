@@ -35,6 +35,9 @@ pub enum HandsError {
     /// Image conversion failed.
     #[error(transparent)]
     Vision(#[from] feelforce_vision::VisionError),
+    /// MediaPipe's reference pipeline (Python) could not be run.
+    #[error("MediaPipe reference: {0}")]
+    Reference(String),
     /// OpenCV reported an error.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),

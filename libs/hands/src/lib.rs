@@ -17,6 +17,7 @@ pub mod palm;
 pub mod photos;
 pub mod pipeline;
 pub mod rect;
+pub mod speed;
 
 pub use error::{HandsError, Result};
 pub use feelforce_geometry::retarget::HandLayout;

@@ -6,11 +6,13 @@
 //! ff-bench preprocess --seconds 10   # preprocessing real-time factor vs a replay-only baseline
 //! ff-bench cameras --seconds 8       # camera frame -> arm command in the deploy loop, 1/2/4 cameras
 //! ff-bench parallel --demos 4        # feelforce preprocess with 1/2/4 demos at a time
+//! ff-bench detector                  # the hand detector vs MediaPipe Python, same frames
 //! ff-bench all                       # everything above but the recorder, then the goals
 //! ```
 //! Needs `dora` and the node binaries on PATH (`. ./.env.sh`).
 
 mod cameras;
+mod detector;
 mod parallel;
 
 use std::path::{Path, PathBuf};
@@ -84,6 +86,9 @@ enum Bench {
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
     },
+    /// The hand detector against MediaPipe's own Python pipeline on the same frames
+    /// (tracking mode, full and lite models).
+    Detector,
     /// How costs grow: the paper-sized policy's inference with 0-10 object points, and the
     /// triangulation of one frame of 9 hand points seen by 2, 3 or 4 cameras.
     Scaling,
@@ -343,6 +348,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             deploy_bench(seconds)?;
         }
         Bench::Scaling => scaling_bench()?,
+        Bench::Detector => {
+            detector::detector_bench()?;
+        }
         Bench::Parallel { demos, seconds } => parallel::parallel_bench(demos, seconds)?,
         Bench::Cameras { seconds } => {
             cameras::cameras_bench(seconds)?;
@@ -359,6 +367,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             goals.extend(cameras::cameras_bench(8.0)?);
             println!("\n## preprocessing\n");
             goals.extend(preprocess_bench(10.0, 3)?);
+            println!("\n## hand detector vs MediaPipe\n");
+            goals.extend(detector::detector_bench()?);
             println!("\n## demos preprocessed in parallel\n");
             parallel::parallel_bench(4, 5.0)?;
             println!("\n## summary: each goal of issue #10 measured by this command\n");
@@ -374,7 +384,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             println!(
-                "\nNot measured by this command: the hand detector vs MediaPipe (`cargo bench -p feelforce-hands --bench detector`: it needs MediaPipe's Python pipeline), training steps/s (`cargo bench -p feelforce-policy --bench policy`), the simulator (`cargo bench -p feelforce-sim --bench sim`); see docs/performance.md."
+                "\nNot measured by this command: training steps/s (`cargo bench -p feelforce-policy --bench policy`), the detector on static photos and with 2 threads (`cargo bench -p feelforce-hands --bench detector`), the simulator (`cargo bench -p feelforce-sim --bench sim`); see docs/performance.md."
             );
         }
         Bench::Recorder { frames, hz, runs } => {
