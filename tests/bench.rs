@@ -61,7 +61,15 @@ fn the_camera_deploy_bench_carries_frames_to_arm_commands_with_1_2_and_4_cameras
 
 #[test]
 fn the_transport_bench_compares_every_path_with_raw_dora() {
-    let t = bench(&["transport", "--messages", "20", "--hz", "200"]);
+    let t = bench(&[
+        "transport",
+        "--messages",
+        "20",
+        "--hz",
+        "200",
+        "--runs",
+        "1",
+    ]);
     for path in [
         "raw dora (bytes)",
         "feelforce `Image`: send (copy) + decode",

@@ -99,6 +99,9 @@ enum Bench {
         /// Rate of the latency runs, Hz.
         #[arg(long, default_value_t = 30.0)]
         hz: f64,
+        /// Rounds of every path (interleaved; latencies pooled, median throughput).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
     },
 }
 
@@ -341,8 +344,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Bench::Preprocess { seconds, runs } => {
             preprocess_bench(seconds, runs)?;
         }
-        Bench::Transport { messages, hz } => {
-            transport_bench(messages, hz)?;
+        Bench::Transport { messages, hz, runs } => {
+            transport_bench(messages, hz, runs)?;
         }
         Bench::Deploy { seconds } => {
             deploy_bench(seconds)?;
@@ -360,7 +363,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("## scaling\n");
             scaling_bench()?;
             println!("## transport\n");
-            goals.extend(transport_bench(300, 30.0)?);
+            goals.extend(transport_bench(300, 30.0, 3)?);
             println!("\n## deploy loop\n");
             goals.extend(deploy_bench(6.0)?);
             println!("\n## deploy loop from camera frames\n");
@@ -463,11 +466,12 @@ fn p50_p99(mut v: Vec<f64>) -> (f64, f64) {
     (at(0.5), at(0.99))
 }
 
-fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<Vec<Goal>> {
+fn transport_bench(messages: u64, hz: f64, runs: usize) -> anyhow::Result<Vec<Goal>> {
     let mut goals = Vec::new();
     anyhow::ensure!(messages >= 10 && hz > 0.0, "--messages >= 10 and --hz > 0");
+    let runs = runs.max(1);
     println!(
-        "transport: {messages} messages per run; latency at {hz} Hz, throughput unpaced (backpressure)\n"
+        "transport: {messages} messages per run, {runs} rounds (the paths interleaved; latencies pooled, throughput the median); latency at {hz} Hz, throughput unpaced (backpressure)\n"
     );
     println!(
         "| payload | path | latency p50 (ms) | p99 (ms) | throughput (msg/s) | p50 vs raw | p99 vs raw | throughput vs raw |"
@@ -477,7 +481,6 @@ fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<Vec<Goal>> {
         ("image", "640x480x3 image"),
         ("small", "force sample (small)"),
     ] {
-        let mut raw = None;
         let paths: &[(&str, &str)] = if payload == "image" {
             &[
                 ("raw", "raw dora (bytes)"),
@@ -490,18 +493,29 @@ fn transport_bench(messages: u64, hz: f64) -> anyhow::Result<Vec<Goal>> {
                 ("ff", "feelforce `ForceSample`: send + decode"),
             ]
         };
-        for &(codec, path) in paths {
-            let (lat, _) = transport_run(codec, payload, messages, hz)?;
-            let (_, recv) = transport_run(codec, payload, messages, 0.0)?;
-            let secs = (recv[recv.len() - 1] - recv[0]) as f64 / 1e9;
-            let tput = (recv.len() - 1) as f64 / secs.max(1e-9);
-            let (p50, p99) = p50_p99(lat.iter().map(|&ns| ns as f64 / 1e6).collect());
-            let (b50, b99, bt) = *raw.get_or_insert((p50, p99, tput));
+        // rounds of every path, so that a slow minute of the machine touches them alike
+        let mut lat = vec![Vec::new(); paths.len()];
+        let mut tput = vec![Vec::new(); paths.len()];
+        for round in 0..runs {
+            for (i, &(codec, path)) in paths.iter().enumerate() {
+                eprintln!("transport round {}/{runs}: {what}, {path}", round + 1);
+                let (l, _) = transport_run(codec, payload, messages, hz)?;
+                lat[i].extend(l.iter().map(|&ns| ns as f64 / 1e6));
+                let (_, recv) = transport_run(codec, payload, messages, 0.0)?;
+                let secs = (recv[recv.len() - 1] - recv[0]) as f64 / 1e9;
+                tput[i].push((recv.len() - 1) as f64 / secs.max(1e-9));
+            }
+        }
+        let mut raw = None;
+        for (i, &(codec, path)) in paths.iter().enumerate() {
+            let (p50, p99) = p50_p99(lat[i].clone());
+            let (t, _) = p50_p99(tput[i].clone());
+            let (b50, b99, bt) = *raw.get_or_insert((p50, p99, t));
             println!(
-                "| {what} | {path} | {p50:.3} | {p99:.3} | {tput:.0} | {:.2} | {:.2} | {:.2} |",
+                "| {what} | {path} | {p50:.3} | {p99:.3} | {t:.0} | {:.2} | {:.2} | {:.2} |",
                 p50 / b50,
                 p99 / b99,
-                tput / bt
+                t / bt
             );
             if codec != "raw" && codec != "ff" || payload == "small" && codec == "ff" {
                 goals.push(Goal {
