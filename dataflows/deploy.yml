@@ -75,6 +75,8 @@ nodes:
     path: ff-policy
     env:
       FF_POLICY_MODEL: ../examples/data/policy/policy.onnx    # feelforce train ... --out DIR
+      # tick (the timer below), robot_state (every state), or object_points (every camera
+      # observation, 30 Hz here: `ff-bench cameras` measures that loop)
       FF_POLICY_TRIGGER: tick
     inputs:
       robot_state: { source: arm/robot_state, queue_size: 1, queue_policy: drop_oldest }

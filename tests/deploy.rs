@@ -1,4 +1,4 @@
-//! `dataflows/deploy.yml` as shipped, on a machine without a robot (and without cameras or a
+//! `dataflows/deploy.yml` as shipped (less its `build:` lines), on a machine without a robot (and without cameras or a
 //! fingertip sensor): `dora run` must fail fast with franka-sink's connection error naming the
 //! address, never hang waiting for the arm.
 
@@ -13,9 +13,24 @@ fn deploy_with_the_fci_backend_and_no_robot_fails_fast_with_a_connection_error()
         .expect("repo root")
         .to_owned();
     std::fs::create_dir_all(root.join("dataflows/out")).expect("out dir");
+    // `dora run` would first run every node's `build: cargo build --workspace --bins` (the
+    // binaries are built already; a cargo run inside the test run can take minutes on a busy
+    // machine): the same graph without its build lines, next to the shipped file so that its
+    // relative paths mean the same.
+    let shipped = std::fs::read_to_string(root.join("dataflows/deploy.yml")).expect("deploy.yml");
+    assert!(shipped.contains("build: cargo build --workspace --bins"));
+    let graph: String = shipped
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("build:"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let copy = Copy(root.join(format!("dataflows/.deploy-test-{}.yml", std::process::id())));
+    std::fs::write(&copy.0, graph).expect("write the graph");
     let t = Instant::now();
     let out = feelforce_tests::dora()
-        .args(["run", "dataflows/deploy.yml", "--stop-after", "120s"])
+        .arg("run")
+        .arg(&copy.0)
+        .args(["--stop-after", "120s"])
         .current_dir(&root)
         .output()
         .expect("dora run");
@@ -34,4 +49,13 @@ fn deploy_with_the_fci_backend_and_no_robot_fails_fast_with_a_connection_error()
         took < Duration::from_secs(60),
         "took {took:?}: a missing robot must not hang the dataflow"
     );
+}
+
+/// A file removed when dropped (also when an assertion fails).
+struct Copy(std::path::PathBuf);
+
+impl Drop for Copy {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
 }
