@@ -285,8 +285,8 @@ pub fn cameras_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
             goals.push(Goal {
                 figure: "deploy loop from camera frames, 2 cameras (tracker + triangulation + policy + controller)".into(),
                 measured: format!("{r:.1} Hz (capture -> arm command p50 {p50:.1} ms, p99 {p99:.1} ms)"),
-                goal: ">= 30 Hz",
-                met: r >= 29.0,
+                goal: ">= 30 Hz (the cameras' rate; 3% for their pacing)",
+                met: r >= 29.1,
             });
         }
     }
