@@ -7,6 +7,7 @@
 //! ff-bench cameras --seconds 8       # camera frame -> arm command in the deploy loop, 1/2/4 cameras
 //! ff-bench parallel --demos 4        # feelforce preprocess with 1/2/4 demos at a time
 //! ff-bench detector                  # the hand detector vs MediaPipe Python, same frames
+//! ff-bench training                  # policy training steps/s, paper-sized vs small model
 //! ff-bench all                       # everything above but the recorder, then the goals
 //! ```
 //! Needs `dora` and the node binaries on PATH (`. ./.env.sh`).
@@ -14,6 +15,7 @@
 mod cameras;
 mod detector;
 mod parallel;
+mod training;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -86,6 +88,8 @@ enum Bench {
         #[arg(long, default_value_t = 5.0)]
         seconds: f64,
     },
+    /// Policy training steps/s on the CPU, the paper-sized model next to the small one.
+    Training,
     /// The hand detector against MediaPipe's own Python pipeline on the same frames
     /// (tracking mode, full and lite models).
     Detector,
@@ -351,6 +355,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             deploy_bench(seconds)?;
         }
         Bench::Scaling => scaling_bench()?,
+        Bench::Training => training::training_bench()?,
         Bench::Detector => {
             detector::detector_bench()?;
         }
@@ -370,6 +375,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             goals.extend(cameras::cameras_bench(8.0)?);
             println!("\n## preprocessing\n");
             goals.extend(preprocess_bench(10.0, 3)?);
+            println!("\n## policy training\n");
+            training::training_bench()?;
             println!("\n## hand detector vs MediaPipe\n");
             goals.extend(detector::detector_bench()?);
             println!("\n## demos preprocessed in parallel\n");
@@ -387,7 +394,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             println!(
-                "\nNot measured by this command: training steps/s (`cargo bench -p feelforce-policy --bench policy`), the detector on static photos and with 2 threads (`cargo bench -p feelforce-hands --bench detector`), the simulator (`cargo bench -p feelforce-sim --bench sim`); see docs/performance.md."
+                "\nNot measured by this command: candle's inference next to ONNX Runtime's (`cargo bench -p feelforce-policy --bench policy`), the detector on static photos and with 2 threads (`cargo bench -p feelforce-hands --bench detector`), the simulator (`cargo bench -p feelforce-sim --bench sim`); see docs/performance.md."
             );
         }
         Bench::Recorder { frames, hz, runs } => {
