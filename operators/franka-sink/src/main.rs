@@ -82,6 +82,9 @@ impl Outbox for FciArm {
     fn observe_sim(&mut self, _state: RobotState) {}
 }
 
+/// How long the sim backend waits for queued commands after the simulator ended.
+const SIM_GONE_DRAIN: std::time::Duration = std::time::Duration::from_millis(200);
+
 fn serve<A: Arm + Outbox>(
     mut sink: Sink<A>,
     node: &mut DoraNode,
@@ -90,14 +93,27 @@ fn serve<A: Arm + Outbox>(
     sim: bool,
 ) -> anyhow::Result<()> {
     let mut result: Result<(), SinkError> = Ok(());
-    while let Some(event) = events.recv() {
+    let mut sim_gone = false;
+    loop {
+        // Once the simulator has ended, the commands still queued are handled (dora schedules
+        // inputs separately: the close of `sim_state` can overtake queued poses), then the node
+        // stops when nothing more arrives for a moment, without waiting for its other inputs.
+        let next = if sim_gone {
+            events.recv_timeout(SIM_GONE_DRAIN)
+        } else {
+            events.recv()
+        };
+        let Some(event) = next else { break };
         let (id, metadata, data) = match event {
             Event::Input { id, metadata, data } => (id, metadata, data),
             // the simulator ended: there is no arm left to command
             Event::InputClosed { id } if sim && id.as_str() == "sim_state" => {
                 tracing::info!("sim_state closed: the simulator ended; stopping");
-                break;
+                sim_gone = true;
+                continue;
             }
+            // nothing arrived within SIM_GONE_DRAIN after the simulator ended
+            Event::Error(_) if sim_gone => break,
             _ => continue,
         };
         let t = t0.elapsed().as_secs_f64();
