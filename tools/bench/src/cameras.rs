@@ -171,11 +171,7 @@ fn prepare(d: &Path, seconds: f64) -> anyhow::Result<()> {
     use feelforce_policy::config::{Normalization, PolicyConfig};
     use feelforce_synth::stereo;
     let frames = (seconds * FPS).round() as usize;
-    let photo = feelforce_hands::photos::load_photo(
-        &feelforce_hands::photos::photo_dir()?,
-        "Back_Projection_Theory2.jpg",
-    )?;
-    let motion = feelforce_hands::photos::moving_sequence(&photo, frames)?;
+    let motion = crate::hand_motion(frames)?;
     let shifted = motion
         .iter()
         .map(|f| stereo::shifted(f).map_err(|e| anyhow::anyhow!("{e}")))

@@ -219,6 +219,16 @@ fn median(mut v: Vec<Measure>) -> Measure {
     v.swap_remove(v.len() / 2)
 }
 
+/// `frames` frames of a real hand photo (opencv-doc) moving: the recorded camera of the
+/// preprocessing, parallel-demo and camera deploy benchmarks.
+fn hand_motion(frames: usize) -> anyhow::Result<Vec<feelforce_vision::opencv::core::Mat>> {
+    let photo = feelforce_hands::photos::load_photo(
+        &feelforce_hands::photos::photo_dir()?,
+        "Back_Projection_Theory2.jpg",
+    )?;
+    Ok(feelforce_hands::photos::moving_sequence(&photo, frames)?)
+}
+
 /// The shipped preprocessing dataflow.
 const PREPROCESS: &str = include_str!("../../../dataflows/preprocess.yml");
 
@@ -233,11 +243,7 @@ fn preprocess_bench(seconds: f64, runs: usize) -> anyhow::Result<Vec<Goal>> {
     use feelforce_synth::stereo;
     let frames = (seconds * 30.0).round().max(10.0) as usize;
     let inputs = tempfile::tempdir()?;
-    let photo = feelforce_hands::photos::load_photo(
-        &feelforce_hands::photos::photo_dir()?,
-        "Back_Projection_Theory2.jpg",
-    )?;
-    let motion = feelforce_hands::photos::moving_sequence(&photo, frames)?;
+    let motion = hand_motion(frames)?;
     let demo = inputs.path().join("demo.mcap");
     stereo::write_demo(&demo, &motion).map_err(|e| anyhow::anyhow!("{e}"))?;
     std::fs::write(
@@ -549,6 +555,32 @@ fn run_ok(cmd: &mut Command, what: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Inference times (ms) of the ONNX policy at `model` through ONNX Runtime (one thread, as
+/// ff-policy) on a constant full observation window: 200 calls after 20 warm-up calls.
+fn inference_ms(model: &Path) -> anyhow::Result<Vec<f64>> {
+    let mut ort = feelforce_policy::runtime::OrtPolicy::load(model, 1)?;
+    let m = ort.card().model.clone();
+    let mut hist = feelforce_policy::runtime::ObservationHistory::new(m.history);
+    for _ in 0..m.history {
+        hist.push(
+            vec![0.3; 3 * m.robot_points],
+            vec![0.4; 3 * m.object_points],
+            -1.0,
+            0.0,
+        );
+    }
+    let window = hist.window().context("observation window")?;
+    let mut t = Vec::new();
+    for i in 0..220 {
+        let s0 = std::time::Instant::now();
+        std::hint::black_box(ort.predict(&window)?);
+        if i >= 20 {
+            t.push(s0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(t)
+}
+
 fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
     use feelforce_schemas::{ArrowMessage, EePose, RobotState};
     anyhow::ensure!(seconds >= 2.0, "--seconds must be at least 2");
@@ -574,26 +606,7 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
     )?;
     let model = d.join("policy/policy.onnx");
     // the policy alone, through ONNX Runtime (one thread, as ff-policy)
-    let mut ort = feelforce_policy::runtime::OrtPolicy::load(&model, 1)?;
-    let card = ort.card().clone();
-    let mut hist = feelforce_policy::runtime::ObservationHistory::new(card.model.history);
-    for _ in 0..card.model.history {
-        hist.push(
-            vec![0.3; 3 * card.model.robot_points],
-            vec![0.4; 3 * card.model.object_points],
-            -1.0,
-            0.0,
-        );
-    }
-    let window = hist.window().context("observation window")?;
-    let mut infer = Vec::new();
-    for i in 0..220 {
-        let t = std::time::Instant::now();
-        std::hint::black_box(ort.predict(&window)?);
-        if i >= 20 {
-            infer.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-    }
+    let infer = inference_ms(&model)?;
     // in process: feelforce eval's loop
     let mut steps = Vec::new();
     for seed in 0..3 {
@@ -728,21 +741,7 @@ fn scaling_bench() -> anyhow::Result<()> {
         };
         let path = dir.path().join(format!("p{n}.onnx"));
         feelforce_policy::onnx::export(&model, 0, &path)?;
-        let mut ort = feelforce_policy::runtime::OrtPolicy::load(&path, 1)?;
-        let mut hist = feelforce_policy::runtime::ObservationHistory::new(cfg.history);
-        for _ in 0..cfg.history {
-            hist.push(vec![0.3; 3 * cfg.robot_points], vec![0.4; 3 * n], -1.0, 0.0);
-        }
-        let window = hist.window().context("window")?;
-        let mut t = Vec::new();
-        for i in 0..220 {
-            let s0 = std::time::Instant::now();
-            std::hint::black_box(ort.predict(&window)?);
-            if i >= 20 {
-                t.push(s0.elapsed().as_secs_f64() * 1e3);
-            }
-        }
-        let (p50, p99) = p50_p99(t);
+        let (p50, p99) = p50_p99(inference_ms(&path)?);
         if n == 2 {
             base = Some(p50);
         }

@@ -13,11 +13,7 @@ use crate::{bin, run_ok};
 fn prepare(d: &Path, demos: usize, seconds: f64) -> anyhow::Result<()> {
     use feelforce_synth::stereo;
     let frames = (seconds * 30.0).round().max(10.0) as usize;
-    let photo = feelforce_hands::photos::load_photo(
-        &feelforce_hands::photos::photo_dir()?,
-        "Back_Projection_Theory2.jpg",
-    )?;
-    let motion = feelforce_hands::photos::moving_sequence(&photo, frames)?;
+    let motion = crate::hand_motion(frames)?;
     std::fs::create_dir_all(d.join("demos"))?;
     for i in 0..demos {
         stereo::write_demo(&d.join(format!("demos/demo_{i:02}.mcap")), &motion)

@@ -10,13 +10,7 @@ use std::process::ExitCode;
 use feelforce_dora::dora_node_api::{DoraNode, Event, Parameter};
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("ff-bench-probe: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    feelforce_dora::node_main("ff-bench-probe", run)
 }
 
 fn run() -> anyhow::Result<()> {

@@ -7,13 +7,7 @@ use std::process::ExitCode;
 use feelforce_dora::dora_node_api::{DoraNode, Event};
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("ff-bench-sink: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    feelforce_dora::node_main("ff-bench-sink", run)
 }
 
 fn run() -> anyhow::Result<()> {

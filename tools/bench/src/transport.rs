@@ -20,13 +20,7 @@ use feelforce_dora::dora_node_api::{DoraNode, Event, MetadataParameters, Paramet
 use feelforce_schemas::{ForceSample, ForceUnit, Header, Image, ImageEncoding};
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("ff-bench-transport: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    feelforce_dora::node_main("ff-bench-transport", run)
 }
 
 fn env(name: &str) -> anyhow::Result<String> {
