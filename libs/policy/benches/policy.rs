@@ -53,14 +53,7 @@ fn main() {
         object_points: data.object_points,
         ..PolicyConfig::default()
     };
-    let small = PolicyConfig {
-        width: 64,
-        layers: 2,
-        projector_hidden: 128,
-        head_hidden: 64,
-        mlp_ratio: 2,
-        ..paper.clone()
-    };
+    let small = paper.small();
     println!(
         "| model | parameters | training steps/s (batch 64) | candle p50 / p99 ms (batch 1) | ort p50 / p99 ms (batch 1) | ort vs candle (p50) |"
     );

@@ -96,6 +96,19 @@ impl Default for PolicyConfig {
 }
 
 impl PolicyConfig {
+    /// The benchmarks' small model (64 wide, 2 layers, narrow heads), otherwise like `self`:
+    /// the baseline the paper-sized model's training and inference costs are compared with.
+    pub fn small(&self) -> PolicyConfig {
+        PolicyConfig {
+            width: 64,
+            layers: 2,
+            projector_hidden: 128,
+            head_hidden: 64,
+            mlp_ratio: 2,
+            ..self.clone()
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(PolicyError::Config(m));
         if self.history == 0 || self.chunk == 0 {

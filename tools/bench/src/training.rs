@@ -27,14 +27,7 @@ pub fn training_bench() -> anyhow::Result<()> {
         object_points: data.object_points,
         ..PolicyConfig::default()
     };
-    let small = PolicyConfig {
-        width: 64,
-        layers: 2,
-        projector_hidden: 128,
-        head_hidden: 64,
-        mlp_ratio: 2,
-        ..paper.clone()
-    };
+    let small = paper.small();
     println!("policy training on the CPU (candle), batch 64, after one warm-up step\n");
     println!("| model | parameters | steps timed | training steps/s | vs small |");
     println!("|---|---:|---:|---:|---:|");
