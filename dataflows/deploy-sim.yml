@@ -57,6 +57,9 @@ nodes:
     env:
       FF_FORCE_SETTLE_SAMPLES: "4"        # the sim's AnySkin sends 100 Hz
       FF_FORCE_MAX_STEP: "0.05"
+      # the sim's stiffest contact: the hand's position servo (750 N/m of finger force per metre
+      # of width, x 12 units/N x the 0.08 m stroke = 720 per unit of closure), twice for margin
+      FF_FORCE_MAX_STIFFNESS: "1500"
     inputs:
       policy: policy/gripper_command
       force: sim/force

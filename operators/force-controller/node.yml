@@ -2,10 +2,13 @@
 id: ff-force-controller
 description: >
   The paper's force-feedback gripper control with limits: on a grasp decision, close until the
-  fingertip force is within eps of the predicted force (g <- g + kp (F_hat - F) + kd dE/dt, g the
-  closure 0-1), averaging settle samples per iteration, at most max_step per iteration, ending an
-  episode at the iteration cap or the timeout (closure held), and backing off above a hard force
-  ceiling checked on every sample. Opens at once on any non-grasp decision.
+  fingertip force is within eps of the predicted force (the paper's g <- g + kp (F_hat - F) on
+  the authors' command g in -1 open .. +1 closed, i.e. the closure 0-1 moves by kp / 2 per force
+  unit), averaging settle samples per iteration; in contact, steps sized by the stiffness fitted
+  from its own steps and readings so the predicted force stays inside the target's band and below
+  the ceiling; at most max_step per iteration, ending an episode at the iteration cap or the
+  timeout (closure held), and backing off when a reading passes the hard force ceiling. Opens at
+  once on any non-grasp decision.
 inputs:
   policy: {type: feelforce-schemas `gripper_command`, doc: "grasp = close to force_n (unit of the force stream); move/stop/homing = open"}
   force: {type: feelforce-schemas `force`, doc: the fingertip AnySkin (glove-source with FF_GLOVE_SENSOR robot_finger)}
@@ -13,7 +16,7 @@ outputs:
   gripper: {type: feelforce-schemas `gripper_command`, doc: "move to width_m = (1 - g) * FF_FORCE_MAX_WIDTH_M"}
   events: {type: feelforce-schemas `controller_event`, doc: "converged, timeout, iteration_cap, ceiling, saturated (once), opened; trace per iteration with FF_FORCE_TRACE"}
 env:
-  FF_FORCE_KP: {type: float, default: 0.001, doc: paper}
+  FF_FORCE_KP: {type: float, default: 0.001, doc: "paper, in its units: command (-1 open .. +1 closed) per force unit"}
   FF_FORCE_KD: {type: float, default: 0, doc: "paper calls it PD; the authors' code is P only"}
   FF_FORCE_EPS: {type: float, default: 5, doc: paper, sensor units}
   FF_FORCE_CEILING: {type: float, default: 250}
@@ -22,6 +25,7 @@ env:
   FF_FORCE_SETTLE_SAMPLES: {type: int, default: 10, doc: "the authors' code averages 200 readings per iteration"}
   FF_FORCE_MAX_ITERATIONS: {type: int, default: 300}
   FF_FORCE_TIMEOUT_S: {type: float, default: 8}
+  FF_FORCE_MAX_STIFFNESS: {type: float, default: 15000, doc: "stiffest contact expected, force units per unit of closure: bounds the step before contact"}
   FF_FORCE_MAX_WIDTH_M: {type: float, default: 0.08}
   FF_FORCE_SPEED_M_S: {type: float, default: 0.05}
   FF_FORCE_TRACE: {type: bool, default: false}

@@ -1,18 +1,12 @@
-//! `cargo bench -p feelforce-control`: the controller's loop rate and its convergence time on
-//! the gripper + object model (1000 randomised objects), against the model step alone.
+//! `cargo bench -p feelforce-control`: the controller's loop rate against the model step alone,
+//! its convergence time on the gripper + object model, and the comparison with the paper's bare
+//! loop on the same 3000 randomised objects (also `ff-bench force`).
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use feelforce_control::model::{GripperModel, Plant};
-use feelforce_control::{Controller, ControllerConfig, Event};
-
-fn lcg(s: &mut u64) -> f64 {
-    *s = s
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (*s >> 11) as f64 / (1u64 << 53) as f64
-}
+use feelforce_control::{Controller, ControllerConfig, bench};
 
 fn main() {
     let dt = 1.0 / 200.0;
@@ -39,31 +33,14 @@ fn main() {
         black_box(p.step(dt, (i % 100) as f64 / 100.0));
     }
     let plant_rate = n as f64 / t.elapsed().as_secs_f64();
-    // Convergence time distribution.
-    let mut s = 7u64;
+    // Convergence time distribution and the comparison with the paper's bare loop, on the
+    // benchmark's objects (feelforce_control::bench: soft foam to a hard plastic cap).
+    let objects = bench::cases(3000, 1);
+    let report = bench::compare(cfg, &objects, 30.0, cfg.timeout_s + 2.0).unwrap();
     let mut times = Vec::new();
     let mut failed = 0;
-    for trial in 0..1000 {
-        let model = GripperModel {
-            object_width_m: 0.02 + 0.05 * lcg(&mut s),
-            stiffness: 3_000.0 + 17_000.0 * lcg(&mut s),
-            noise: 2.0 * lcg(&mut s),
-            delay: (lcg(&mut s) * 5.0) as usize,
-            ..GripperModel::default()
-        };
-        let target = 20.0 + 130.0 * lcg(&mut s);
-        let mut c = Controller::new(cfg).unwrap();
-        let mut plant = Plant::new(model, trial);
-        c.on_policy(0.0, true, target);
-        let mut done = None;
-        for i in 0..(10.0 / dt) as usize {
-            let r = plant.step(dt, c.closure());
-            if c.on_force(i as f64 * dt, r).event == Some(Event::Converged) {
-                done = Some(i as f64 * dt);
-                break;
-            }
-        }
-        match done {
+    for case in objects.iter().filter(|c| c.reachable(cfg.eps)) {
+        match bench::run_controller(cfg, case, 10.0).unwrap().converged_s {
             Some(t) => times.push(t),
             None => failed += 1,
         }
@@ -80,11 +57,14 @@ fn main() {
     );
     println!("| x the 200 Hz sensor rate | {:.0} |", ctrl_rate / 200.0);
     println!(
-        "| convergence time p50 / p90 / p99 / max (s, 1000 objects) | {:.2} / {:.2} / {:.2} / {:.2} |",
+        "| convergence time p50 / p90 / p99 / max (s, {} reachable targets) | {:.2} / {:.2} / {:.2} / {:.2} |",
+        times.len() + failed,
         q(0.5),
         q(0.9),
         q(0.99),
         q(1.0)
     );
-    println!("| trials not converged in 10 s | {failed} |");
+    println!("| reachable targets not converged in 10 s | {failed} |");
+    println!();
+    print!("{}", report.table());
 }

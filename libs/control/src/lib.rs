@@ -1,21 +1,45 @@
 //! # feelforce-control: the force-feedback gripper controller, with limits
 //!
 //! The paper's inference-time controller (Algorithm "ForceFeedbackGripperControl"): when the
-//! policy says *closed*, repeat `g <- g + kp (F_hat - F) + kd d(F_hat - F)/dt`, send `g`, read
-//! `F`, until `|F_hat - F| <= eps` (paper: kp = 0.001, eps = 5 sensor units). `g` is the gripper
-//! closure in [0, 1] (0 = open, 1 = closed), so the commanded opening is `(1 - g) * max_width`.
+//! policy says *closed*, repeat `g <- g + k (F_hat - F)`, send `g`, read `F`, until
+//! `|F_hat - F| <= eps` (paper: k = 0.001, eps = 5 sensor units), with `g` the authors' gripper
+//! command, -1 open .. +1 closed. This crate's state is the *closure* `c = (g + 1) / 2` in
+//! [0, 1] (0 = open, 1 = closed; the commanded opening is `(1 - c) * max_width`), so the
+//! paper's step is applied as `c <- c + (kp / 2) (F_hat - F)`: [`ControllerConfig::kp`] is in
+//! the authors' units and means what their 0.001 meant ([`Controller::command`] gives `g`).
 //!
-//! What the authors' loop lacks and a real tool needs, all configurable ([`ControllerConfig`]):
-//! each iteration waits `settle_samples` sensor readings and uses the mean of the later half (the
-//! Franka Hand is slow, readings lag the command); the closure changes by at most
-//! `max_step` per iteration; an iteration cap and a timeout end a closing episode
-//! ([`Event::IterationCap`], [`Event::Timeout`]: the closure is then held, never increased);
-//! a hard force ceiling is checked on *every* reading: above it the controller stops closing
-//! and backs off by `backoff` ([`Event::Ceiling`]); a target above the ceiling is clamped below
-//! it; non-finite readings are ignored and counted. When the policy says *open*, the gripper
-//! opens at once ([`Event::Opened`]).
+//! The bare loop converges only while `k * K < 2` (K the contact stiffness in force units per
+//! command unit) and can push the force past any ceiling by one step's worth. This controller
+//! adds, all configurable ([`ControllerConfig`]):
+//! - **settling**: each iteration waits `settle_samples` sensor readings and uses the mean of the
+//!   later half (the Franka Hand is slow, readings lag the command), longer while that half
+//!   still drifts; the readings' spread gives the noise level. A window within eps is confirmed
+//!   by one more with the closure unchanged before [`Event::Converged`] (a force still rising is
+//!   not taken for the target);
+//! - **stiffness-aware steps**: from its own steps and settled readings in contact, the
+//!   controller fits the contact stiffness `dF/dc` (least squares over its latest points in
+//!   contact) with an upper bound (the fit plus two standard errors from the readings' noise).
+//!   Until the first contact it closes at the paper's step, bounded so that even the stiffest
+//!   object expected ([`ControllerConfig::max_stiffness`]) cannot pass the ceiling at first
+//!   touch; in contact it steps to the target by the fit (a Newton step: a few iterations on
+//!   soft objects, limited by `max_step`, one or two on stiff ones), limited so that the force
+//!   predicted with the upper bound stays inside the target's band (`F_hat + eps / 2`) and
+//!   below `ceiling - eps` less three standard deviations of the readings (before the fit
+//!   exists the bound is `max_stiffness`: the paper's step, no larger than that allows). Opening after too much force uses the fit,
+//!   or the least opening the bound allows; after losing contact it returns to where the fit
+//!   puts the target, or halfway to the last contact;
+//! - **a bounded rate**: the closure changes by at most `max_step` per iteration;
+//! - **an iteration cap and a timeout** end a closing episode ([`Event::IterationCap`],
+//!   [`Event::Timeout`]: the closure is then held, never increased);
+//! - **a hard force ceiling on every reading** as a backstop to the prediction: above it the
+//!   controller stops closing and backs off by `backoff` ([`Event::Ceiling`]); a target above
+//!   the ceiling is clamped below it; non-finite readings are ignored and counted.
+//!
+//! When the policy says *open*, the gripper opens at once ([`Event::Opened`]) and the stiffness
+//! estimate is forgotten (the next grasp may hold another object).
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod model;
 pub mod safety;
 
@@ -36,15 +60,17 @@ pub enum ControlError {
 /// Controller settings (paper defaults where the paper gives them).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerConfig {
-    /// Proportional gain, closure per force unit (paper 0.001).
+    /// Proportional gain in the authors' units: gripper command (-1 open .. +1 closed) per
+    /// force unit (paper 0.001). The closure (0-1) moves by `kp / 2` per force unit.
     pub kp: f64,
-    /// Derivative gain, closure per (force unit / s) (paper: called PD, code is P only: 0).
+    /// Derivative gain, command per (force unit / s) (paper: called PD, code is P only: 0).
     pub kd: f64,
     /// Converged when `|F_hat - F| <= eps` (paper 5 sensor units).
     pub eps: f64,
-    /// Hard ceiling on the measured force.
+    /// Hard ceiling on the force: steps are limited so the predicted force stays below
+    /// `ceiling - eps`; a reading above it backs off.
     pub ceiling: f64,
-    /// Closure removed when the ceiling is hit.
+    /// Closure removed when a reading passes the ceiling.
     pub backoff: f64,
     /// Largest closure change per iteration.
     pub max_step: f64,
@@ -58,6 +84,13 @@ pub struct ControllerConfig {
     pub min_closure: f64,
     /// Closure limits.
     pub max_closure: f64,
+    /// The stiffest contact expected, force units per unit of closure (a whole stroke): the
+    /// closing step before contact is at most `(ceiling - eps) / max_stiffness`, and until the
+    /// controller has measured the object's stiffness it assumes this one. The default,
+    /// 15 000 (188 000 units per metre on the Franka Hand's 0.08 m stroke), is about twice the
+    /// hard plastic cap of the benchmark ([`bench`]): the margin covers fingers that lag the
+    /// command by up to half an iteration at the first touch.
+    pub max_stiffness: f64,
 }
 
 impl Default for ControllerConfig {
@@ -74,6 +107,7 @@ impl Default for ControllerConfig {
             timeout_s: 8.0,
             min_closure: 0.0,
             max_closure: 1.0,
+            max_stiffness: 15_000.0,
         }
     }
 }
@@ -88,24 +122,25 @@ impl ControllerConfig {
             })
         };
         let finite = [
-            self.kp,
-            self.kd,
-            self.eps,
-            self.ceiling,
-            self.backoff,
-            self.max_step,
-            self.timeout_s,
-            self.min_closure,
-            self.max_closure,
+            ("kp", self.kp),
+            ("kd", self.kd),
+            ("eps", self.eps),
+            ("ceiling", self.ceiling),
+            ("backoff", self.backoff),
+            ("max_step", self.max_step),
+            ("timeout_s", self.timeout_s),
+            ("min_closure", self.min_closure),
+            ("max_closure", self.max_closure),
+            ("max_stiffness", self.max_stiffness),
         ];
-        if finite.iter().any(|v| !v.is_finite()) {
-            return bad("*", "all values must be finite");
+        if let Some((name, _)) = finite.iter().find(|(_, v)| !v.is_finite()) {
+            return bad(name, "must be a finite number");
         }
         if self.kp <= 0.0 || self.kd < 0.0 {
             return bad("kp", "kp must be > 0 and kd >= 0");
         }
-        if self.eps <= 0.0 || self.ceiling <= self.eps {
-            return bad("ceiling", "need 0 < eps < ceiling");
+        if self.eps <= 0.0 || self.ceiling <= 3.0 * self.eps {
+            return bad("ceiling", "need 0 < eps and ceiling > 3 eps");
         }
         if !(0.0..=1.0).contains(&self.min_closure)
             || !(self.min_closure..=1.0).contains(&self.max_closure)
@@ -115,6 +150,12 @@ impl ControllerConfig {
         if self.max_step <= 0.0 || self.backoff < 0.0 {
             return bad("max_step", "need max_step > 0 and backoff >= 0");
         }
+        if self.max_stiffness <= 0.0 {
+            return bad(
+                "max_stiffness",
+                "must be > 0 (force units per unit of closure)",
+            );
+        }
         if self.settle_samples == 0 || self.max_iterations == 0 || self.timeout_s <= 0.0 {
             return bad(
                 "settle_samples",
@@ -122,6 +163,13 @@ impl ControllerConfig {
             );
         }
         Ok(())
+    }
+
+    /// The closing step before contact: at most `max_step`, and small enough that the stiffest
+    /// expected object cannot pass `ceiling - eps` at first touch.
+    pub fn free_step(&self) -> f64 {
+        self.max_step
+            .min((self.ceiling - self.eps) / self.max_stiffness)
     }
 }
 
@@ -134,7 +182,7 @@ pub enum Event {
     Timeout,
     /// The episode ran out of iterations; closure held.
     IterationCap,
-    /// The measured force exceeded the ceiling; backed off.
+    /// A reading exceeded the ceiling; backed off.
     Ceiling,
     /// The closure hit its limit with the force still short of the target (once per episode).
     Saturated,
@@ -142,19 +190,191 @@ pub enum Event {
     Opened,
 }
 
+/// Readings of one iteration. After `settle_samples` readings the later half is averaged, as
+/// long as the force has stopped moving: while the later half's two quarters differ by more
+/// than their noise (the fingers still travelling, a lagging sensor), the window slides on, up
+/// to four times its length.
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Window {
+    readings: Vec<f64>,
+}
+
+/// Mean and standard error of the mean. The spread comes from successive differences (von
+/// Neumann's estimator), so a force still drifting does not pass for noise.
+fn mean_se(x: &[f64]) -> (f64, f64) {
+    let n = x.len().max(1) as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    if x.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = x.windows(2).map(|w| (w[1] - w[0]).powi(2)).sum::<f64>() / (2.0 * (n - 1.0));
+    (mean, (var / n).sqrt())
+}
+
+impl Window {
+    /// Adds a reading; returns the settled measurement when the window is done.
+    fn push(&mut self, settle_samples: u32, force: f64, eps: f64) -> Option<Measured> {
+        self.readings.push(force);
+        let n = self.readings.len();
+        let settle = settle_samples as usize;
+        if n < settle {
+            return None;
+        }
+        let late = &self.readings[n - (settle - settle / 2)..];
+        let h = late.len() / 2;
+        let done = if h >= 1 && n < 4 * settle {
+            let (a, sa) = mean_se(&late[..h]);
+            let (b, sb) = mean_se(&late[h..]);
+            (b - a).abs() <= 2.0 * sa.hypot(sb) + 0.5 * eps
+        } else {
+            true
+        };
+        if !done {
+            return None;
+        }
+        let (mean, se) = mean_se(late);
+        let sd = se * (late.len() as f64).sqrt();
+        self.readings.clear();
+        Some(Measured {
+            force: mean,
+            // at least a tenth of eps: readings without noise still leave the quantisation
+            se: se.max(0.1 * eps),
+            sd,
+        })
+    }
+}
+
+/// One settled measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
+struct Measured {
+    force: f64,
+    /// Standard error of the mean.
+    se: f64,
+    /// Standard deviation of one reading.
+    sd: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
 enum Mode {
     Open,
     Closing {
         started_s: f64,
         iteration: u32,
-        samples: u32,
-        sum: f64,
-        count: u32,
+        window: Window,
         last_err: Option<(f64, f64)>,
+        /// The last window was within eps: one more, with the closure unchanged, confirms it.
+        in_band: bool,
     },
-    Holding,
+    Holding {
+        window: Window,
+    },
     Stopped,
+}
+
+/// A settled point of the contact law: the closure in effect and the force it gave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Point {
+    closure: f64,
+    force: f64,
+    se: f64,
+    sd: f64,
+}
+
+/// Contact points kept for the stiffness fit (the latest; older ones may lie on another part
+/// of a non-linear contact law).
+const FIT_POINTS: usize = 5;
+
+/// What the controller knows of the object between its fingers (reset when it opens).
+#[derive(Debug, Clone, PartialEq)]
+struct Contact {
+    /// Whether the last settled point was in contact.
+    touching: bool,
+    /// The latest settled points in contact.
+    points: Vec<Point>,
+    /// Fitted stiffness, force units per unit of closure, when the fit determines it.
+    k_est: Option<f64>,
+    /// An upper bound on the stiffness (the fit plus two standard errors, or the prior).
+    k_hi: f64,
+    prior: f64,
+    /// The standard deviation of single readings of the latest windows of this grasp.
+    sds: Vec<f64>,
+    /// The latest point in contact (kept when contact is lost: the object is not farther).
+    last_touch: Option<Point>,
+}
+
+/// Windows whose reading noise is kept (their median is the noise level: a window that caught
+/// the force rising does not pass for noise).
+const NOISE_WINDOWS: usize = 9;
+
+impl Contact {
+    /// The noise of single readings: the median over the latest windows.
+    fn reading_sd(&self) -> f64 {
+        let mut v = self.sds.clone();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    }
+
+    fn new(prior: f64) -> Self {
+        Self {
+            touching: false,
+            points: Vec::new(),
+            k_est: None,
+            k_hi: prior,
+            prior,
+            sds: Vec::new(),
+            last_touch: None,
+        }
+    }
+
+    /// Learns from a new settled point: a least-squares line through the latest contact
+    /// points, its slope's standard error from the readings' noise.
+    fn update(&mut self, p: Point, eps: f64) {
+        if self.sds.len() == NOISE_WINDOWS {
+            self.sds.remove(0);
+        }
+        self.sds.push(p.sd);
+        self.touching = p.force > eps.max(3.0 * p.se);
+        if !self.touching {
+            // out of contact (or a reading that only looked like contact): the next contact
+            // starts a new fit; what was learnt of the stiffness still holds
+            self.points.clear();
+            self.k_hi = self.prior;
+            return;
+        }
+        self.last_touch = Some(p);
+        if self.points.len() == FIT_POINTS {
+            self.points.remove(0);
+        }
+        self.points.push(p);
+        let n = self.points.len() as f64;
+        let cm = self.points.iter().map(|q| q.closure).sum::<f64>() / n;
+        let fm = self.points.iter().map(|q| q.force).sum::<f64>() / n;
+        let scc: f64 = self.points.iter().map(|q| (q.closure - cm).powi(2)).sum();
+        if self.points.len() < 2 || scc < 1e-12 {
+            return;
+        }
+        let scf: f64 = self
+            .points
+            .iter()
+            .map(|q| (q.closure - cm) * (q.force - fm))
+            .sum();
+        let slope = scf / scc;
+        // var(slope) = sum((c - cm)^2 se^2) / scc^2
+        let var: f64 = self
+            .points
+            .iter()
+            .map(|q| (q.closure - cm).powi(2) * q.se * q.se)
+            .sum::<f64>()
+            / (scc * scc);
+        let se = var.sqrt();
+        if slope > 2.0 * se {
+            self.k_est = Some(slope);
+            self.k_hi = slope + 2.0 * se;
+        } else {
+            self.k_est = None;
+            self.k_hi = self.prior.min(slope.max(0.0) + 2.0 * se);
+        }
+    }
 }
 
 /// The output of one step.
@@ -176,6 +396,7 @@ pub struct Controller {
     target: f64,
     iteration: u32,
     ignored: u64,
+    contact: Contact,
 }
 
 impl Controller {
@@ -189,17 +410,33 @@ impl Controller {
             target: 0.0,
             iteration: 0,
             ignored: 0,
+            contact: Contact::new(cfg.max_stiffness),
         })
     }
 
-    /// The current closure command.
+    /// The settings.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The current closure command (0 open .. 1 closed).
     pub fn closure(&self) -> f64 {
         self.closure
+    }
+
+    /// The current command in the authors' units (-1 open .. +1 closed).
+    pub fn command(&self) -> f64 {
+        2.0 * self.closure - 1.0
     }
 
     /// The force target in use (after clamping below the ceiling).
     pub fn target(&self) -> f64 {
         self.target
+    }
+
+    /// The contact stiffness estimated so far in this grasp, force units per unit of closure.
+    pub fn stiffness_estimate(&self) -> Option<f64> {
+        self.contact.k_est
     }
 
     /// Iterations of the current (or last) closing episode.
@@ -225,6 +462,7 @@ impl Controller {
             }
             self.mode = Mode::Open;
             self.closure = self.cfg.min_closure;
+            self.contact = Contact::new(self.cfg.max_stiffness);
             return Step {
                 closure: Some(self.closure),
                 event: Some(Event::Opened),
@@ -238,7 +476,7 @@ impl Controller {
         let retarget = (target - self.target).abs() > self.cfg.eps;
         match self.mode {
             Mode::Open => self.start(t_s, target),
-            Mode::Holding | Mode::Stopped if retarget => self.start(t_s, target),
+            Mode::Holding { .. } | Mode::Stopped if retarget => self.start(t_s, target),
             Mode::Closing { .. } => self.target = target,
             _ => {}
         }
@@ -251,11 +489,64 @@ impl Controller {
         self.mode = Mode::Closing {
             started_s: t_s,
             iteration: 0,
-            samples: 0,
-            sum: 0.0,
-            count: 0,
+            window: Window::default(),
             last_err: None,
+            in_band: false,
         };
+    }
+
+    /// The closure change for one iteration, from the settled force `f` at closure `c`.
+    fn step_size(&self, c: f64, f: f64, derr: f64) -> f64 {
+        let cfg = &self.cfg;
+        let err = self.target - f;
+        let contact = self.contact.touching;
+        // the paper's step, in closure units
+        let paper = 0.5 * (cfg.kp * err + cfg.kd * derr);
+        let k_hi = self.contact.k_hi.max(1e-9);
+        let step = if !contact {
+            if err > 0.0 {
+                // closing in free space: the paper's step, at least half and at most the whole
+                // free step (a small target must not take the whole timeout to reach contact)
+                let free = cfg.free_step();
+                let step = paper.clamp(0.5 * free, free);
+                match self.contact.last_touch {
+                    // contact was lost by opening: the object starts before that point; go
+                    // to where the fit puts the target, or halfway back
+                    Some(t) if t.closure > c => {
+                        let to = match self.contact.k_est {
+                            Some(k) if t.force > self.target => {
+                                t.closure - (t.force - self.target) / k
+                            }
+                            None if t.force > self.target => 0.5 * (c + t.closure),
+                            _ => t.closure,
+                        };
+                        step.min((to - c).max(0.1 * free))
+                    }
+                    _ => step,
+                }
+            } else {
+                paper
+            }
+        } else if err > 0.0 {
+            // predicted with the upper bound, the force stays below ceiling - eps, less three
+            // standard deviations of the readings (so that noise alone does not trip the
+            // ceiling's backstop)
+            let top = cfg.ceiling - cfg.eps - 3.0 * self.contact.reading_sd();
+            let ceiling = ((top - f) / k_hi).max(0.0);
+            match self.contact.k_est {
+                // the fitted stiffness: a step to the target, inside the band even if the
+                // object were as stiff as the bound
+                Some(k) => (err / k).min((err + 0.5 * cfg.eps) / k_hi).min(ceiling),
+                // not measured yet: the paper's step, inside the band if the object were as
+                // stiff as the bound
+                None => paper.min((err + 0.5 * cfg.eps) / k_hi).min(ceiling),
+            }
+        } else {
+            // too much force: open by the fit, or (not measured yet) by the least opening
+            // that could be enough
+            err / self.contact.k_est.unwrap_or(k_hi)
+        };
+        step.clamp(-cfg.max_step, cfg.max_step)
     }
 
     /// A fingertip force reading at time `t_s`.
@@ -275,10 +566,12 @@ impl Controller {
             };
         }
         match &mut self.mode {
-            Mode::Holding => {
-                // Re-regulate if the force drifts well away from the target (object slips).
-                if (self.target - force).abs() > 3.0 * c.eps {
-                    self.start(t_s, self.target);
+            Mode::Holding { window } => {
+                // Re-regulate if the settled force drifts well away from the target (a slip).
+                if let Some(m) = window.push(c.settle_samples, force, c.eps) {
+                    if (self.target - m.force).abs() > 3.0 * (c.eps + m.se) {
+                        self.start(t_s, self.target);
+                    }
                 }
                 Step::default()
             }
@@ -286,10 +579,9 @@ impl Controller {
             Mode::Closing {
                 started_s,
                 iteration,
-                samples,
-                sum,
-                count,
+                window,
                 last_err,
+                in_band,
             } => {
                 if t_s - *started_s > c.timeout_s {
                     self.mode = Mode::Stopped;
@@ -298,26 +590,35 @@ impl Controller {
                         event: Some(Event::Timeout),
                     };
                 }
-                *samples += 1;
-                if *samples > c.settle_samples / 2 {
-                    *sum += force;
-                    *count += 1;
-                }
-                if *samples < c.settle_samples {
+                let Some(m) = window.push(c.settle_samples, force, c.eps) else {
+                    return Step::default();
+                };
+                let err = self.target - m.force;
+                if err.abs() <= c.eps && !*in_band {
+                    // within eps: hold the closure for one more window, so that a force still
+                    // rising (fingers travelling, a lagging sensor) is not taken for the target
+                    *in_band = true;
                     return Step::default();
                 }
-                let f = *sum / f64::from((*count).max(1));
-                let err = self.target - f;
-                *samples = 0;
-                *sum = 0.0;
-                *count = 0;
                 if err.abs() <= c.eps {
-                    self.mode = Mode::Holding;
+                    self.mode = Mode::Holding {
+                        window: Window::default(),
+                    };
+                    self.contact.update(
+                        Point {
+                            closure: self.closure,
+                            force: m.force,
+                            se: m.se,
+                            sd: m.sd,
+                        },
+                        c.eps,
+                    );
                     return Step {
                         closure: None,
                         event: Some(Event::Converged),
                     };
                 }
+                *in_band = false;
                 *iteration += 1;
                 self.iteration = *iteration;
                 if *iteration > c.max_iterations {
@@ -332,8 +633,16 @@ impl Controller {
                     _ => 0.0,
                 };
                 *last_err = Some((t_s, err));
-                let delta = (c.kp * err + c.kd * derr).clamp(-c.max_step, c.max_step);
-                let want = self.closure + delta;
+                self.contact.update(
+                    Point {
+                        closure: self.closure,
+                        force: m.force,
+                        se: m.se,
+                        sd: m.sd,
+                    },
+                    c.eps,
+                );
+                let want = self.closure + self.step_size(self.closure, m.force, derr);
                 let next = want.clamp(c.min_closure, c.max_closure);
                 // Reported once, when the closure first reaches its limit short of the target.
                 let saturated = next != want

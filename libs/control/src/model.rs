@@ -95,3 +95,83 @@ impl Plant {
         }
     }
 }
+
+/// The paper's bare loop, as the authors run it, for comparison: `g <- g + k (F_hat - F)` on
+/// the command `g` (-1 open .. +1 closed), no step limit, ceiling, cap or timeout, until
+/// `|F_hat - F| <= eps`. Like [`crate::Controller`] it reads the mean of the later half of
+/// `settle_samples` readings per iteration (the authors' code averages 200).
+#[derive(Debug, Clone)]
+pub struct PaperLoop {
+    /// Gain, command per force unit (paper 0.001).
+    pub k: f64,
+    /// Tolerance (paper 5).
+    pub eps: f64,
+    /// Readings per iteration.
+    pub settle_samples: u32,
+    command: f64,
+    target: f64,
+    samples: u32,
+    sum: f64,
+    count: u32,
+    iterations: u32,
+    converged: bool,
+}
+
+impl PaperLoop {
+    /// The loop with the paper's gain and tolerance, open, closing toward `target`.
+    pub fn new(target: f64, settle_samples: u32) -> Self {
+        Self {
+            k: 0.001,
+            eps: 5.0,
+            settle_samples: settle_samples.max(1),
+            command: -1.0,
+            target,
+            samples: 0,
+            sum: 0.0,
+            count: 0,
+            iterations: 0,
+            converged: false,
+        }
+    }
+
+    /// The closure (0 open .. 1 closed) of the command.
+    pub fn closure(&self) -> f64 {
+        (self.command + 1.0) / 2.0
+    }
+
+    /// Iterations so far.
+    pub fn iterations(&self) -> u32 {
+        self.iterations
+    }
+
+    /// Whether the loop has ended within eps.
+    pub fn converged(&self) -> bool {
+        self.converged
+    }
+
+    /// One reading; returns true when this reading ended the loop.
+    pub fn on_force(&mut self, force: f64) -> bool {
+        if self.converged {
+            return false;
+        }
+        self.samples += 1;
+        if self.samples > self.settle_samples / 2 {
+            self.sum += force;
+            self.count += 1;
+        }
+        if self.samples < self.settle_samples {
+            return false;
+        }
+        let f = self.sum / f64::from(self.count.max(1));
+        (self.samples, self.sum, self.count) = (0, 0.0, 0);
+        let err = self.target - f;
+        if err.abs() <= self.eps {
+            self.converged = true;
+            return true;
+        }
+        self.iterations += 1;
+        // the gripper's own range bounds the command
+        self.command = (self.command + self.k * err).clamp(-1.0, 1.0);
+        false
+    }
+}

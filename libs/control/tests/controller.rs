@@ -2,7 +2,7 @@
 //! randomised trials, timeouts, iteration caps, saturation, opening.
 
 use feelforce_control::model::{GripperModel, Plant};
-use feelforce_control::{Controller, ControllerConfig, Event};
+use feelforce_control::{Controller, ControllerConfig, Event, bench};
 
 const DT: f64 = 1.0 / 200.0; // AnySkin rate
 
@@ -223,5 +223,179 @@ fn bad_settings_are_refused() {
         },
     ] {
         assert!(Controller::new(cfg).is_err(), "{cfg:?}");
+    }
+}
+
+#[test]
+fn the_gain_is_in_the_authors_units() {
+    // The authors' loop moves their command g (-1 open .. +1 closed) by k (F_hat - F). From
+    // open with nothing touched and F_hat = 20: g = -1 + 0.001 * 20 = -0.98, closure 0.01.
+    let cfg = ControllerConfig::default();
+    let mut c = Controller::new(cfg).unwrap();
+    assert_eq!(c.command(), -1.0);
+    c.on_policy(0.0, true, 20.0);
+    let mut first = None;
+    for i in 0..cfg.settle_samples {
+        if let Some(cl) = c.on_force(f64::from(i) * DT, 0.0).closure {
+            first = Some(cl);
+        }
+    }
+    assert!((first.expect("a step after one window") - 0.01).abs() < 1e-12);
+    assert!((c.command() - (-1.0 + 0.001 * 20.0)).abs() < 1e-12);
+}
+
+/// A stiff, noise-free object: K = 6000 force units per unit of closure is 3000 per unit of
+/// the authors' command, so the bare loop's k K = 3 oscillates with a growing amplitude (it
+/// passes the ceiling before it lands in the band by chance); the controller converges in a
+/// few iterations after contact and never passes the ceiling.
+#[test]
+fn a_stiff_object_where_the_bare_loop_diverges_converges_in_few_iterations() {
+    let model = GripperModel {
+        stiffness: 6000.0 / 0.08,
+        object_width_m: 0.04,
+        noise: 0.0,
+        delay: 2,
+        ..GripperModel::default()
+    };
+    let cfg = ControllerConfig::default();
+    let case = bench::Case {
+        model,
+        target: 120.0,
+        seed: 1,
+    };
+    let paper = bench::run_paper(&case, cfg.settle_samples, 30.0);
+    assert!(paper.peak_true_force > cfg.ceiling, "{paper:?}");
+    let mut c = Controller::new(cfg).unwrap();
+    let mut plant = Plant::new(model, 1);
+    c.on_policy(0.0, true, 120.0);
+    let (mut touched_at, mut converged_at) = (None, None);
+    for i in 0..2000 {
+        let r = plant.step(DT, c.closure());
+        if plant.true_force() > 0.0 && touched_at.is_none() {
+            touched_at = Some(c.iteration());
+        }
+        if c.on_force(i as f64 * DT, r).event == Some(Event::Converged) {
+            converged_at = Some(c.iteration());
+            break;
+        }
+    }
+    let (t, k) = (touched_at.unwrap(), converged_at.expect("converged"));
+    assert!(k - t <= 6, "{} iterations after contact", k - t);
+    assert!(plant.peak_force <= cfg.ceiling, "{}", plant.peak_force);
+    assert!((plant.true_force() - 120.0).abs() <= cfg.eps);
+    let est = c.stiffness_estimate().expect("a stiffness estimate");
+    assert!((est - 6000.0).abs() < 1200.0, "estimate {est}");
+}
+
+/// A soft object (k K = 0.05 for the authors' loop: the error shrinks 5% per iteration): with
+/// the fitted stiffness the controller steps at its rate limit (`max_step`) and converges in
+/// fewer iterations.
+#[test]
+fn a_soft_object_converges_in_fewer_iterations_than_the_bare_loop() {
+    let model = GripperModel {
+        stiffness: 100.0 / 0.08,
+        object_width_m: 0.07,
+        noise: 1.0,
+        delay: 1,
+        ..GripperModel::default()
+    };
+    let cfg = ControllerConfig::default();
+    let case = bench::Case {
+        model,
+        target: 50.0,
+        seed: 3,
+    };
+    let paper = bench::run_paper(&case, cfg.settle_samples, 60.0);
+    let ours = bench::run_controller(cfg, &case, 10.0).unwrap();
+    let (p, o) = (
+        paper.converged_after.expect("the bare loop converges"),
+        ours.converged_after.expect("the controller converges"),
+    );
+    assert!(o < p, "controller {o} iterations, bare loop {p}");
+    assert!((ours.force_at_convergence.unwrap() - 50.0).abs() <= cfg.eps + 3.0);
+}
+
+#[test]
+fn the_benchmark_range_converges_wherever_the_bare_loop_does_and_keeps_the_ceiling() {
+    let cfg = ControllerConfig::default();
+    let objects = bench::cases(400, 77);
+    let r = bench::compare(cfg, &objects, 30.0, 10.0).unwrap();
+    assert!(
+        r.missed_where_paper_converged.is_empty(),
+        "missed {:?}\n{}",
+        r.missed_where_paper_converged,
+        r.table()
+    );
+    assert!(r.over_ceiling.is_empty(), "{}", r.table());
+    assert!(r.unreachable > 20 && r.unreachable_unreported.is_empty());
+    // the bare loop passes the ceiling on some of the same objects: the range is a real one
+    assert!(r.rows[1].worst_over_ceiling > cfg.eps, "{}", r.table());
+}
+
+#[test]
+fn a_max_stiffness_prior_is_checked_and_bounds_the_free_step() {
+    let cfg = ControllerConfig {
+        max_stiffness: 50_000.0,
+        ..ControllerConfig::default()
+    };
+    assert!((cfg.free_step() - 245.0 / 50_000.0).abs() < 1e-12);
+    assert_eq!(ControllerConfig::default().free_step(), 245.0 / 15_000.0);
+    for bad in [0.0, -1.0, f64::INFINITY] {
+        let cfg = ControllerConfig {
+            max_stiffness: bad,
+            ..ControllerConfig::default()
+        };
+        let e = Controller::new(cfg).unwrap_err().to_string();
+        assert!(e.contains("max_stiffness"), "{e}");
+    }
+}
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            // PROPTEST_CASES=N for a longer search; a fixed seed keeps CI's cases the same
+            cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(96),
+            rng_seed: proptest::test_runner::RngSeed::Fixed(25),
+            ..ProptestConfig::default()
+        })]
+        /// Random plants over two orders of magnitude of stiffness, noise up to 10 units,
+        /// delays up to 4 readings: reachable targets converge with the true force near the
+        /// target, unreachable ones are reported, the true force never passes ceiling + eps.
+        #[test]
+        fn random_plants(
+            log_k in 0.0f64..2.0,
+            width in 0.01f64..0.07,
+            noise in 0.0f64..10.0,
+            delay in 0usize..=4,
+            tau in 0.005f64..0.02,
+            target in 20.0f64..200.0,
+            seed in 0u64..1000,
+        ) {
+            let cfg = ControllerConfig::default();
+            let case = bench::Case {
+                model: GripperModel {
+                    stiffness: 1_000.0 * 10f64.powf(log_k),
+                    object_width_m: width,
+                    noise,
+                    delay,
+                    tau_s: tau,
+                    ..GripperModel::default()
+                },
+                target,
+                seed,
+            };
+            let o = bench::run_controller(cfg, &case, 10.0).unwrap();
+            prop_assert!(o.peak_true_force <= cfg.ceiling + cfg.eps, "{o:?}");
+            if case.reachable(cfg.eps) {
+                let f = o.force_at_convergence;
+                prop_assert!(f.is_some(), "{o:?}");
+                prop_assert!((f.unwrap() - target).abs() <= cfg.eps + 4.0 * noise, "{o:?}");
+            } else if o.converged_after.is_none() {
+                prop_assert!(o.saturated || o.gave_up, "{o:?}");
+            }
+        }
     }
 }

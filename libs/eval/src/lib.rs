@@ -206,7 +206,10 @@ fn pose_msg(stamp_ns: i64, base_from_ee: Isometry3<f64>) -> EePose {
 }
 
 /// The force controller for the simulator: the paper's gain and tolerance; 4 samples per
-/// iteration (the sim's AnySkin sends 100 Hz) and up to 5% closure per iteration.
+/// iteration (the sim's AnySkin sends 100 Hz), up to 5% closure per iteration, and the sim's
+/// stiffest contact as the prior (the hand's position servo: 750 N/m of finger force per metre
+/// of width x 12 units/N x the 0.08 m stroke = 720 units per unit of closure, twice for margin;
+/// as in dataflows/deploy-sim.yml).
 fn force_controller() -> Result<ForceController, EvalError> {
     let cfg = feelforce_force_controller::Config::try_parse_from([
         "ff-force-controller",
@@ -216,6 +219,8 @@ fn force_controller() -> Result<ForceController, EvalError> {
         "0.05",
         "--timeout-s",
         "3",
+        "--max-stiffness",
+        "1500",
     ])
     .map_err(setup_err)?;
     ForceController::new(cfg).map_err(setup_err)

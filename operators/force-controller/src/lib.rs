@@ -21,16 +21,18 @@ use feelforce_schemas::{
 #[derive(Debug, Clone, Parser)]
 #[command(name = "ff-force-controller")]
 pub struct Config {
-    /// Proportional gain, closure (0-1) per force unit (paper 0.001).
+    /// Proportional gain in the authors' units: gripper command (-1 open .. +1 closed) per
+    /// force unit (paper 0.001; the closure 0-1 moves by half of it).
     #[arg(long, env = "FF_FORCE_KP", default_value_t = 0.001)]
     pub kp: f64,
-    /// Derivative gain (the authors' code: 0).
+    /// Derivative gain, command per (force unit / s) (the authors' code: 0).
     #[arg(long, env = "FF_FORCE_KD", default_value_t = 0.0)]
     pub kd: f64,
     /// Converged within this many force units (paper 5).
     #[arg(long, env = "FF_FORCE_EPS", default_value_t = 5.0)]
     pub eps: f64,
-    /// Hard force ceiling: above it, stop closing and back off.
+    /// Hard force ceiling: steps keep the predicted force below it; a reading above it stops
+    /// closing and backs off.
     #[arg(long, env = "FF_FORCE_CEILING", default_value_t = 250.0)]
     pub ceiling: f64,
     /// Closure removed at the ceiling.
@@ -48,6 +50,11 @@ pub struct Config {
     /// Seconds per closing episode.
     #[arg(long, env = "FF_FORCE_TIMEOUT_S", default_value_t = 8.0)]
     pub timeout_s: f64,
+    /// The stiffest contact expected, force units per unit of closure (the whole stroke):
+    /// bounds the closing step before contact, and is assumed until the object's stiffness is
+    /// measured.
+    #[arg(long, env = "FF_FORCE_MAX_STIFFNESS", default_value_t = 15_000.0)]
+    pub max_stiffness: f64,
     /// Fully open width, metres (Franka Hand 0.08).
     #[arg(long, env = "FF_FORCE_MAX_WIDTH_M", default_value_t = 0.08)]
     pub max_width_m: f64,
@@ -103,6 +110,7 @@ impl ForceController {
             timeout_s: cfg.timeout_s,
             min_closure: 0.0,
             max_closure: 1.0,
+            max_stiffness: cfg.max_stiffness,
         })?;
         Ok(Self {
             cfg,
@@ -278,5 +286,19 @@ mod tests {
         let mut c = cfg();
         c.ceiling = 1.0;
         assert!(ForceController::new(c).is_err());
+        // a ceiling too close to eps left no room for a target (a clamp with min > max at the
+        // first grasp): refused at start, naming the setting
+        let c = Config::parse_from([
+            "ff-force-controller",
+            "--eps",
+            "5",
+            "--ceiling",
+            "8",
+        ]);
+        let e = ForceController::new(c).unwrap_err().to_string();
+        assert!(e.contains("ceiling"), "{e}");
+        let c = Config::parse_from(["ff-force-controller", "--max-stiffness", "0"]);
+        let e = ForceController::new(c).unwrap_err().to_string();
+        assert!(e.contains("max_stiffness"), "{e}");
     }
 }

@@ -115,7 +115,7 @@ fn run_graph(inputs: &Path, n: usize, seconds: f64) -> anyhow::Result<Seen> {
     outputs: [ee_pose, gripper_command, chunk]
   - id: force_controller
     path: {fc}
-    env: {{ FF_FORCE_SETTLE_SAMPLES: \"4\", FF_FORCE_MAX_STEP: \"0.05\" }}
+    env: {{ FF_FORCE_SETTLE_SAMPLES: \"4\", FF_FORCE_MAX_STEP: \"0.05\", FF_FORCE_MAX_STIFFNESS: \"1500\" }}
     inputs:
       policy: policy/gripper_command
       force: sim/force

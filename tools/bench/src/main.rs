@@ -90,6 +90,17 @@ enum Bench {
     },
     /// Policy training steps/s on the CPU, the paper-sized model next to the small one.
     Training,
+    /// The force controller next to the paper's bare loop on the same randomised objects
+    /// (soft foam to a hard plastic cap), noise and sensor delays: convergence, iterations,
+    /// worst true-force overshoot of the ceiling and of the target's band.
+    Force {
+        /// Randomised objects.
+        #[arg(long, default_value_t = 3000)]
+        cases: usize,
+        /// Seed of the objects.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// The hand detector against MediaPipe's own Python pipeline on the same frames
     /// (tracking mode, full and lite models).
     Detector,
@@ -349,6 +360,42 @@ fn preprocess_bench(seconds: f64, runs: usize) -> anyhow::Result<Vec<Goal>> {
         .collect())
 }
 
+/// `ff-bench force`: the controller's benchmark (feelforce_control::bench) with the shipped
+/// defaults; its goals (issue #25) as rows of the summary.
+fn force_bench(cases: usize, seed: u64) -> anyhow::Result<Vec<Goal>> {
+    use feelforce_control::{ControllerConfig, bench};
+    let cfg = ControllerConfig::default();
+    let objects = bench::cases(cases, seed);
+    let report = bench::compare(cfg, &objects, 30.0, cfg.timeout_s + 2.0)?;
+    println!(
+        "{cases} objects (seed {seed}): stiffness 1 000-100 000 units/m log-uniform, width 1-7 cm, noise sd 0-10, delay 0-4 readings, finger time constant 5-20 ms, targets 20-200; ceiling {}, eps {}, gain {} (authors' units), {} readings per iteration, 200 Hz\n",
+        cfg.ceiling, cfg.eps, cfg.kp, cfg.settle_samples
+    );
+    print!("{}", report.table());
+    let over = report.rows[0].worst_over_ceiling;
+    Ok(vec![
+        Goal {
+            figure: "force controller: reachable targets missed where the paper's loop converges"
+                .into(),
+            measured: format!("{}", report.missed_where_paper_converged.len()),
+            goal: "0",
+            met: report.missed_where_paper_converged.is_empty(),
+        },
+        Goal {
+            figure: "force controller: worst true force over the ceiling".into(),
+            measured: format!("{over:+.1}"),
+            goal: "<= eps (5)",
+            met: over <= cfg.eps,
+        },
+        Goal {
+            figure: "force controller: unreachable targets not reported".into(),
+            measured: format!("{}", report.unreachable_unreported.len()),
+            goal: "0",
+            met: report.unreachable_unreported.is_empty(),
+        },
+    ])
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.bench {
         Bench::Preprocess { seconds, runs } => {
@@ -362,6 +409,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Bench::Scaling => scaling_bench()?,
         Bench::Training => training::training_bench()?,
+        Bench::Force { cases, seed } => {
+            force_bench(cases, seed)?;
+        }
         Bench::Detector => {
             detector::detector_bench()?;
         }
@@ -387,7 +437,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             goals.extend(detector::detector_bench()?);
             println!("\n## demos preprocessed in parallel\n");
             parallel::parallel_bench(4, 5.0)?;
-            println!("\n## summary: each goal of issue #10 measured by this command\n");
+            println!("\n## force controller vs the paper's bare loop\n");
+            goals.extend(force_bench(3000, 1)?);
+            println!("\n## summary: each goal measured by this command (issues #10, #25)\n");
             println!("| figure | measured | goal | met |");
             println!("|---|---|---|---|");
             for g in &goals {
