@@ -68,7 +68,7 @@ pub fn cases(n: usize, seed: u64) -> Vec<Case> {
 }
 
 /// How one run ended.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Outcome {
     /// Iterations to convergence, when it converged.
     pub converged_after: Option<u32>,
@@ -96,15 +96,7 @@ pub fn run_controller(
     let mut c = Controller::new(cfg)?;
     let mut plant = Plant::new(case.model, case.seed);
     c.on_policy(0.0, true, case.target);
-    let mut out = Outcome {
-        converged_after: None,
-        converged_s: None,
-        force_at_convergence: None,
-        peak_true_force: 0.0,
-        saturated: false,
-        gave_up: false,
-        ceiling_hit: false,
-    };
+    let mut out = Outcome::default();
     for i in 0..(seconds * SENSOR_HZ) as usize {
         let t = i as f64 * dt;
         let reading = plant.step(dt, c.closure());
@@ -129,15 +121,7 @@ pub fn run_paper(case: &Case, settle_samples: u32, seconds: f64) -> Outcome {
     let dt = 1.0 / SENSOR_HZ;
     let mut p = PaperLoop::new(case.target, settle_samples);
     let mut plant = Plant::new(case.model, case.seed);
-    let mut out = Outcome {
-        converged_after: None,
-        converged_s: None,
-        force_at_convergence: None,
-        peak_true_force: 0.0,
-        saturated: false,
-        gave_up: false,
-        ceiling_hit: false,
-    };
+    let mut out = Outcome::default();
     for i in 0..(seconds * SENSOR_HZ) as usize {
         let reading = plant.step(dt, p.closure());
         if p.on_force(reading) {

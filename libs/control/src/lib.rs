@@ -19,9 +19,9 @@
 //! - **stiffness-aware steps**: from its own steps and settled readings in contact, the
 //!   controller fits the contact stiffness `dF/dc` (least squares over its latest points in
 //!   contact) with an upper bound (the fit plus two standard errors from the readings' noise).
-//!   Until the first contact it closes at the paper's step, bounded so that even the stiffest
-//!   object expected ([`ControllerConfig::max_stiffness`]) cannot pass the ceiling at first
-//!   touch; in contact it steps to the target by the fit (a Newton step: a few iterations on
+//!   Until the first contact it closes by the paper's step (`k F_hat`: the first touch grows
+//!   with the target), at most the free step, the largest that keeps the first touch of the
+//!   stiffest object expected ([`ControllerConfig::max_stiffness`]) below the ceiling; in contact it steps to the target by the fit (a Newton step: a few iterations on
 //!   soft objects, limited by `max_step`, one or two on stiff ones), limited so that the force
 //!   predicted with the upper bound stays inside the target's band (`F_hat + eps / 2`) and
 //!   below `ceiling - eps` less three standard deviations of the readings (before the fit
@@ -505,10 +505,13 @@ impl Controller {
         let k_hi = self.contact.k_hi.max(1e-9);
         let step = if !contact {
             if err > 0.0 {
-                // closing in free space: the paper's step, at least half and at most the whole
-                // free step (a small target must not take the whole timeout to reach contact)
+                // closing in free space: the paper's step (k F_hat: the first touch grows with
+                // the target, gentle for the small targets of fragile objects), at most the
+                // free step (the stiffest expected object stays below the ceiling at first
+                // touch) and at least a fifth of it (a small target must not take the whole
+                // timeout to reach the object)
                 let free = cfg.free_step();
-                let step = paper.clamp(0.5 * free, free);
+                let step = paper.clamp(0.2 * free, free);
                 match self.contact.last_touch {
                     // contact was lost by opening: the object starts before that point; go
                     // to where the fit puts the target, or halfway back
@@ -568,10 +571,10 @@ impl Controller {
         match &mut self.mode {
             Mode::Holding { window } => {
                 // Re-regulate if the settled force drifts well away from the target (a slip).
-                if let Some(m) = window.push(c.settle_samples, force, c.eps) {
-                    if (self.target - m.force).abs() > 3.0 * (c.eps + m.se) {
-                        self.start(t_s, self.target);
-                    }
+                if let Some(m) = window.push(c.settle_samples, force, c.eps)
+                    && (self.target - m.force).abs() > 3.0 * (c.eps + m.se)
+                {
+                    self.start(t_s, self.target);
                 }
                 Step::default()
             }
@@ -594,6 +597,12 @@ impl Controller {
                     return Step::default();
                 };
                 let err = self.target - m.force;
+                let point = Point {
+                    closure: self.closure,
+                    force: m.force,
+                    se: m.se,
+                    sd: m.sd,
+                };
                 if err.abs() <= c.eps && !*in_band {
                     // within eps: hold the closure for one more window, so that a force still
                     // rising (fingers travelling, a lagging sensor) is not taken for the target
@@ -604,15 +613,7 @@ impl Controller {
                     self.mode = Mode::Holding {
                         window: Window::default(),
                     };
-                    self.contact.update(
-                        Point {
-                            closure: self.closure,
-                            force: m.force,
-                            se: m.se,
-                            sd: m.sd,
-                        },
-                        c.eps,
-                    );
+                    self.contact.update(point, c.eps);
                     return Step {
                         closure: None,
                         event: Some(Event::Converged),
@@ -633,15 +634,7 @@ impl Controller {
                     _ => 0.0,
                 };
                 *last_err = Some((t_s, err));
-                self.contact.update(
-                    Point {
-                        closure: self.closure,
-                        force: m.force,
-                        se: m.se,
-                        sd: m.sd,
-                    },
-                    c.eps,
-                );
+                self.contact.update(point, c.eps);
                 let want = self.closure + self.step_size(self.closure, m.force, derr);
                 let next = want.clamp(c.min_closure, c.max_closure);
                 // Reported once, when the closure first reaches its limit short of the target.

@@ -228,20 +228,42 @@ fn bad_settings_are_refused() {
 
 #[test]
 fn the_gain_is_in_the_authors_units() {
-    // The authors' loop moves their command g (-1 open .. +1 closed) by k (F_hat - F). From
-    // open with nothing touched and F_hat = 20: g = -1 + 0.001 * 20 = -0.98, closure 0.01.
-    let cfg = ControllerConfig::default();
+    // The authors' loop moves their command g (-1 open .. +1 closed) by k (F_hat - F): from
+    // open, nothing touched, F_hat = 80: g = -1 + 0.001 * 80. In contact, before the stiffness
+    // is fitted (one point), the same step when the prior and the rate limit leave room for
+    // it: F = 20 moves g by 0.001 * 60.
+    let cfg = ControllerConfig {
+        max_step: 0.1,
+        max_stiffness: 100.0,
+        ..ControllerConfig::default()
+    };
     let mut c = Controller::new(cfg).unwrap();
     assert_eq!(c.command(), -1.0);
-    c.on_policy(0.0, true, 20.0);
-    let mut first = None;
-    for i in 0..cfg.settle_samples {
-        if let Some(cl) = c.on_force(f64::from(i) * DT, 0.0).closure {
-            first = Some(cl);
+    c.on_policy(0.0, true, 80.0);
+    let mut t = 0.0;
+    let mut window = |c: &mut Controller, f: f64| {
+        let mut last = None;
+        for _ in 0..cfg.settle_samples {
+            t += DT;
+            if let Some(cl) = c.on_force(t, f).closure {
+                last = Some(cl);
+            }
         }
-    }
-    assert!((first.expect("a step after one window") - 0.01).abs() < 1e-12);
-    assert!((c.command() - (-1.0 + 0.001 * 20.0)).abs() < 1e-12);
+        last
+    };
+    window(&mut c, 0.0).expect("a step");
+    assert!(
+        (c.command() - (-1.0 + 0.001 * 80.0)).abs() < 1e-12,
+        "{}",
+        c.command()
+    );
+    let g0 = c.command();
+    window(&mut c, 20.0).expect("a step");
+    assert!(
+        (c.command() - g0 - 0.001 * 60.0).abs() < 1e-12,
+        "{}",
+        c.command() - g0
+    );
 }
 
 /// A stiff, noise-free object: K = 6000 force units per unit of closure is 3000 per unit of

@@ -288,13 +288,7 @@ mod tests {
         assert!(ForceController::new(c).is_err());
         // a ceiling too close to eps left no room for a target (a clamp with min > max at the
         // first grasp): refused at start, naming the setting
-        let c = Config::parse_from([
-            "ff-force-controller",
-            "--eps",
-            "5",
-            "--ceiling",
-            "8",
-        ]);
+        let c = Config::parse_from(["ff-force-controller", "--eps", "5", "--ceiling", "8"]);
         let e = ForceController::new(c).unwrap_err().to_string();
         assert!(e.contains("ceiling"), "{e}");
         let c = Config::parse_from(["ff-force-controller", "--max-stiffness", "0"]);
