@@ -81,3 +81,19 @@ fn the_transport_bench_compares_every_path_with_raw_dora() {
     // the raw rows are the baseline of their payload: ratio 1.00
     assert_eq!(t.matches("| 1.00 | 1.00 | 1.00 |").count(), 2, "{t}");
 }
+
+#[test]
+fn the_force_bench_compares_the_controller_with_the_papers_loop() {
+    let out = bench(&["force", "--cases", "200", "--seed", "5"]);
+    let ours = row(&out, "feelforce controller");
+    let paper = row(&out, "paper's bare loop");
+    // "converged/reachable (rate)": the same reachable cases for both
+    let reachable = |cells: &[String]| cells[1].split(['/', ' ']).nth(1).map(str::to_string);
+    assert_eq!(reachable(&ours), reachable(&paper), "{out}");
+    assert!(leading_number(&ours[3]) <= 5.0, "over the ceiling: {out}");
+    assert!(leading_number(&paper[3]) > 5.0, "the bare loop passes the ceiling: {out}");
+    assert!(
+        out.contains("the controller did not (in 10 s): 0."),
+        "missed where the bare loop converged: {out}"
+    );
+}
