@@ -91,7 +91,10 @@ fn the_force_bench_compares_the_controller_with_the_papers_loop() {
     let reachable = |cells: &[String]| cells[1].split(['/', ' ']).nth(1).map(str::to_string);
     assert_eq!(reachable(&ours), reachable(&paper), "{out}");
     assert!(leading_number(&ours[3]) <= 5.0, "over the ceiling: {out}");
-    assert!(leading_number(&paper[3]) > 5.0, "the bare loop passes the ceiling: {out}");
+    assert!(
+        leading_number(&paper[3]) > 5.0,
+        "the bare loop passes the ceiling: {out}"
+    );
     assert!(
         out.contains("the controller did not (in 10 s): 0."),
         "missed where the bare loop converged: {out}"

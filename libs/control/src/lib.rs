@@ -13,9 +13,9 @@
 //! adds, all configurable ([`ControllerConfig`]):
 //! - **settling**: each iteration waits `settle_samples` sensor readings and uses the mean of the
 //!   later half (the Franka Hand is slow, readings lag the command), longer while that half
-//!   still drifts; the readings' spread gives the noise level. A window within eps is confirmed
-//!   by one more with the closure unchanged before [`Event::Converged`] (a force still rising is
-//!   not taken for the target);
+//!   still drifts; the readings' spread gives the noise level. A window within eps right after a
+//!   step is confirmed by one more with the closure unchanged before [`Event::Converged`] (a
+//!   force still rising is not taken for the target);
 //! - **stiffness-aware steps**: from its own steps and settled readings in contact, the
 //!   controller fits the contact stiffness `dF/dc` (least squares over its latest points in
 //!   contact) with an upper bound (the fit plus two standard errors from the readings' noise).
@@ -262,8 +262,9 @@ enum Mode {
         iteration: u32,
         window: Window,
         last_err: Option<(f64, f64)>,
-        /// The last window was within eps: one more, with the closure unchanged, confirms it.
-        in_band: bool,
+        /// The closure did not change since the window before this one (the force has had a
+        /// whole window to settle): a window within eps then converges.
+        settled: bool,
     },
     Holding {
         window: Window,
@@ -491,7 +492,7 @@ impl Controller {
             iteration: 0,
             window: Window::default(),
             last_err: None,
-            in_band: false,
+            settled: false,
         };
     }
 
@@ -584,7 +585,7 @@ impl Controller {
                 iteration,
                 window,
                 last_err,
-                in_band,
+                settled,
             } => {
                 if t_s - *started_s > c.timeout_s {
                     self.mode = Mode::Stopped;
@@ -603,10 +604,11 @@ impl Controller {
                     se: m.se,
                     sd: m.sd,
                 };
-                if err.abs() <= c.eps && !*in_band {
-                    // within eps: hold the closure for one more window, so that a force still
-                    // rising (fingers travelling, a lagging sensor) is not taken for the target
-                    *in_band = true;
+                if err.abs() <= c.eps && !*settled {
+                    // within eps right after a step: hold the closure for one more window, so
+                    // that a force still rising (fingers travelling, a lagging sensor) is not
+                    // taken for the target
+                    *settled = true;
                     return Step::default();
                 }
                 if err.abs() <= c.eps {
@@ -619,7 +621,6 @@ impl Controller {
                         event: Some(Event::Converged),
                     };
                 }
-                *in_band = false;
                 *iteration += 1;
                 self.iteration = *iteration;
                 if *iteration > c.max_iterations {
@@ -642,6 +643,9 @@ impl Controller {
                     && err > 0.0
                     && next >= c.max_closure
                     && self.closure < c.max_closure;
+                if let Mode::Closing { settled, .. } = &mut self.mode {
+                    *settled = next == self.closure;
+                }
                 self.closure = next;
                 Step {
                     closure: Some(next),

@@ -421,3 +421,110 @@ mod properties {
         }
     }
 }
+
+/// A second, quasi-static plant in the authors' units (written apart from `model::Plant`): the
+/// command g in -1 open .. +1 closed sets the opening linearly and at once, the object pushes
+/// back `k (g - g_contact)` force units per command unit, the sensor adds uniform noise and
+/// reports `delay` readings late. The paper's bare loop reads one settled window per iteration.
+mod quasi_static {
+    use super::*;
+    use proptest::prelude::*;
+
+    struct Plant {
+        k: f64,
+        g_contact: f64,
+        noise: f64,
+        pipe: std::collections::VecDeque<f64>,
+        delay: usize,
+        rng: u64,
+        peak: f64,
+    }
+
+    impl Plant {
+        fn force(&self, g: f64) -> f64 {
+            (self.k * (g - self.g_contact)).max(0.0)
+        }
+        fn read(&mut self, g: f64) -> f64 {
+            let f = self.force(g);
+            self.peak = self.peak.max(f);
+            self.rng = self.rng.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let u = (self.rng >> 11) as f64 / (1u64 << 53) as f64;
+            self.pipe.push_back(f + self.noise * (2.0 * u - 1.0));
+            if self.pipe.len() > self.delay {
+                self.pipe.pop_front().unwrap_or(0.0)
+            } else {
+                0.0
+            }
+        }
+    }
+
+    fn plant(k: f64, g_contact: f64, noise: f64, delay: usize, seed: u64) -> Plant {
+        Plant {
+            k,
+            g_contact,
+            noise,
+            pipe: Default::default(),
+            delay,
+            rng: seed,
+            peak: 0.0,
+        }
+    }
+
+    /// The bare loop: g <- g + 0.001 (F_hat - F) on the mean of the later half of 10 readings;
+    /// whether it converged with the true force within eps (not only a lucky noisy window at
+    /// full closure short of the target).
+    fn bare_loop_converges(mut p: Plant, target: f64, iterations: usize) -> bool {
+        let mut g = -1.0;
+        for _ in 0..iterations {
+            let r: Vec<f64> = (0..10).map(|_| p.read(g)).collect();
+            let f = r[5..].iter().sum::<f64>() / 5.0;
+            if (target - f).abs() <= 5.0 {
+                return (target - p.force(g)).abs() <= 5.0;
+            }
+            g = (g + 0.001 * (target - f)).clamp(-1.0, 1.0);
+        }
+        false
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(96),
+            rng_seed: proptest::test_runner::RngSeed::Fixed(7),
+            ..ProptestConfig::default()
+        })]
+        /// Stiffness 40-4000 force units per command unit (the bare loop's k K from 0.04 to
+        /// 4), noise up to 10 units, delay up to 4 readings: wherever the bare loop converges
+        /// (600 iterations), the controller does within its timeout, with the true force within
+        /// the band, and the true force never passes ceiling + eps.
+        #[test]
+        fn converges_wherever_the_bare_loop_does(
+            log_k in 0.0f64..2.0,
+            g_contact in -0.9f64..0.8,
+            noise in 0.0f64..10.0,
+            delay in 0usize..=4,
+            target in 20.0f64..200.0,
+            seed in 1u64..1000,
+        ) {
+            let k = 40.0 * 10f64.powf(log_k);
+            let paper = bare_loop_converges(plant(k, g_contact, noise, delay, seed), target, 600);
+            let cfg = ControllerConfig::default();
+            let mut c = Controller::new(cfg).unwrap();
+            let mut p = plant(k, g_contact, noise, delay, seed);
+            c.on_policy(0.0, true, target);
+            let mut converged = None;
+            for i in 0..(10.0 / DT) as usize {
+                let r = p.read(c.command());
+                if c.on_force(i as f64 * DT, r).event == Some(Event::Converged) {
+                    converged = Some(p.force(c.command()));
+                    break;
+                }
+            }
+            prop_assert!(p.peak <= cfg.ceiling + cfg.eps, "peak {}", p.peak);
+            if paper {
+                let f = converged;
+                prop_assert!(f.is_some(), "the bare loop converged, the controller did not");
+                prop_assert!((f.unwrap() - target).abs() <= cfg.eps + noise, "true force {f:?}");
+            }
+        }
+    }
+}
