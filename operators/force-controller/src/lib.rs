@@ -82,6 +82,8 @@ pub struct ForceController {
     ctrl: Controller,
     unit: ForceUnit,
     last_force: f64,
+    /// Stamp of the latest force sample: the controller's clock.
+    last_force_ns: Option<i64>,
     seq: i64,
 }
 
@@ -117,6 +119,7 @@ impl ForceController {
             ctrl,
             unit: ForceUnit::RawNorm,
             last_force: 0.0,
+            last_force_ns: None,
             seq: 0,
         })
     }
@@ -190,13 +193,14 @@ impl ForceController {
         out
     }
 
-    /// A policy decision.
+    /// A policy decision arriving at `now_ns`. The controller keeps one clock, the force
+    /// samples' stamps (its timeout counts in them): a decision is placed at the latest
+    /// sample's stamp, and at `now_ns` only before the first sample.
     pub fn on_policy(&mut self, cmd: &GripperCommand, now_ns: i64) -> Vec<Output> {
         let closed = cmd.action == GripperAction::Grasp;
-        let step = self
-            .ctrl
-            .on_policy(now_ns as f64 * 1e-9, closed, cmd.force_n);
-        self.outputs(now_ns, step)
+        let t_ns = self.last_force_ns.unwrap_or(now_ns);
+        let step = self.ctrl.on_policy(t_ns as f64 * 1e-9, closed, cmd.force_n);
+        self.outputs(t_ns, step)
     }
 
     /// A fingertip force sample.
@@ -205,6 +209,7 @@ impl ForceController {
         if f.force.is_finite() {
             self.last_force = f.force;
         }
+        self.last_force_ns = Some(f.header.stamp_ns);
         let step = self.ctrl.on_force(f.header.stamp_ns as f64 * 1e-9, f.force);
         self.outputs(f.header.stamp_ns, step)
     }
@@ -276,6 +281,54 @@ mod tests {
         let out = node.on_policy(&open, 6_000_000_000);
         assert!(matches!(&out[0], Output::Gripper(g) if g.width_m == 0.08));
         assert!(matches!(&out[1], Output::Event(e) if e.event == ControllerEventKind::Opened));
+    }
+
+    /// Force stamps from one clock (a simulator's, from 0), decisions from another (the host's,
+    /// ~10^3 s): the closing episode times out after FF_FORCE_TIMEOUT_S of force-sample time.
+    #[test]
+    fn the_timeout_counts_in_the_force_samples_clock() {
+        let mut c = cfg();
+        c.timeout_s = 1.0;
+        let mut node = ForceController::new(c).unwrap();
+        let sample = |t_ns: i64| ForceSample {
+            header: Header {
+                stamp_ns: t_ns,
+                frame_id: "robot_finger".into(),
+                seq: None,
+            },
+            force: 0.0,
+            unit: ForceUnit::RawNorm,
+        };
+        node.on_force(&sample(0));
+        let grasp = GripperCommand {
+            header: Header {
+                stamp_ns: 0,
+                frame_id: "policy".into(),
+                seq: None,
+            },
+            action: GripperAction::Grasp,
+            width_m: 0.0,
+            speed_m_s: 0.05,
+            force_n: 60.0,
+        };
+        node.on_policy(&grasp, 1_000_000_000_000);
+        let mut timed_out_at = None;
+        for i in 1..400 {
+            let t = i * 5_000_000;
+            let out = node.on_force(&sample(t));
+            if out
+                .iter()
+                .any(|o| matches!(o, Output::Event(e) if e.event == ControllerEventKind::Timeout))
+            {
+                timed_out_at = Some(t);
+                break;
+            }
+        }
+        let t = timed_out_at.expect("a timeout (no object: the force stays 0)");
+        assert!(
+            (1_000_000_000..1_100_000_000).contains(&t),
+            "timed out at {t} ns"
+        );
     }
 
     #[test]
