@@ -39,8 +39,9 @@ fn main() {
     let report = bench::compare(cfg, &objects, 30.0, cfg.timeout_s + 2.0).unwrap();
     let mut times = Vec::new();
     let mut failed = 0;
-    for case in objects.iter().filter(|c| c.reachable(cfg.eps)) {
-        match bench::run_controller(cfg, case, 10.0).unwrap().converged_s {
+    let ran = objects.iter().zip(&report.controller);
+    for (_, outcome) in ran.filter(|(c, _)| c.reachable(cfg.eps)) {
+        match outcome.converged_s {
             Some(t) => times.push(t),
             None => failed += 1,
         }
@@ -64,7 +65,10 @@ fn main() {
         q(0.99),
         q(1.0)
     );
-    println!("| reachable targets not converged in 10 s | {failed} |");
+    println!(
+        "| reachable targets not converged in {:.0} s | {failed} |",
+        report.horizons_s.1
+    );
     println!();
     print!("{}", report.table());
 }

@@ -167,6 +167,8 @@ pub struct Report {
     pub over_ceiling: Vec<usize>,
     /// The bare loop's horizon and the controller's, seconds.
     pub horizons_s: (f64, f64),
+    /// The controller's run on each case, in the order of the cases.
+    pub controller: Vec<Outcome>,
 }
 
 fn row(name: &str, outs: &[Outcome], cases: &[Case], cfg: &ControllerConfig) -> Row {
@@ -227,6 +229,7 @@ pub fn compare(
         unreachable: 0,
         over_ceiling: Vec::new(),
         horizons_s: (paper_s, controller_s),
+        controller: Vec::new(),
     };
     for (i, c) in cases.iter().enumerate() {
         let (o, p) = (&ours[i], &paper[i]);
@@ -244,6 +247,7 @@ pub fn compare(
             }
         }
     }
+    report.controller = ours;
     Ok(report)
 }
 

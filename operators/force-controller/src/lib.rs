@@ -229,11 +229,9 @@ mod tests {
         Config::parse_from(["ff-force-controller"])
     }
 
-    #[test]
-    fn closes_on_grasp_converges_on_the_model_and_opens_on_move() {
-        let mut node = ForceController::new(cfg()).unwrap();
-        let mut plant = Plant::new(GripperModel::default(), 9);
-        let grasp = GripperCommand {
+    /// The policy's grasp decision with predicted force `force_n`.
+    fn grasp_command(force_n: f64) -> GripperCommand {
+        GripperCommand {
             header: Header {
                 stamp_ns: 0,
                 frame_id: "policy".into(),
@@ -242,8 +240,15 @@ mod tests {
             action: GripperAction::Grasp,
             width_m: 0.0,
             speed_m_s: 0.05,
-            force_n: 60.0,
-        };
+            force_n,
+        }
+    }
+
+    #[test]
+    fn closes_on_grasp_converges_on_the_model_and_opens_on_move() {
+        let mut node = ForceController::new(cfg()).unwrap();
+        let mut plant = Plant::new(GripperModel::default(), 9);
+        let grasp = grasp_command(60.0);
         assert!(node.on_policy(&grasp, 0).is_empty());
         let mut width = 0.08;
         let mut events = Vec::new();
@@ -300,17 +305,7 @@ mod tests {
             unit: ForceUnit::RawNorm,
         };
         node.on_force(&sample(0));
-        let grasp = GripperCommand {
-            header: Header {
-                stamp_ns: 0,
-                frame_id: "policy".into(),
-                seq: None,
-            },
-            action: GripperAction::Grasp,
-            width_m: 0.0,
-            speed_m_s: 0.05,
-            force_n: 60.0,
-        };
+        let grasp = grasp_command(60.0);
         node.on_policy(&grasp, 1_000_000_000_000);
         let mut timed_out_at = None;
         for i in 1..400 {
