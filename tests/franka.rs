@@ -85,6 +85,7 @@ fn write_targets(path: &std::path::Path, steps: usize, sim_state: bool) {
                 width_m: 0.02,
                 speed_m_s: 0.5,
                 force_n: 500.0,
+                target_force: None,
             };
             let (a, m) = g.to_arrow().expect("arrow");
             w.write("gripper", &a, &m, stamp as u64, stamp as u64)

@@ -157,9 +157,9 @@ fn a_trained_policy_follows_a_held_out_demo_in_a_dataflow() {
     let last = grips.last().unwrap();
     assert_eq!(last.action, GripperAction::Grasp);
     let target = force[len - 1];
+    let predicted = last.target_force.expect("FTF grasps carry a force target");
     assert!(
-        (last.force_n - target).abs() < 0.3 * target.max(1.0),
-        "grasp force {} vs demo {target}",
-        last.force_n
+        (predicted - target).abs() < 0.3 * target.max(1.0),
+        "grasp force {predicted} vs demo {target}"
     );
 }

@@ -76,6 +76,7 @@ fn the_simulated_panda_follows_limited_targets_and_streams_its_sensors() {
         width_m: 0.02,
         speed_m_s: 0.1,
         force_n: 0.0,
+        target_force: None,
     };
     let (a, m) = g.to_arrow().unwrap();
     w.write("gripper", &a, &m, 2_100_000_000, 2_100_000_000)

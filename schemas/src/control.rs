@@ -65,8 +65,12 @@ pub struct GripperCommand {
     pub width_m: f64,
     /// Finger speed in m/s.
     pub speed_m_s: f64,
-    /// Grasp force in newtons.
+    /// Grasp force in newtons (the gripper's own grasp; 0 with `target_force`).
     pub force_n: f64,
+    /// FTF's decision: close until the fingertip force stream reads this (its unit, e.g. raw
+    /// AnySkin norm), for a force controller; `None` for every other command (which a force
+    /// controller passes on unchanged). Metadata key `target_force`.
+    pub target_force: Option<f64>,
 }
 
 fn cmd_fields() -> Fields {
@@ -118,11 +122,20 @@ impl ArrowMessage for GripperCommand {
                 f64_col([self.force_n]),
             ],
         )?;
-        Ok((arr, header_meta(Self::KIND, &self.header)))
+        let mut meta = header_meta(Self::KIND, &self.header);
+        if let Some(t) = self.target_force {
+            check_non_negative(Self::KIND, &[("target_force", t)])?;
+            meta.insert("target_force".into(), MetaValue::Float(t));
+        }
+        Ok((arr, meta))
     }
 
     fn from_arrow(array: &dyn Array, meta: &Meta) -> Result<Self> {
         let r = MetaReader::new(Self::KIND, meta)?;
+        let target_force = r.opt_f64("target_force")?;
+        if let Some(t) = target_force {
+            check_non_negative(Self::KIND, &[("target_force", t)])?;
+        }
         let c = Columns::new(Self::KIND, array, &cmd_fields())?;
         c.expect_rows(1)?;
         let a = c.utf8("action")?.remove(0);
@@ -138,6 +151,7 @@ impl ArrowMessage for GripperCommand {
             width_m: c.f64("width_m")?[0],
             speed_m_s: c.f64("speed_m_s")?[0],
             force_n: c.f64("force_n")?[0],
+            target_force,
         };
         check_non_negative(
             Self::KIND,
@@ -154,6 +168,9 @@ impl ArrowMessage for GripperCommand {
 /// What the force controller reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ControllerEventKind {
+    /// A closing episode started (the policy said grasp with a new force target): the arm
+    /// holds its pose until the episode ends (any of the next five).
+    Closing,
     /// |F_hat - F| <= eps.
     Converged,
     /// The time budget ran out before convergence.
@@ -184,6 +201,7 @@ impl ControllerEventKind {
     /// The wire string.
     pub fn as_str(self) -> &'static str {
         match self {
+            Self::Closing => "closing",
             Self::Converged => "converged",
             Self::Timeout => "timeout",
             Self::Ceiling => "ceiling",
@@ -202,6 +220,7 @@ impl ControllerEventKind {
     /// Parses the wire string.
     pub fn parse(s: &str) -> Option<Self> {
         Some(match s {
+            "closing" => Self::Closing,
             "converged" => Self::Converged,
             "timeout" => Self::Timeout,
             "ceiling" => Self::Ceiling,

@@ -106,6 +106,15 @@ impl<'a> MetaReader<'a> {
         u32::try_from(v).map_err(|_| self.bad(key, format!("must be in 0..=4294967295, got {v}")))
     }
 
+    pub fn opt_f64(&self, key: &'static str) -> Result<Option<f64>> {
+        match self.meta.get(key) {
+            None => Ok(None),
+            Some(MetaValue::Float(v)) => Ok(Some(*v)),
+            Some(MetaValue::Int(v)) => Ok(Some(*v as f64)),
+            Some(other) => Err(self.bad(key, format!("must be a number, got {other:?}"))),
+        }
+    }
+
     pub fn opt_str(&self, key: &'static str) -> Result<Option<&'a str>> {
         match self.meta.get(key) {
             None => Ok(None),

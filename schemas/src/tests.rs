@@ -140,6 +140,7 @@ fn gripper_command() -> GripperCommand {
         width_m: 0.02,
         speed_m_s: 0.05,
         force_n: 10.0,
+        target_force: None,
     }
 }
 

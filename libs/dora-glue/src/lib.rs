@@ -13,6 +13,9 @@ use feelforce_schemas::{ArrowMessage, Meta, MetaValue, SchemaError};
 
 pub use dora_node_api;
 
+mod runner;
+pub use runner::{run, serve};
+
 /// Errors of the glue.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

@@ -441,6 +441,7 @@ pub fn robot_demo(
             width_m: 0.08,
             speed_m_s: 0.1,
             force_n: if closed { grasp_force_n } else { 0.0 },
+            target_force: None,
         });
         let mut out = node.tick(now, tick as i64).map_err(step_err)?;
         let had_keypoints = !out.scene_keypoints.is_empty();

@@ -11,7 +11,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use arrow::array::{Array, ArrayRef, UInt8Array};
 use arrow::datatypes::DataType;
@@ -31,7 +31,9 @@ pub struct WriteOptions {
     pub zstd: bool,
     /// Close the current chunk once this many message bytes are in it (default 4 MiB).
     pub chunk_bytes: u64,
-    /// Close the current chunk at least this often (default 500 ms), bounding what a crash loses.
+    /// Close the current chunk at least this often (default 500 ms) in the messages' log time,
+    /// bounding what a crash loses (log time, not the host's clock: the same messages give the
+    /// same file).
     pub flush_interval: Duration,
     /// Also write image payloads as `foxglove.RawImage` / `foxglove.CompressedImage` JSON
     /// channels named `<topic>/foxglove` (off by default; it doubles the size of image data).
@@ -68,7 +70,8 @@ pub struct LogWriter {
     sequence: HashMap<u16, u32>,
     stats: BTreeMap<String, TopicStats>,
     bytes_in_chunk: u64,
-    last_flush: Instant,
+    /// Log time of the last chunk close (the first message's, before any).
+    last_flush_ns: Option<u64>,
 }
 
 const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"encoding":{"type":"string"},"step":{"type":"integer"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
@@ -102,7 +105,7 @@ impl LogWriter {
             sequence: HashMap::new(),
             stats: BTreeMap::new(),
             bytes_in_chunk: 0,
-            last_flush: Instant::now(),
+            last_flush_ns: None,
         })
     }
 
@@ -172,7 +175,7 @@ impl LogWriter {
         if self.opts.foxglove_images {
             self.write_foxglove(topic, array, meta, log_time_ns)?;
         }
-        self.maybe_flush()
+        self.maybe_flush_at(log_time_ns)
     }
 
     fn write_foxglove(
@@ -247,12 +250,22 @@ impl LogWriter {
         Ok(())
     }
 
-    /// Closes the chunk and flushes when it is full or old enough.
+    /// Closes the chunk and flushes when it is full.
     pub fn maybe_flush(&mut self) -> Result<()> {
-        if self.bytes_in_chunk >= self.opts.chunk_bytes
-            || self.last_flush.elapsed() >= self.opts.flush_interval
-        {
+        if self.bytes_in_chunk >= self.opts.chunk_bytes {
             self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the chunk and flushes when it is full or, at log time `now_ns`, older than the
+    /// flush interval (call it on quiet inputs too, so the last messages still land).
+    pub fn maybe_flush_at(&mut self, now_ns: u64) -> Result<()> {
+        let since = *self.last_flush_ns.get_or_insert(now_ns);
+        let old = now_ns.saturating_sub(since) >= self.opts.flush_interval.as_nanos() as u64;
+        if self.bytes_in_chunk >= self.opts.chunk_bytes || old {
+            self.flush()?;
+            self.last_flush_ns = Some(now_ns);
         }
         Ok(())
     }
@@ -263,7 +276,6 @@ impl LogWriter {
             self.writer().flush()?;
         }
         self.bytes_in_chunk = 0;
-        self.last_flush = Instant::now();
         Ok(())
     }
 

@@ -10,7 +10,7 @@ pub mod tasks;
 
 pub use scene::{BoxSpec, CameraSpec, PandaAssets, SceneSpec, build_mjcf};
 pub use sim::{HOME_Q, HandCommand, MAX_WIDTH_M, Sim};
-pub use tasks::{Grip, Monitor, Outcome, Script, Style, Task, TaskSetup};
+pub use tasks::{Disturbance, Grip, Monitor, Outcome, Script, Style, Task, TaskSetup};
 
 /// Errors of feelforce-sim.
 #[derive(Debug, thiserror::Error)]

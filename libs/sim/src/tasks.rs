@@ -721,3 +721,50 @@ impl Script {
         (Isometry3::from_parts(Translation3::from(pos), rot), g1)
     }
 }
+
+/// A disturbance during a trial (the paper's test on the bag of chips), applied by the
+/// simulator as a person's hand would.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Disturbance {
+    /// Someone holds the object down (3 N) for a second once the gripper starts closing.
+    HoldDown,
+    /// Someone presses on the held object from above (4 N) for a second, half a second after
+    /// the lift.
+    Press,
+    /// The object is turned by 25 degrees about the vertical before the trial starts.
+    Reorient,
+}
+
+impl Disturbance {
+    /// All three.
+    pub const ALL: [Disturbance; 3] = [
+        Disturbance::HoldDown,
+        Disturbance::Press,
+        Disturbance::Reorient,
+    ];
+
+    /// From its name (`hold`, `press`, `reorient`).
+    pub fn parse(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "hold" => Ok(Disturbance::HoldDown),
+            "press" => Ok(Disturbance::Press),
+            "reorient" => Ok(Disturbance::Reorient),
+            _ => Err(format!("disturbance {s:?}: use hold, press or reorient")),
+        }
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Disturbance::HoldDown => "hold",
+            Disturbance::Press => "press",
+            Disturbance::Reorient => "reorient",
+        }
+    }
+}
+
+impl std::fmt::Display for Disturbance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

@@ -12,6 +12,7 @@
 
 use clap::Parser;
 use feelforce_control::{ControlError, Controller, ControllerConfig, Event};
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
 use feelforce_schemas::{
     ControllerEvent, ControllerEventKind, ForceSample, ForceUnit, GripperAction, GripperCommand,
     Header,
@@ -136,6 +137,7 @@ impl ForceController {
             width_m: ((1.0 - closure) * self.cfg.max_width_m).clamp(0.0, self.cfg.max_width_m),
             speed_m_s: self.cfg.speed_m_s,
             force_n: 0.0,
+            target_force: None,
         })
     }
 
@@ -196,11 +198,42 @@ impl ForceController {
     /// A policy decision arriving at `now_ns`. The controller keeps one clock, the force
     /// samples' stamps (its timeout counts in them): a decision is placed at the latest
     /// sample's stamp, and at `now_ns` only before the first sample.
+    ///
+    /// Only FTF's decisions are the controller's: `grasp` with a `target_force` closes until
+    /// the fingertip reads it. Every other command (FTF's open `move`, a baseline's `grasp`
+    /// with its force in newtons, a continuous `move`) goes on to the gripper unchanged, and
+    /// ends a closing episode (`opened`).
     pub fn on_policy(&mut self, cmd: &GripperCommand, now_ns: i64) -> Vec<Output> {
-        let closed = cmd.action == GripperAction::Grasp;
         let t_ns = self.last_force_ns.unwrap_or(now_ns);
-        let step = self.ctrl.on_policy(t_ns as f64 * 1e-9, closed, cmd.force_n);
-        self.outputs(t_ns, step)
+        let was_closing = self.ctrl.is_closing();
+        let mut out = match (cmd.action, cmd.target_force) {
+            (GripperAction::Grasp, Some(target)) => {
+                let step = self.ctrl.on_policy(t_ns as f64 * 1e-9, true, target);
+                self.outputs(t_ns, step)
+            }
+            _ => {
+                let step = self.ctrl.on_policy(t_ns as f64 * 1e-9, false, 0.0);
+                let mut out = vec![Output::Gripper(cmd.clone())];
+                // the controller's own opening is replaced by the command itself
+                out.extend(
+                    self.outputs(t_ns, step)
+                        .into_iter()
+                        .filter(|o| matches!(o, Output::Event(_))),
+                );
+                out
+            }
+        };
+        if !was_closing && self.ctrl.is_closing() {
+            out.insert(
+                0,
+                self.event(
+                    t_ns,
+                    ControllerEventKind::Closing,
+                    "closing to the policy's force target; the arm holds".into(),
+                ),
+            );
+        }
+        out
     }
 
     /// A fingertip force sample.
@@ -220,6 +253,74 @@ impl ForceController {
     }
 }
 
+impl ForceController {
+    fn emit(&self, ctx: &mut Ctx, out: Vec<Output>) -> feelforce_node::Result<()> {
+        for o in out {
+            match o {
+                Output::Gripper(g) => ctx.send("gripper", &g)?,
+                Output::Event(e) => {
+                    if e.event != ControllerEventKind::Trace {
+                        tracing::info!(
+                            event = e.event.as_str(),
+                            target = e.target_force,
+                            force = e.measured_force,
+                            width_m = e.gripper_width_m,
+                            "force controller"
+                        );
+                    }
+                    ctx.send("events", &e)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Node for ForceController {
+    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+        let out = match input {
+            "policy" => {
+                let cmd: GripperCommand = msg.decode(input)?;
+                self.on_policy(&cmd, ctx.now_ns())
+            }
+            _ => {
+                let f: ForceSample = msg.decode(input)?;
+                self.on_force(&f)
+            }
+        };
+        self.emit(ctx, out)?;
+        Ok(Flow::Continue)
+    }
+}
+
+impl NodeDef for ForceController {
+    type Config = Config;
+    const NAME: &'static str = "ff-force-controller";
+    const ABOUT: &'static str = "closes the gripper until the fingertip AnySkin reads the policy's predicted force, within hard limits; passes every other gripper command on";
+
+    fn inputs() -> Vec<Port> {
+        vec![
+            Port::of::<GripperCommand>("policy", "the policy's gripper decisions"),
+            Port::of::<ForceSample>("force", "the fingertip force (the controller's clock)"),
+        ]
+    }
+    fn outputs() -> Vec<Port> {
+        vec![
+            Port::of::<GripperCommand>("gripper", "commands to the gripper (through the arm sink)"),
+            Port::of::<ControllerEvent>(
+                "events",
+                "closing, converged, timeout, iteration_cap, ceiling, saturated, opened, trace",
+            ),
+        ]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        ForceController::new(cfg).map_err(|e| feelforce_node::NodeError::Config {
+            node: Self::NAME.into(),
+            reason: e.to_string(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -229,8 +330,8 @@ mod tests {
         Config::parse_from(["ff-force-controller"])
     }
 
-    /// The policy's grasp decision with predicted force `force_n`.
-    fn grasp_command(force_n: f64) -> GripperCommand {
+    /// The policy's grasp decision with predicted force `target`.
+    fn grasp_command(target: f64) -> GripperCommand {
         GripperCommand {
             header: Header {
                 stamp_ns: 0,
@@ -240,7 +341,8 @@ mod tests {
             action: GripperAction::Grasp,
             width_m: 0.0,
             speed_m_s: 0.05,
-            force_n,
+            force_n: 0.0,
+            target_force: Some(target),
         }
     }
 
@@ -249,7 +351,12 @@ mod tests {
         let mut node = ForceController::new(cfg()).unwrap();
         let mut plant = Plant::new(GripperModel::default(), 9);
         let grasp = grasp_command(60.0);
-        assert!(node.on_policy(&grasp, 0).is_empty());
+        // the episode starts: the arm is told to hold
+        let start = node.on_policy(&grasp, 0);
+        assert!(
+            matches!(&start[..], [Output::Event(e)] if e.event == ControllerEventKind::Closing),
+            "{start:?}"
+        );
         let mut width = 0.08;
         let mut events = Vec::new();
         for i in 0..1200 {
@@ -281,11 +388,36 @@ mod tests {
         assert!((plant.true_force() - 60.0).abs() < 10.0);
         let open = GripperCommand {
             action: GripperAction::Move,
+            width_m: 0.08,
+            target_force: None,
             ..grasp
         };
         let out = node.on_policy(&open, 6_000_000_000);
-        assert!(matches!(&out[0], Output::Gripper(g) if g.width_m == 0.08));
+        assert!(matches!(&out[0], Output::Gripper(g) if *g == open), "{out:?}");
         assert!(matches!(&out[1], Output::Event(e) if e.event == ControllerEventKind::Opened));
+    }
+
+    /// The baselines' commands are not the controller's: a binary grasp in newtons and a
+    /// continuous opening reach the gripper exactly as the policy sent them.
+    #[test]
+    fn baseline_commands_pass_unchanged() {
+        let mut node = ForceController::new(cfg()).unwrap();
+        let binary = GripperCommand {
+            force_n: 70.0,
+            target_force: None,
+            ..grasp_command(0.0)
+        };
+        let continuous = GripperCommand {
+            action: GripperAction::Move,
+            width_m: 0.031,
+            target_force: None,
+            ..grasp_command(0.0)
+        };
+        for cmd in [binary, continuous] {
+            let out = node.on_policy(&cmd, 0);
+            assert!(matches!(&out[..], [Output::Gripper(g)] if *g == cmd), "{out:?}");
+            assert!(!node.controller().is_closing());
+        }
     }
 
     /// Force stamps from one clock (a simulator's, from 0), decisions from another (the host's,

@@ -15,6 +15,9 @@
 
 pub mod emulator;
 pub mod fci;
+mod node;
+
+pub use node::SinkNode;
 
 use clap::Parser;
 use feelforce_control::safety::{ArmGuard, ArmLimits, Limited, Refusal};
@@ -460,6 +463,7 @@ impl<A: Arm> Sink<A> {
             width_m: 0.0,
             speed_m_s: 0.0,
             force_n: 0.0,
+            target_force: None,
         };
         self.arm.gripper(&stop)?;
         self.event(

@@ -34,6 +34,7 @@ fn grip(action: GripperAction, w: f64, v: f64, f: f64) -> GripperCommand {
         width_m: w,
         speed_m_s: v,
         force_n: f,
+        target_force: None,
     }
 }
 

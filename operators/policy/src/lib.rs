@@ -13,9 +13,10 @@ use feelforce_geometry::retarget::{default_keypoint_offsets, pose_from_keypoints
 use feelforce_policy::aggregate::{GripperHysteresis, TemporalAggregator};
 use feelforce_policy::runtime::{ObservationHistory, OrtPolicy};
 use feelforce_policy::{ActionSpace, PolicyCard};
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_schemas::{
-    ActionChunk, ActionStep, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header,
-    Points3d, RobotState,
+    ActionChunk, ActionStep, ControllerEvent, ControllerEventKind, EePose, ForceSample, ForceUnit,
+    GripperAction, GripperCommand, Header, Points3d, RobotState,
 };
 use nalgebra::{Point3, Vector3};
 
@@ -111,6 +112,13 @@ pub struct PolicyNode {
     objects: Vec<Option<[f32; 3]>>,
     fingertip: Option<ForceSample>,
     step: u64,
+    /// The gripper state the policy last commanded (its gripper observation, as in training:
+    /// the force controller squeezes with `move` commands, so a robot's own report says open).
+    commanded_closed: Option<bool>,
+    /// A force controller is closing to this policy's target: no steps until it ends.
+    holding: bool,
+    /// The robot's node ended (a timer-stepped node stops at the next tick).
+    robot_gone: bool,
 }
 
 impl PolicyNode {
@@ -153,6 +161,9 @@ impl PolicyNode {
             state: None,
             fingertip: None,
             step: 0,
+            commanded_closed: None,
+            holding: false,
+            robot_gone: false,
             cfg,
         })
     }
@@ -226,6 +237,9 @@ impl PolicyNode {
     /// One policy step at `stamp_ns`: `None` until a robot state (and, if the model uses them,
     /// every object point) has been seen.
     pub fn step(&mut self, stamp_ns: i64) -> Result<Option<Action>, NodeError> {
+        if self.holding {
+            return Ok(None);
+        }
         let Some(state) = &self.state else {
             return Ok(None);
         };
@@ -245,7 +259,7 @@ impl PolicyNode {
         let gripper = match self.card.model.action_space {
             ActionSpace::ContinuousGripper => state.gripper_width_m as f32,
             _ => {
-                if state.gripper_closed {
+                if self.commanded_closed.unwrap_or(state.gripper_closed) {
                     1.0
                 } else {
                     -1.0
@@ -281,32 +295,36 @@ impl PolicyNode {
             seq: Some(self.step as i64),
         };
         let cfg = &self.cfg;
-        let command = |action, width_m: f64, force_n: f64| GripperCommand {
+        let command = |action, width_m: f64, force_n: f64, target_force| GripperCommand {
             header: header.clone(),
             action,
             width_m,
             speed_m_s: cfg.gripper_speed_m_s,
             force_n,
+            target_force,
         };
         let gripper = match self.card.model.action_space {
             ActionSpace::ContinuousGripper => command(
                 GripperAction::Move,
                 blended.gripper.clamp(0.0, cfg.open_width_m),
                 0.0,
+                None,
             ),
             space => {
                 if self.hysteresis.update(blended.gripper) {
-                    let force = if space == ActionSpace::Ftf {
-                        blended.force.clamp(0.0, cfg.max_force)
+                    if space == ActionSpace::Ftf {
+                        // the force controller closes until the fingertip reads it
+                        let target = blended.force.clamp(0.0, cfg.max_force);
+                        command(GripperAction::Grasp, 0.0, 0.0, Some(target))
                     } else {
-                        cfg.binary_force_n
-                    };
-                    command(GripperAction::Grasp, 0.0, force)
+                        command(GripperAction::Grasp, 0.0, cfg.binary_force_n, None)
+                    }
                 } else {
-                    command(GripperAction::Move, cfg.open_width_m, 0.0)
+                    command(GripperAction::Move, cfg.open_width_m, 0.0, None)
                 }
             }
         };
+        self.commanded_closed = Some(gripper.action == GripperAction::Grasp);
         let chunk = ActionChunk {
             header: header.clone(),
             force_unit: unit,
@@ -334,8 +352,34 @@ impl PolicyNode {
         }))
     }
 
+    /// An event of the force controller: `closing` holds the policy (and so the arm) until
+    /// the closing episode ends, as the authors' loop blocks until the fingertip reads the
+    /// predicted force.
+    pub fn on_controller_event(&mut self, e: &ControllerEvent) {
+        use ControllerEventKind as K;
+        match e.event {
+            K::Closing => self.holding = true,
+            K::Converged | K::Timeout | K::Ceiling | K::Saturated | K::IterationCap | K::Opened => {
+                self.holding = false
+            }
+            _ => {}
+        }
+    }
+
+    /// Whether a closing episode holds the policy.
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// The gripper state the policy last commanded, if it has stepped.
+    pub fn commanded_closed(&self) -> Option<bool> {
+        self.commanded_closed
+    }
+
     /// Forgets history and votes (a new episode).
     pub fn reset(&mut self) {
+        self.commanded_closed = None;
+        self.holding = false;
         self.history.clear();
         self.aggregator.reset();
         self.hysteresis = GripperHysteresis::new(self.cfg.close_above, self.cfg.open_below);
@@ -346,6 +390,118 @@ impl PolicyNode {
         self.fingertip
             .as_ref()
             .map_or(ForceUnit::RawNorm, |f| f.unit)
+    }
+}
+
+impl PolicyNode {
+    fn send(ctx: &mut Ctx, a: Option<Action>) -> feelforce_node::Result<()> {
+        if let Some(a) = a {
+            ctx.send("ee_pose", &a.pose)?;
+            ctx.send("gripper_command", &a.gripper)?;
+            ctx.send("chunk", &a.chunk)?;
+        }
+        Ok(())
+    }
+}
+
+fn obs(input: &str, e: NodeError) -> feelforce_node::NodeError {
+    match e {
+        // a bad observation is reported and skipped; nothing is sent for it
+        NodeError::Observation(_) => feelforce_node::NodeError::input(input, e),
+        other => feelforce_node::NodeError::fatal(other),
+    }
+}
+
+impl Node for PolicyNode {
+    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+        let action = match input {
+            "robot_state" => {
+                let s: RobotState = msg.decode(input)?;
+                self.on_robot_state(&s).map_err(|e| obs(input, e))?
+            }
+            "object_points" => {
+                let p: Points3d = msg.decode(input)?;
+                self.on_object_points(&p).map_err(|e| obs(input, e))?
+            }
+            "force" => {
+                let f: ForceSample = msg.decode(input)?;
+                self.on_force(&f);
+                None
+            }
+            "gripper_events" => {
+                let e: ControllerEvent = msg.decode(input)?;
+                self.on_controller_event(&e);
+                None
+            }
+            "tick" if self.robot_gone => {
+                tracing::info!("robot_state closed: the robot's node ended; stopping");
+                return Ok(Flow::Stop);
+            }
+            "tick" => self.step(ctx.now_ns()).map_err(|e| obs(input, e))?,
+            _ => {
+                // reset: any message starts a new episode
+                self.reset();
+                tracing::info!("policy reset: history and votes cleared");
+                None
+            }
+        };
+        Self::send(ctx, action)?;
+        Ok(Flow::Continue)
+    }
+
+    fn on_input_closed(&mut self, _ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        // Stepped by robot states, the node ends once every input is closed; stepped by a
+        // timer it would run on, so it stops at the next tick (dora may announce the close
+        // before the last queued states, which are still handled until then).
+        if input == "robot_state" {
+            self.robot_gone = true;
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl NodeDef for PolicyNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-policy";
+    const ABOUT: &'static str = "the trained policy (ONNX): observations -> action chunks -> temporal aggregation -> end-effector pose and gripper command";
+
+    fn inputs() -> Vec<Port> {
+        vec![
+            Port::of::<RobotState>("robot_state", "the robot (steps the policy with FF_POLICY_TRIGGER=robot_state)"),
+            Port::of::<Points3d>("object_points", "triangulated object points (steps it with FF_POLICY_TRIGGER=object_points)"),
+            Port::of::<ForceSample>("force", "the fingertip force (replaces the robot state's)"),
+            Port::of::<ControllerEvent>("gripper_events", "the force controller's events: closing holds the policy until the episode ends"),
+            Port::timer("tick", "a timer (steps it with FF_POLICY_TRIGGER=tick)"),
+            Port {
+                id: "reset",
+                kind: PortKind::Any,
+                doc: "any message: a new episode",
+            },
+        ]
+    }
+    fn outputs() -> Vec<Port> {
+        vec![
+            Port::of::<EePose>("ee_pose", "the target pose (base frame)"),
+            Port::of::<GripperCommand>("gripper_command", "FTF: grasp with target_force; baselines: their own commands"),
+            Port::of::<ActionChunk>("chunk", "the raw prediction"),
+        ]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        let node = PolicyNode::new(cfg).map_err(|e| feelforce_node::NodeError::Config {
+            node: Self::NAME.into(),
+            reason: e.to_string(),
+        })?;
+        let card = node.card();
+        tracing::info!(
+            action_space = card.model.action_space.name(),
+            robot_points = card.model.robot_points,
+            object_points = card.model.object_points,
+            history = card.model.history,
+            chunk = card.model.chunk,
+            step = card.step,
+            "policy loaded"
+        );
+        Ok(node)
     }
 }
 

@@ -109,11 +109,10 @@ fn pose_follows_predicted_keypoints_and_gripper_carries_the_force() {
             < 1e-3
     );
     assert_eq!(a.gripper.action, GripperAction::Grasp);
-    assert!(
-        (a.gripper.force_n - 30.0).abs() < 1e-3,
-        "{}",
-        a.gripper.force_n
-    );
+    // FTF: a force target for the force controller, no grasp force in newtons
+    let target = a.gripper.target_force.expect("an FTF grasp carries its force target");
+    assert!((target - 30.0).abs() < 1e-3, "{target}");
+    assert_eq!(a.gripper.force_n, 0.0);
     assert_eq!(a.chunk.steps.len(), 4);
     // a wrong-sized observation is an error, not a panic
     let mut bad = state(3);
@@ -153,8 +152,8 @@ fn open_predictions_open_and_baselines_use_their_own_channel() {
     binary.on_object_points(&objects()).unwrap();
     let a = binary.on_robot_state(&state(2)).unwrap().unwrap();
     assert_eq!(
-        (a.gripper.action, a.gripper.force_n),
-        (GripperAction::Grasp, 70.0)
+        (a.gripper.action, a.gripper.force_n, a.gripper.target_force),
+        (GripperAction::Grasp, 70.0, None)
     );
 
     // continuous: the gripper value is an opening in metres, clamped to the hand's range

@@ -24,6 +24,7 @@
 #![warn(missing_docs)]
 
 use clap::Parser;
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
 use feelforce_anyskin::force::ForceEstimator;
 use feelforce_schemas::Keypoints2d;
 use feelforce_schemas::{
@@ -34,7 +35,7 @@ use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from
 use feelforce_sim::scene::HUMAN_MAX_WIDTH_M;
 use feelforce_sim::tasks::Rng;
 use feelforce_sim::{
-    Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style, Task,
+    Disturbance, Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style, Task,
     TaskSetup,
 };
 use nalgebra::Isometry3;
@@ -106,6 +107,70 @@ pub struct Config {
     /// Where to write the task's outcome at the end (JSON), if set.
     #[arg(long, env = "FF_SIM_OUTCOME_FILE")]
     pub outcome_file: Option<std::path::PathBuf>,
+    /// A disturbance by a person's hand (needs a task): hold (3 N down for a second once the
+    /// gripper starts closing), press (4 N down for a second, 0.5 s after the lift) or
+    /// reorient (the object turned 25 degrees before the start).
+    #[arg(long, env = "FF_SIM_DISTURBANCE", value_parser = Disturbance::parse)]
+    pub disturbance: Option<Disturbance>,
+    /// Where to write the physics of every tick at the end (CSV: t_s, fingertip force,
+    /// finger force on the object, opening, TCP height, TCP turn), if set.
+    #[arg(long, env = "FF_SIM_TRACE_FILE")]
+    pub trace_file: Option<std::path::PathBuf>,
+}
+
+/// The physics after one tick (what `FF_SIM_TRACE_FILE` holds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// The fingertip AnySkin's force (sensor units; NaN before its baseline).
+    pub force_measured: f64,
+    /// The finger force on the task's object, N.
+    pub object_force_n: f64,
+    /// Gripper opening, m.
+    pub width_m: f64,
+    /// TCP height above the table, m.
+    pub tcp_z_m: f64,
+    /// TCP rotation about the vertical since the start, rad.
+    pub tcp_yaw_rad: f64,
+}
+
+impl TraceRow {
+    /// The CSV header.
+    pub const HEADER: &'static str =
+        "t_s,force_measured,object_force_n,width_m,tcp_z_m,tcp_yaw_rad";
+
+    /// One CSV line.
+    pub fn csv(&self) -> String {
+        format!(
+            "{:.3},{:.4},{:.4},{:.5},{:.5},{:.5}",
+            self.t_s,
+            self.force_measured,
+            self.object_force_n,
+            self.width_m,
+            self.tcp_z_m,
+            self.tcp_yaw_rad
+        )
+    }
+
+    /// Parses a line written by [`TraceRow::csv`].
+    pub fn parse(line: &str) -> Option<Self> {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.trim().parse().ok())
+            .collect::<Option<_>>()?;
+        let [t_s, force_measured, object_force_n, width_m, tcp_z_m, tcp_yaw_rad] = v[..] else {
+            return None;
+        };
+        Some(TraceRow {
+            t_s,
+            force_measured,
+            object_force_n,
+            width_m,
+            tcp_z_m,
+            tcp_yaw_rad,
+        })
+    }
 }
 
 /// What one tick produces.
@@ -167,6 +232,18 @@ pub struct SimNode {
     script: Option<Script>,
     projector: Projector,
     hand_projector: Projector,
+    /// When the hand was first told to close, s.
+    closing_since: Option<f64>,
+    /// When the object was first 3 cm above its start, s.
+    lifted_at: Option<f64>,
+    /// The object's start height and the TCP's start rotation.
+    z0: f64,
+    tcp0: nalgebra::UnitQuaternion<f64>,
+    force_measured: f64,
+    trace: Vec<TraceRow>,
+    /// Stamp of the first tick (the sim clock's origin) and ticks so far.
+    t0_ns: Option<i64>,
+    seq: i64,
 }
 
 const BASELINE: [[f64; 3]; 5] = [
@@ -218,7 +295,27 @@ impl SimNode {
             Some(s) => s.scene(human),
             None => SceneSpec::default(),
         };
-        let sim = Sim::new(&PandaAssets::from_env()?, &spec)?;
+        anyhow::ensure!(
+            cfg.disturbance.is_none() || (setup.is_some() && !human),
+            "FF_SIM_DISTURBANCE needs a task (FF_SIM_TASK) and the robot (FF_SIM_MODE=robot)"
+        );
+        let mut sim = Sim::new(&PandaAssets::from_env()?, &spec)?;
+        let mut z0 = 0.0;
+        if let Some(s) = &setup {
+            let body = s.task.grasped_body();
+            let p = sim.body_pose(body)?;
+            z0 = p.translation.z;
+            if cfg.disturbance == Some(Disturbance::Reorient) {
+                let turned = Isometry3::from_parts(
+                    p.translation,
+                    nalgebra::UnitQuaternion::from_axis_angle(
+                        &nalgebra::Vector3::z_axis(),
+                        25f64.to_radians(),
+                    ) * p.rotation,
+                );
+                sim.set_free_body_pose(body, &turned)?;
+            }
+        }
         let task = setup
             .map(|s| Monitor::new(&s, &sim).map(|m| (s, m)))
             .transpose()?;
@@ -241,15 +338,23 @@ impl SimNode {
                 cfg.keypoint_dropout,
                 cfg.seed.wrapping_add(1),
             ),
-            sim,
             spec,
             next_frame_s: 0.0,
             next_keypoints_s: 0.0,
             noise: Rng::from_state(cfg.seed.max(1).wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1),
             estimator: ForceEstimator::new(0, 5)?,
             closed: false,
+            closing_since: None,
+            lifted_at: None,
+            z0,
+            tcp0: sim.tcp_pose().rotation,
+            force_measured: f64::NAN,
+            trace: Vec::new(),
+            t0_ns: None,
+            seq: 0,
             task,
             script,
+            sim,
             cfg,
         })
     }
@@ -320,6 +425,14 @@ impl SimNode {
 
     /// A gripper command.
     pub fn on_gripper(&mut self, g: &GripperCommand) {
+        let closing = match g.action {
+            GripperAction::Grasp => true,
+            GripperAction::Move => g.width_m < feelforce_sim::MAX_WIDTH_M - 1e-4,
+            _ => false,
+        };
+        if closing && self.closing_since.is_none() {
+            self.closing_since = Some(self.sim.time_s());
+        }
         match g.action {
             GripperAction::Move | GripperAction::Homing => {
                 self.closed = false;
@@ -405,6 +518,37 @@ impl SimNode {
         Ok(())
     }
 
+    /// The disturbance's force on the object for the next tick.
+    fn disturb(&mut self) -> anyhow::Result<()> {
+        let Some(d) = self.cfg.disturbance else {
+            return Ok(());
+        };
+        let Some((setup, _)) = &self.task else {
+            return Ok(());
+        };
+        let body = setup.task.grasped_body();
+        let t = self.sim.time_s();
+        if self.lifted_at.is_none() && self.sim.body_pose(body)?.translation.z > self.z0 + 0.03 {
+            self.lifted_at = Some(t);
+        }
+        let (push, down_n) = match d {
+            Disturbance::HoldDown => (self.closing_since.is_some_and(|c| t >= c && t < c + 1.0), 3.0),
+            Disturbance::Press => (
+                self.lifted_at.is_some_and(|l| t >= l + 0.5 && t < l + 1.5),
+                4.0,
+            ),
+            Disturbance::Reorient => (false, 0.0),
+        };
+        let f = nalgebra::Vector3::new(0.0, 0.0, if push { -down_n } else { 0.0 });
+        self.sim.set_external_force(body, f)?;
+        Ok(())
+    }
+
+    /// The physics trace so far (kept when `FF_SIM_TRACE_FILE` is set).
+    pub fn trace(&self) -> &[TraceRow] {
+        &self.trace
+    }
+
     /// Advances one tick; `stamp_ns` stamps everything produced.
     pub fn tick(&mut self, stamp_ns: i64, seq: i64) -> anyhow::Result<TickOutput> {
         let n = (self.cfg.tick_s / self.sim.timestep_s()).round().max(1.0) as usize;
@@ -415,6 +559,7 @@ impl SimNode {
         if let Some((_, monitor)) = &mut self.task {
             monitor.observe(&mut self.sim)?;
         }
+        self.disturb()?;
         let mut out = TickOutput::default();
         if self.sim.time_s() + 1e-9 >= self.next_keypoints_s {
             self.next_keypoints_s += 1.0 / self.cfg.keypoint_hz;
@@ -430,6 +575,20 @@ impl SimNode {
             });
         }
         let width = self.sim.gripper_width_m();
+        if let Some(f) = &out.force {
+            self.force_measured = f.force;
+        }
+        if self.cfg.trace_file.is_some() {
+            let tcp = self.sim.tcp_pose();
+            self.trace.push(TraceRow {
+                t_s: self.sim.time_s(),
+                force_measured: self.force_measured,
+                object_force_n: self.object_force_n(),
+                width_m: width,
+                tcp_z_m: tcp.translation.z - self.spec.table_top_m,
+                tcp_yaw_rad: (tcp.rotation * self.tcp0.inverse()).scaled_axis().z,
+            });
+        }
         out.state = Some(RobotState {
             header: Header::new(stamp_ns, "base").with_seq(seq),
             base_from_ee: self.world_from_base.inverse() * self.sim.tcp_pose(),
@@ -460,5 +619,121 @@ impl SimNode {
             }
         }
         Ok(out)
+    }
+}
+
+fn fatal(e: impl std::fmt::Display) -> feelforce_node::NodeError {
+    feelforce_node::NodeError::fatal(e)
+}
+
+impl SimNode {
+    /// Writes the outcome and the trace files, if configured.
+    pub fn write_files(&self) -> anyhow::Result<()> {
+        use anyhow::Context;
+        if let Some(end) = self.trial_end()? {
+            tracing::info!(task = %end.task, seed = end.seed, outcome = end.outcome.name(), max_force_n = end.max_force_n, "trial");
+            if let Some(path) = &self.cfg.outcome_file {
+                std::fs::write(path, end.to_json() + "\n")
+                    .with_context(|| format!("writing FF_SIM_OUTCOME_FILE {}", path.display()))?;
+            }
+        }
+        if let Some(path) = &self.cfg.trace_file {
+            let mut text = String::from(TraceRow::HEADER);
+            text.push('\n');
+            for r in &self.trace {
+                text.push_str(&r.csv());
+                text.push('\n');
+            }
+            std::fs::write(path, text)
+                .with_context(|| format!("writing FF_SIM_TRACE_FILE {}", path.display()))?;
+        }
+        Ok(())
+    }
+}
+
+impl Node for SimNode {
+    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+        match input {
+            "tick" => {
+                let t0 = *self.t0_ns.get_or_insert(ctx.now_ns());
+                let stamp = match self.cfg.clock {
+                    Clock::Host => ctx.now_ns(),
+                    Clock::Sim => t0 + ((self.time_s() + self.cfg.tick_s) * 1e9).round() as i64,
+                };
+                let out = self.tick(stamp, self.seq).map_err(fatal)?;
+                self.seq += 1;
+                if let Some(s) = &out.state {
+                    ctx.send("robot_state", s)?;
+                }
+                for img in out.images {
+                    let output = if img.header.frame_id == "camera_2" {
+                        "camera_2"
+                    } else {
+                        "camera_1"
+                    };
+                    ctx.send_owned(output, img)?;
+                }
+                if let Some(s) = &out.skin {
+                    ctx.send("skin", s)?;
+                }
+                if let Some(f) = &out.force {
+                    ctx.send("force", f)?;
+                }
+                for k in &out.scene_keypoints {
+                    ctx.send("scene_keypoints", k)?;
+                }
+                for k in &out.hand_keypoints {
+                    ctx.send("hand_keypoints", k)?;
+                }
+                if self.finished() {
+                    tracing::info!(simulated_s = self.time_s(), "the trial is over");
+                    return Ok(Flow::Stop);
+                }
+            }
+            "pose" => {
+                let p: EePose = msg.decode(input)?;
+                self.on_pose(&p);
+            }
+            _ => {
+                let g: GripperCommand = msg.decode(input)?;
+                self.on_gripper(&g);
+            }
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, _ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        self.write_files().map_err(fatal)
+    }
+}
+
+impl NodeDef for SimNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-sim";
+    const ABOUT: &'static str = "the MuJoCo simulator as a robot and its sensors (or the synthetic human demonstrator): targets in, robot state, cameras, fingertip AnySkin and scene points out";
+
+    fn inputs() -> Vec<Port> {
+        vec![
+            Port::timer("tick", "one physics tick (FF_SIM_TICK_S) each"),
+            Port::of::<EePose>("pose", "limited end-effector targets (ff-franka-sink's sim_pose)"),
+            Port::of::<GripperCommand>("gripper", "gripper commands (ff-franka-sink's sim_gripper)"),
+        ]
+    }
+    fn outputs() -> Vec<Port> {
+        vec![
+            Port::of::<RobotState>("robot_state", "the Panda: TCP in the base frame, opening, fingertip force"),
+            Port::of::<Keypoints2d>("scene_keypoints", "the task's object points in both cameras (with a task)"),
+            Port::of::<Keypoints2d>("hand_keypoints", "the human hand's keypoints in both cameras (human mode)"),
+            Port::of::<AnySkinFrame>("skin", "the fingertip (or glove) AnySkin's raw frames"),
+            Port::of::<ForceSample>("force", "its force"),
+            Port::of::<Image>("camera_1", "bgr8 images at FF_SIM_CAMERA_HZ"),
+            Port::of::<Image>("camera_2", "bgr8 images at FF_SIM_CAMERA_HZ"),
+        ]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        SimNode::new(cfg).map_err(|e| feelforce_node::NodeError::Config {
+            node: Self::NAME.into(),
+            reason: format!("{e:#}"),
+        })
     }
 }

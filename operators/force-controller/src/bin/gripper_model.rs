@@ -40,7 +40,7 @@ fn main() -> ExitCode {
         };
         let mut plant = Plant::new(model, 1);
         let (mut node, mut events) = DoraNode::init_from_env().context("connecting to dora")?;
-        let cmd = |action, force_n| GripperCommand {
+        let cmd = |action, target: f64| GripperCommand {
             header: Header {
                 stamp_ns: feelforce_dora::monotonic_ns(),
                 frame_id: "policy".into(),
@@ -49,7 +49,8 @@ fn main() -> ExitCode {
             action,
             width_m: model.max_width_m,
             speed_m_s: 0.05,
-            force_n,
+            force_n: 0.0,
+            target_force: Some(target),
         };
         feelforce_dora::send(&mut node, "policy", &cmd(GripperAction::Grasp, a.target))?;
         let period = Duration::from_secs_f64(1.0 / a.hz);

@@ -1,0 +1,776 @@
+//! # feelforce-graph: dataflow YAML as types, and a deterministic in-process runner
+//!
+//! [`Dataflow`] is dora's dataflow file as types: nodes with their `path`, `inputs` (short
+//! `node/output` or long `{source, queue_size, queue_policy}`), `outputs` and `env`; every key
+//! it does not model (`build`, `args`, `_unstable_deploy`, ...) is kept as it was. It loads,
+//! checks each node against the node's declared [`Spec`] (a misspelled input, output or `FF_*`
+//! variable is an error naming the file, the node and the key), takes overlays ([`Dataflow::set_env`],
+//! [`Dataflow::set_path`], [`Dataflow::remove_node`]) and saves: nothing edits YAML as text.
+//!
+//! [`run`] runs the same file in one process: each node built by a [`Registry`] from its
+//! `path` and `env`, dora's timers as ticks of a simulated clock, every message delivered at
+//! once, in a fixed order (timers by time, then by node and input order in the file; the
+//! messages a delivery causes before the next timer, first in first out). Same file, same
+//! seeds: the same messages, byte for byte.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::path::{Path, PathBuf};
+
+use feelforce_node::{Ctx, Env, Flow, Message, Node, NodeError, PortKind, Spec, check_kind};
+use serde::{Deserialize, Serialize};
+
+/// Errors of loading, checking and running a dataflow.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GraphError {
+    /// The file cannot be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not a dataflow.
+    #[error("{path}: not a dora dataflow: {reason}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// A node's entry does not fit its declared spec, or the graph's edges do not fit.
+    #[error("{path}: node `{node}`: {key}: {reason}")]
+    Check {
+        /// The file.
+        path: PathBuf,
+        /// The node id.
+        node: String,
+        /// The key (`inputs.tick`, `env.FF_SIM_TASKK`, `path`).
+        key: String,
+        /// What is wrong and what to do.
+        reason: String,
+    },
+    /// An overlay names a node the file does not have.
+    #[error("{path}: no node `{node}` (the file has: {have})")]
+    NoNode {
+        /// The file.
+        path: PathBuf,
+        /// The node asked for.
+        node: String,
+        /// The ids it has.
+        have: String,
+    },
+    /// A node failed while running.
+    #[error("node `{node}`: {source}")]
+    Node {
+        /// The node id.
+        node: String,
+        /// Its error.
+        source: NodeError,
+    },
+}
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, GraphError>;
+
+/// An input's declaration: `node/output` or the long form.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InputDecl {
+    /// `input: node/output`.
+    Short(String),
+    /// `input: {source: node/output, queue_size: N, queue_policy: drop_oldest}`.
+    Long {
+        /// `node/output` or `dora/timer/...`.
+        source: String,
+        /// dora's queue length.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        queue_size: Option<u64>,
+        /// `drop_oldest` or `backpressure`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        queue_policy: Option<String>,
+        /// Other keys, kept.
+        #[serde(flatten)]
+        extra: BTreeMap<String, serde_yaml::Value>,
+    },
+}
+
+impl InputDecl {
+    /// Its source.
+    pub fn source(&self) -> &str {
+        match self {
+            InputDecl::Short(s) => s,
+            InputDecl::Long { source, .. } => source,
+        }
+    }
+}
+
+/// Where an input comes from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// A dora timer with this period, ns.
+    Timer(u64),
+    /// Another node's output.
+    Output {
+        /// The node id.
+        node: String,
+        /// Its output id.
+        output: String,
+    },
+}
+
+impl Source {
+    /// Parses `dora/timer/millis/N`, `dora/timer/secs/N`, `dora/timer/hz/N` or `node/output`.
+    pub fn parse(s: &str) -> std::result::Result<Source, String> {
+        if let Some(t) = s.strip_prefix("dora/timer/") {
+            let (unit, n) = t
+                .split_once('/')
+                .ok_or_else(|| format!("timer {s:?}: use dora/timer/millis/N"))?;
+            let n: f64 = n
+                .parse()
+                .map_err(|_| format!("timer {s:?}: {n:?} is not a number"))?;
+            let ns = match unit {
+                "millis" => n * 1e6,
+                "secs" => n * 1e9,
+                "hz" if n > 0.0 => 1e9 / n,
+                _ => return Err(format!("timer {s:?}: use millis, secs or hz")),
+            };
+            if !(ns.is_finite() && ns >= 1.0) {
+                return Err(format!("timer {s:?}: the period must be positive"));
+            }
+            return Ok(Source::Timer(ns.round() as u64));
+        }
+        match s.split_once('/') {
+            Some((node, output)) if !node.is_empty() && !output.is_empty() => Ok(Source::Output {
+                node: node.into(),
+                output: output.into(),
+            }),
+            _ => Err(format!("source {s:?}: use node/output or dora/timer/millis/N")),
+        }
+    }
+}
+
+/// One node of the file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NodeDecl {
+    /// Its id.
+    pub id: String,
+    /// The binary (`ff-sim`, or a path to one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+    /// Inputs by id.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub inputs: BTreeMap<String, InputDecl>,
+    /// Output ids.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outputs: Vec<String>,
+    /// Environment (scalars).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub env: BTreeMap<String, serde_yaml::Value>,
+    /// Other keys (`build`, `args`, `_unstable_deploy`, ...), kept.
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, serde_yaml::Value>,
+}
+
+impl NodeDecl {
+    /// The binary's name: the last component of `path` without `.exe`.
+    pub fn binary(&self) -> Option<&str> {
+        let p = self.path.as_deref()?;
+        let name = p.rsplit(['/', '\\']).next().unwrap_or(p);
+        Some(name.strip_suffix(".exe").unwrap_or(name))
+    }
+
+    /// The environment as strings (YAML numbers and booleans as written).
+    pub fn env_strings(&self) -> Env {
+        self.env
+            .iter()
+            .filter_map(|(k, v)| Some((k.clone(), scalar(v)?)))
+            .collect()
+    }
+}
+
+fn scalar(v: &serde_yaml::Value) -> Option<String> {
+    match v {
+        serde_yaml::Value::String(s) => Some(s.clone()),
+        serde_yaml::Value::Number(n) => Some(n.to_string()),
+        serde_yaml::Value::Bool(b) => Some(b.to_string()),
+        serde_yaml::Value::Null => Some(String::new()),
+        _ => None,
+    }
+}
+
+/// A dataflow file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dataflow {
+    /// Its nodes, in file order.
+    pub nodes: Vec<NodeDecl>,
+    /// Other top-level keys, kept.
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, serde_yaml::Value>,
+    /// Where it was loaded from (relative paths in `env` are against its folder).
+    #[serde(skip)]
+    pub file: PathBuf,
+}
+
+impl Dataflow {
+    /// Loads a file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| GraphError::Io {
+            path: path.into(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses YAML text that came from `path`.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let mut d: Dataflow = serde_yaml::from_str(text).map_err(|e| GraphError::Parse {
+            path: path.into(),
+            reason: e.to_string(),
+        })?;
+        d.file = path.into();
+        let mut seen = std::collections::BTreeSet::new();
+        for n in &d.nodes {
+            if !seen.insert(n.id.as_str()) {
+                return Err(GraphError::Check {
+                    path: path.into(),
+                    node: n.id.clone(),
+                    key: "id".into(),
+                    reason: "two nodes have this id: give each its own".into(),
+                });
+            }
+        }
+        Ok(d)
+    }
+
+    /// The folder relative paths are against.
+    pub fn base_dir(&self) -> PathBuf {
+        match self.file.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.into(),
+            _ => PathBuf::from("."),
+        }
+    }
+
+    /// As YAML.
+    pub fn to_yaml(&self) -> String {
+        serde_yaml::to_string(self).expect("a dataflow always serialises")
+    }
+
+    /// Writes it to `path` (and remembers it as its file).
+    pub fn save(&mut self, path: &Path) -> Result<()> {
+        std::fs::write(path, self.to_yaml()).map_err(|source| GraphError::Io {
+            path: path.into(),
+            source,
+        })?;
+        self.file = path.into();
+        Ok(())
+    }
+
+    /// The node `id`.
+    pub fn node(&self, id: &str) -> Option<&NodeDecl> {
+        self.nodes.iter().find(|n| n.id == id)
+    }
+
+    fn node_mut(&mut self, id: &str) -> Result<&mut NodeDecl> {
+        let have = self.ids();
+        let file = self.file.clone();
+        self.nodes
+            .iter_mut()
+            .find(|n| n.id == id)
+            .ok_or(GraphError::NoNode {
+                path: file,
+                node: id.into(),
+                have,
+            })
+    }
+
+    fn ids(&self) -> String {
+        self.nodes
+            .iter()
+            .map(|n| n.id.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Sets `key` in node `id`'s env.
+    pub fn set_env(&mut self, id: &str, key: &str, value: impl Into<String>) -> Result<()> {
+        self.node_mut(id)?
+            .env
+            .insert(key.into(), serde_yaml::Value::String(value.into()));
+        Ok(())
+    }
+
+    /// Sets node `id`'s `path` (a built binary, say).
+    pub fn set_path(&mut self, id: &str, path: impl Into<String>) -> Result<()> {
+        self.node_mut(id)?.path = Some(path.into());
+        Ok(())
+    }
+
+    /// Removes node `id` and every input wired to it.
+    pub fn remove_node(&mut self, id: &str) -> Result<NodeDecl> {
+        self.node_mut(id)?;
+        let i = self.nodes.iter().position(|n| n.id == id).unwrap_or(0);
+        let gone = self.nodes.remove(i);
+        for n in &mut self.nodes {
+            n.inputs.retain(|_, d| {
+                !matches!(Source::parse(d.source()), Ok(Source::Output { node, .. }) if node == id)
+            });
+        }
+        Ok(gone)
+    }
+
+    /// Removes every node's `build:` (a runner that already has the binaries).
+    pub fn strip_build(&mut self) {
+        for n in &mut self.nodes {
+            n.extra.remove("build");
+        }
+    }
+
+    /// Pins node `id` to dora machine `machine` (`_unstable_deploy.machine`).
+    pub fn pin_machine(&mut self, id: &str, machine: &str) -> Result<()> {
+        let mut deploy = serde_yaml::Mapping::new();
+        deploy.insert("machine".into(), machine.into());
+        self.node_mut(id)?
+            .extra
+            .insert("_unstable_deploy".into(), serde_yaml::Value::Mapping(deploy));
+        Ok(())
+    }
+
+    fn check_err(&self, node: &str, key: String, reason: String) -> GraphError {
+        GraphError::Check {
+            path: self.file.clone(),
+            node: node.into(),
+            key,
+            reason,
+        }
+    }
+
+    /// Checks the graph: every source names a node and one of its outputs (or a timer);
+    /// each node whose binary `specs` knows uses only its declared inputs (of the right kind),
+    /// outputs and `FF_*` variables.
+    pub fn check(&self, specs: &dyn Fn(&str) -> Option<Spec>) -> Result<()> {
+        for n in &self.nodes {
+            let spec = n.binary().and_then(specs);
+            for (input, decl) in &n.inputs {
+                let key = format!("inputs.{input}");
+                let src =
+                    Source::parse(decl.source()).map_err(|r| self.check_err(&n.id, key.clone(), r))?;
+                if let InputDecl::Long {
+                    queue_policy: Some(p),
+                    ..
+                } = decl
+                    && p != "drop_oldest"
+                    && p != "backpressure"
+                {
+                    return Err(self.check_err(
+                        &n.id,
+                        key,
+                        format!("queue_policy {p:?}: use drop_oldest or backpressure"),
+                    ));
+                }
+                let from_kind = match &src {
+                    Source::Timer(_) => Some(PortKind::Timer),
+                    Source::Output { node, output } => {
+                        let Some(up) = self.node(node) else {
+                            return Err(self.check_err(
+                                &n.id,
+                                key,
+                                format!("source {node}/{output}: no node `{node}` (the file has: {})", self.ids()),
+                            ));
+                        };
+                        if !up.outputs.iter().any(|o| o == output) {
+                            return Err(self.check_err(
+                                &n.id,
+                                key,
+                                format!(
+                                    "source {node}/{output}: node `{node}` lists no output `{output}` (it lists: {})",
+                                    up.outputs.join(", ")
+                                ),
+                            ));
+                        }
+                        up.binary()
+                            .and_then(specs)
+                            .and_then(|s| s.output(output).map(|p| p.kind))
+                    }
+                };
+                let Some(spec) = &spec else { continue };
+                let Some(kind) = spec.input(input) else {
+                    return Err(self.check_err(
+                        &n.id,
+                        key,
+                        format!("{} has no input `{input}` (its inputs: {})", spec.name, spec.input_ids()),
+                    ));
+                };
+                let fits = match (kind, from_kind) {
+                    (_, None) | (PortKind::Any, _) => true,
+                    (PortKind::Timer, Some(k)) => k == PortKind::Timer,
+                    (PortKind::Message(_), Some(PortKind::Timer)) => false,
+                    (PortKind::Message(want), Some(PortKind::Message(got))) => want == got,
+                    (PortKind::Message(_), Some(PortKind::Any)) => true,
+                };
+                if !fits {
+                    return Err(self.check_err(
+                        &n.id,
+                        key,
+                        format!(
+                            "{} takes `{}` here but {} sends `{}`",
+                            spec.name,
+                            kind.name(),
+                            decl.source(),
+                            from_kind.map_or("?", |k| k.name())
+                        ),
+                    ));
+                }
+            }
+            let Some(spec) = &spec else { continue };
+            for o in &n.outputs {
+                if spec.output(o).is_none() {
+                    return Err(self.check_err(
+                        &n.id,
+                        format!("outputs.{o}"),
+                        format!("{} has no output `{o}` (its outputs: {})", spec.name, spec.output_ids()),
+                    ));
+                }
+            }
+            for (k, v) in &n.env {
+                if k.starts_with("FF_") && !spec.has_env(k) {
+                    let close = closest(k, spec.env.iter().map(|e| e.name.as_str()));
+                    return Err(self.check_err(
+                        &n.id,
+                        format!("env.{k}"),
+                        format!(
+                            "{} has no variable {k}{}",
+                            spec.name,
+                            close.map(|c| format!(" (did you mean {c}?)")).unwrap_or_default()
+                        ),
+                    ));
+                }
+                if scalar(v).is_none() {
+                    return Err(self.check_err(
+                        &n.id,
+                        format!("env.{k}"),
+                        "must be a string, number or boolean".into(),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The name in `names` closest to `k` (edit distance at most 3).
+fn closest<'a>(k: &str, names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    names
+        .map(|n| (levenshtein(k, n), n))
+        .filter(|(d, _)| *d <= 3)
+        .min()
+        .map(|(_, n)| n)
+}
+
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// Builds nodes for the in-process runner.
+pub trait Registry {
+    /// The spec of binary `name`, if it is known.
+    fn spec(&self, name: &str) -> Option<Spec>;
+    /// Builds binary `name` from its env (relative paths against `base`); `None` if unknown.
+    fn build(&self, name: &str, env: &Env, base: &Path) -> Option<feelforce_node::Result<Box<dyn Node>>>;
+}
+
+/// What [`run`] can be told.
+pub struct RunOptions<'a> {
+    /// Stop (every node's `finish`) at this simulated time if the nodes have not all ended.
+    pub max_time_ns: u64,
+    /// Sees every message sent: (node id, output id, simulated time, message).
+    pub tap: Option<&'a mut dyn FnMut(&str, &str, u64, &Message)>,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunReport {
+    /// Simulated time at the end, ns.
+    pub end_ns: u64,
+    /// Whether it stopped at `max_time_ns` rather than by the nodes ending.
+    pub timed_out: bool,
+    /// Messages delivered.
+    pub delivered: u64,
+    /// Per node: messages it rejected (wrong kind, bad payload), skipped as dora's runner does.
+    pub skipped: BTreeMap<String, u64>,
+    /// Per node: compute time of each `on_input` call that sent something, seconds
+    /// (measured, so not part of the deterministic result).
+    pub busy_s: BTreeMap<String, Vec<f64>>,
+}
+
+struct Live {
+    id: String,
+    spec: Spec,
+    node: Box<dyn Node>,
+    /// input id -> source
+    inputs: Vec<(String, Source)>,
+    open: BTreeMap<String, bool>,
+    running: bool,
+}
+
+enum Event {
+    Input { to: usize, input: String, msg: Message },
+    Closed { to: usize, input: String },
+}
+
+/// Runs `flow` in this process until every node has ended (or `max_time_ns`). The file is
+/// checked first; every node must be one the registry knows.
+pub fn run(flow: &Dataflow, registry: &dyn Registry, mut opts: RunOptions<'_>) -> Result<RunReport> {
+    flow.check(&|n| registry.spec(n))?;
+    let base = flow.base_dir();
+    let mut live: Vec<Live> = Vec::new();
+    for n in &flow.nodes {
+        let name = n.binary().ok_or_else(|| {
+            flow.check_err(&n.id, "path".into(), "no path: the in-process runner needs one of feelforce's nodes".into())
+        })?;
+        let spec = registry.spec(name).ok_or_else(|| {
+            flow.check_err(
+                &n.id,
+                "path".into(),
+                format!("{name} is not one of feelforce's nodes: run this file with dora (--runner dora)"),
+            )
+        })?;
+        let node = registry
+            .build(name, &n.env_strings(), &base)
+            .expect("the registry knows the spec, so the node")
+            .map_err(|source| GraphError::Node {
+                node: n.id.clone(),
+                source,
+            })?;
+        let inputs: Vec<(String, Source)> = n
+            .inputs
+            .iter()
+            .map(|(k, d)| (k.clone(), Source::parse(d.source()).expect("checked")))
+            .collect();
+        live.push(Live {
+            id: n.id.clone(),
+            open: inputs.iter().map(|(k, _)| (k.clone(), true)).collect(),
+            spec,
+            node,
+            inputs,
+            running: true,
+        });
+    }
+    // subscribers of each (node, output), in file order
+    let mut subs: BTreeMap<(String, String), Vec<(usize, String)>> = BTreeMap::new();
+    let mut timers: Vec<(u64, usize, String)> = Vec::new();
+    for (i, l) in live.iter().enumerate() {
+        for (input, src) in &l.inputs {
+            match src {
+                Source::Timer(p) => timers.push((*p, i, input.clone())),
+                Source::Output { node, output } => subs
+                    .entry((node.clone(), output.clone()))
+                    .or_default()
+                    .push((i, input.clone())),
+            }
+        }
+    }
+    let mut report = RunReport::default();
+    let mut now: u64 = 0;
+    let mut queue: VecDeque<Event> = VecDeque::new();
+    loop {
+        // the timers due now, in file order
+        let due: Vec<(usize, String)> = timers
+            .iter()
+            .filter(|(p, i, _)| now % p == 0 && live[*i].running)
+            .map(|(_, i, input)| (*i, input.clone()))
+            .collect();
+        for (i, input) in due {
+            queue.push_back(Event::Input {
+                to: i,
+                input,
+                msg: Message::tick(now),
+            });
+            drain(&mut live, &subs, &mut queue, now, &mut report, &mut opts)?;
+        }
+        // nothing is left at this instant: idle calls
+        for i in 0..live.len() {
+            if live[i].running {
+                let mut ctx = Ctx::new(now as i64);
+                let flow_ = live[i].node.on_idle(&mut ctx).map_err(|source| GraphError::Node {
+                    node: live[i].id.clone(),
+                    source,
+                })?;
+                emit(&mut live, &subs, &mut queue, i, &mut ctx, now, &mut opts, flow_)?;
+                drain(&mut live, &subs, &mut queue, now, &mut report, &mut opts)?;
+            }
+        }
+        if live.iter().all(|l| !l.running) {
+            break;
+        }
+        // the next instant a timer fires
+        let next = timers
+            .iter()
+            .filter(|(_, i, _)| live[*i].running)
+            .map(|(p, _, _)| (now / p + 1) * p)
+            .min();
+        match next {
+            Some(t) if t <= opts.max_time_ns => now = t,
+            _ => {
+                report.timed_out = next.is_some();
+                break;
+            }
+        }
+    }
+    // the end: every node still running is stopped
+    for i in 0..live.len() {
+        if live[i].running {
+            live[i].running = false;
+            let mut ctx = Ctx::new(now as i64);
+            live[i].node.finish(&mut ctx).map_err(|source| GraphError::Node {
+                node: live[i].id.clone(),
+                source,
+            })?;
+        }
+    }
+    report.end_ns = now;
+    Ok(report)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn emit(
+    live: &mut [Live],
+    subs: &BTreeMap<(String, String), Vec<(usize, String)>>,
+    queue: &mut VecDeque<Event>,
+    from: usize,
+    ctx: &mut Ctx,
+    now: u64,
+    opts: &mut RunOptions<'_>,
+    flow: Flow,
+) -> Result<()> {
+    let id = live[from].id.clone();
+    for (output, msg) in ctx.take() {
+        if let Some(tap) = opts.tap.as_mut() {
+            tap(&id, output, now, &msg);
+        }
+        if let Some(to) = subs.get(&(id.clone(), output.to_owned())) {
+            for (i, input) in to {
+                queue.push_back(Event::Input {
+                    to: *i,
+                    input: input.clone(),
+                    msg: msg.clone(),
+                });
+            }
+        }
+    }
+    if flow == Flow::Stop && live[from].running {
+        live[from].running = false;
+        let mut end = Ctx::new(now as i64);
+        live[from].node.finish(&mut end).map_err(|source| GraphError::Node {
+            node: id.clone(),
+            source,
+        })?;
+        // what finish sends still goes out, then its outputs close
+        for (output, msg) in end.take() {
+            if let Some(tap) = opts.tap.as_mut() {
+                tap(&id, output, now, &msg);
+            }
+            if let Some(to) = subs.get(&(id.clone(), output.to_owned())) {
+                for (i, input) in to {
+                    queue.push_back(Event::Input {
+                        to: *i,
+                        input: input.clone(),
+                        msg: msg.clone(),
+                    });
+                }
+            }
+        }
+        for ((node, _), to) in subs.iter() {
+            if *node == id {
+                for (i, input) in to {
+                    queue.push_back(Event::Closed {
+                        to: *i,
+                        input: input.clone(),
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn drain(
+    live: &mut [Live],
+    subs: &BTreeMap<(String, String), Vec<(usize, String)>>,
+    queue: &mut VecDeque<Event>,
+    now: u64,
+    report: &mut RunReport,
+    opts: &mut RunOptions<'_>,
+) -> Result<()> {
+    while let Some(ev) = queue.pop_front() {
+        let to = match &ev {
+            Event::Input { to, .. } | Event::Closed { to, .. } => *to,
+        };
+        if !live[to].running {
+            continue;
+        }
+        let mut ctx = Ctx::new(now as i64);
+        let (result, input, timed) = match ev {
+            Event::Input { input, msg, .. } => {
+                report.delivered += 1;
+                let kind = live[to].spec.input(&input).expect("checked");
+                let t0 = std::time::Instant::now();
+                let r = check_kind(&input, kind, &msg)
+                    .and_then(|()| live[to].node.on_input(&mut ctx, &input, &msg));
+                (r, input, Some(t0.elapsed().as_secs_f64()))
+            }
+            Event::Closed { input, .. } => {
+                live[to].open.insert(input.clone(), false);
+                let mut r = live[to].node.on_input_closed(&mut ctx, &input);
+                // every input closed (timers never close): the stream ends, as dora's does
+                let all_closed = live[to]
+                    .inputs
+                    .iter()
+                    .all(|(k, s)| matches!(s, Source::Output { .. }) && !live[to].open[k]);
+                if all_closed && matches!(r, Ok(Flow::Continue)) {
+                    r = Ok(Flow::Stop);
+                }
+                (r, input, None)
+            }
+        };
+        let flow = match result {
+            Ok(f) => f,
+            Err(e) if e.is_recoverable() => {
+                tracing::error!(node = %live[to].id, "{e}; skipped");
+                let _ = input;
+                *report.skipped.entry(live[to].id.clone()).or_default() += 1;
+                Flow::Continue
+            }
+            Err(source) => {
+                return Err(GraphError::Node {
+                    node: live[to].id.clone(),
+                    source,
+                });
+            }
+        };
+        let sent = !ctx.is_empty();
+        if let (Some(t), true) = (timed, sent) {
+            report
+                .busy_s
+                .entry(live[to].id.clone())
+                .or_default()
+                .push(t);
+        }
+        emit(live, subs, queue, to, &mut ctx, now, opts, flow)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;

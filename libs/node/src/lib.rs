@@ -1,0 +1,625 @@
+//! # feelforce-node: the one shape of a feelforce node
+//!
+//! Every operator's library implements [`Node`] (what it does with an input, with its
+//! outputs and the graph's clock at hand) and [`NodeDef`] (its declared ports, its
+//! configuration and how it is built from it). Nothing here knows dora: `feelforce-dora`'s
+//! runner drives a node as a dora process, `feelforce-graph`'s runner drives the same node in
+//! one process on a simulated clock, from the same dataflow YAML.
+//!
+//! The configuration is a clap `Parser` whose arguments name their environment variables
+//! (`FF_<NODE>_*`); [`config_from_env`] parses it from an explicit map of the YAML's `env:`
+//! (the process environment is never read by it), with paths resolved against the dataflow's
+//! folder as dora does by running the node there.
+#![warn(missing_docs)]
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use arrow::array::{Array, ArrayRef, NullArray};
+use feelforce_schemas::{ArrowMessage, Meta, SchemaError, declared_kind};
+
+/// Environment of a node: the YAML's `env:` (values as strings).
+pub type Env = BTreeMap<String, String>;
+
+/// Errors of a node, whichever runner drives it.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum NodeError {
+    /// The configuration is invalid; the node cannot start.
+    #[error("{node}: configuration: {reason}")]
+    Config {
+        /// The node's binary name.
+        node: String,
+        /// What is wrong and what to do.
+        reason: String,
+    },
+    /// One input message is unusable (wrong kind, fails its schema, wrong size): the runner
+    /// reports it and the node goes on without it.
+    #[error("input `{input}`: {reason}")]
+    Input {
+        /// The input id.
+        input: String,
+        /// Why.
+        reason: String,
+    },
+    /// Encoding an output failed.
+    #[error("output `{output}`: {source}")]
+    Encode {
+        /// The output id.
+        output: String,
+        /// The schema's error.
+        source: SchemaError,
+    },
+    /// The node cannot go on (a robot fault, a disk error): the run ends with this error.
+    #[error("{0}")]
+    Fatal(String),
+}
+
+impl NodeError {
+    /// A fatal error from anything displayable.
+    pub fn fatal(e: impl std::fmt::Display) -> Self {
+        NodeError::Fatal(e.to_string())
+    }
+    /// A bad input message.
+    pub fn input(input: &str, e: impl std::fmt::Display) -> Self {
+        NodeError::Input {
+            input: input.to_owned(),
+            reason: e.to_string(),
+        }
+    }
+    /// Whether the runner should skip the message and go on.
+    pub fn is_recoverable(&self) -> bool {
+        matches!(self, NodeError::Input { .. })
+    }
+}
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, NodeError>;
+
+/// One message on an edge: an Arrow payload and its feelforce metadata.
+#[derive(Debug, Clone)]
+pub struct Message {
+    /// The payload.
+    pub data: ArrayRef,
+    /// Its metadata (`ff.kind`, the header).
+    pub meta: Meta,
+    /// When the sender sent it, nanoseconds of the graph's clock (dora: UNIX time of the
+    /// sender's timestamp; in-process: the simulated clock).
+    pub sent_ns: u64,
+}
+
+impl Message {
+    /// A timer's tick (no payload).
+    pub fn tick(sent_ns: u64) -> Self {
+        Message {
+            data: std::sync::Arc::new(NullArray::new(0)),
+            meta: Meta::new(),
+            sent_ns,
+        }
+    }
+
+    /// Encodes `msg`.
+    pub fn encode<M: ArrowMessage>(output: &str, msg: &M, sent_ns: u64) -> Result<Self> {
+        let (data, meta) = msg.to_arrow().map_err(|source| NodeError::Encode {
+            output: output.to_owned(),
+            source,
+        })?;
+        Ok(Message {
+            data,
+            meta,
+            sent_ns,
+        })
+    }
+
+    /// Decodes the payload as `M`; an error names the input.
+    pub fn decode<M: ArrowMessage>(&self, input: &str) -> Result<M> {
+        M::from_arrow(self.data.as_ref(), &self.meta).map_err(|e| NodeError::input(input, e))
+    }
+
+    /// The kind the metadata declares (`ff.kind`).
+    pub fn kind(&self) -> Option<&str> {
+        declared_kind(&self.meta)
+    }
+
+    /// Whether the payload is empty (a timer tick, an "any message" trigger).
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+}
+
+/// The message kind a port carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PortKind {
+    /// A feelforce message kind (`ArrowMessage::KIND`).
+    Message(&'static str),
+    /// Any message (the recorder, an e-stop or reset trigger).
+    Any,
+    /// A timer (`dora/timer/...`).
+    Timer,
+}
+
+impl PortKind {
+    /// Its name as node.yml files and errors write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            PortKind::Message(k) => k,
+            PortKind::Any => "any",
+            PortKind::Timer => "timer",
+        }
+    }
+}
+
+/// A declared input or output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Port {
+    /// Its id in the YAML.
+    pub id: &'static str,
+    /// What it carries.
+    pub kind: PortKind,
+    /// What it is for.
+    pub doc: &'static str,
+}
+
+impl Port {
+    /// A port carrying message kind `M`.
+    pub const fn of<M: ArrowMessage>(id: &'static str, doc: &'static str) -> Self {
+        Port {
+            id,
+            kind: PortKind::Message(M::KIND),
+            doc,
+        }
+    }
+    /// A port carrying anything.
+    pub const fn any(id: &'static str, doc: &'static str) -> Self {
+        Port {
+            id,
+            kind: PortKind::Any,
+            doc,
+        }
+    }
+    /// A timer input.
+    pub const fn timer(id: &'static str, doc: &'static str) -> Self {
+        Port {
+            id,
+            kind: PortKind::Timer,
+            doc,
+        }
+    }
+}
+
+/// What a node declares: the contract its YAML entries are checked against.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Spec {
+    /// The binary's name (the YAML's `path`), e.g. `ff-force-controller`.
+    pub name: &'static str,
+    /// One line on what it does.
+    pub about: &'static str,
+    /// Its inputs.
+    pub inputs: Vec<Port>,
+    /// Whether inputs of any other id are accepted too (their kind: `any_input_kind`).
+    pub any_inputs: Option<PortKind>,
+    /// Its outputs.
+    pub outputs: Vec<Port>,
+    /// Its environment variables (from the configuration).
+    pub env: Vec<EnvVar>,
+}
+
+/// One environment variable of a node's configuration.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EnvVar {
+    /// Its name.
+    pub name: String,
+    /// Its default, if any.
+    pub default: Option<String>,
+    /// Its help text.
+    pub help: String,
+}
+
+impl Spec {
+    /// The input `id`, or the kind any other input id takes.
+    pub fn input(&self, id: &str) -> Option<PortKind> {
+        self.inputs
+            .iter()
+            .find(|p| p.id == id)
+            .map(|p| p.kind)
+            .or(self.any_inputs)
+    }
+    /// The output `id`.
+    pub fn output(&self, id: &str) -> Option<&Port> {
+        self.outputs.iter().find(|p| p.id == id)
+    }
+    /// The ids of its inputs, for error messages.
+    pub fn input_ids(&self) -> String {
+        ids(&self.inputs)
+    }
+    /// The ids of its outputs, for error messages.
+    pub fn output_ids(&self) -> String {
+        ids(&self.outputs)
+    }
+    /// Whether `name` is one of its environment variables.
+    pub fn has_env(&self, name: &str) -> bool {
+        self.env.iter().any(|e| e.name == name)
+    }
+}
+
+fn ids(ports: &[Port]) -> String {
+    ports.iter().map(|p| p.id).collect::<Vec<_>>().join(", ")
+}
+
+/// What the node wants after a call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep going.
+    Continue,
+    /// The node is done (its outputs close).
+    Stop,
+}
+
+/// The outputs and the clock of one call.
+#[derive(Debug)]
+pub struct Ctx {
+    now_ns: i64,
+    log_ns: u64,
+    sent: Vec<(&'static str, Message)>,
+}
+
+impl Ctx {
+    /// A context at `now_ns` of the graph's clock.
+    pub fn new(now_ns: i64) -> Self {
+        Ctx {
+            now_ns,
+            log_ns: now_ns.max(0) as u64,
+            sent: Vec::new(),
+        }
+    }
+    /// The same with a separate time to log at (dora: UNIX time, for recordings people open
+    /// in Foxglove; in-process it is the simulated clock).
+    pub fn with_log_ns(mut self, log_ns: u64) -> Self {
+        self.log_ns = log_ns;
+        self
+    }
+    /// When to say a message was received, in a recording (UNIX ns live; the simulated clock
+    /// in-process).
+    pub fn log_ns(&self) -> u64 {
+        self.log_ns
+    }
+    /// Now, nanoseconds of the graph's clock (dora: the host's monotonic clock; in-process:
+    /// the simulated clock). Nodes never read another clock.
+    pub fn now_ns(&self) -> i64 {
+        self.now_ns
+    }
+    /// Now in seconds.
+    pub fn now_s(&self) -> f64 {
+        self.now_ns as f64 * 1e-9
+    }
+    fn sent_ns(&self) -> u64 {
+        self.now_ns.max(0) as u64
+    }
+    /// Sends `msg` on `output`.
+    pub fn send<M: ArrowMessage>(&mut self, output: &'static str, msg: &M) -> Result<()> {
+        let m = Message::encode(output, msg, self.sent_ns())?;
+        self.sent.push((output, m));
+        Ok(())
+    }
+    /// Sends `msg`, moving its payload (images).
+    pub fn send_owned<M: ArrowMessage>(&mut self, output: &'static str, msg: M) -> Result<()> {
+        let (data, meta) = msg.into_arrow().map_err(|source| NodeError::Encode {
+            output: output.to_owned(),
+            source,
+        })?;
+        let sent_ns = self.sent_ns();
+        self.sent.push((
+            output,
+            Message {
+                data,
+                meta,
+                sent_ns,
+            },
+        ));
+        Ok(())
+    }
+    /// Sends a raw payload.
+    pub fn send_raw(&mut self, output: &'static str, data: ArrayRef, meta: Meta) {
+        let sent_ns = self.sent_ns();
+        self.sent.push((
+            output,
+            Message {
+                data,
+                meta,
+                sent_ns,
+            },
+        ));
+    }
+    /// Whether nothing was sent yet.
+    pub fn is_empty(&self) -> bool {
+        self.sent.is_empty()
+    }
+    /// What was sent, in order (for the runner).
+    pub fn take(&mut self) -> Vec<(&'static str, Message)> {
+        std::mem::take(&mut self.sent)
+    }
+}
+
+/// A node: reacts to its inputs, sends on its outputs. dora-free.
+pub trait Node {
+    /// A message on `input` (already checked to be a declared input of the declared kind).
+    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> Result<Flow>;
+
+    /// `input` will receive nothing more (its sender ended).
+    fn on_input_closed(&mut self, _ctx: &mut Ctx, _input: &str) -> Result<Flow> {
+        Ok(Flow::Continue)
+    }
+
+    /// Nothing arrived for [`Node::idle_ms`] (live) or nothing is left at this instant
+    /// (in-process): flush, or stop once a drain is over.
+    fn on_idle(&mut self, _ctx: &mut Ctx) -> Result<Flow> {
+        Ok(Flow::Continue)
+    }
+
+    /// The runner dropped `count` messages of `input` before delivering them (a queue's
+    /// `drop_oldest`).
+    fn on_dropped(&mut self, _input: &str, _count: u64) {}
+
+    /// How often [`Node::on_idle`] is wanted when inputs are quiet, milliseconds.
+    fn idle_ms(&self) -> Option<u64> {
+        None
+    }
+
+    /// The end: the run stopped or every input closed. Write what is left (files, the
+    /// outcome), stop the hardware. Called once.
+    fn finish(&mut self, _ctx: &mut Ctx) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// How a node is declared and built; `feelforce-dora`'s `run::<N>()` and the in-process
+/// registry use it.
+pub trait NodeDef: Node + Sized + 'static {
+    /// The configuration (clap arguments with `env = "FF_..."`).
+    type Config: clap::Parser;
+
+    /// The binary's name.
+    const NAME: &'static str;
+    /// One line on what it does.
+    const ABOUT: &'static str;
+
+    /// Declared inputs.
+    fn inputs() -> Vec<Port>;
+    /// Declared outputs.
+    fn outputs() -> Vec<Port>;
+    /// The kind inputs of undeclared ids take, if any are accepted (the recorder, the
+    /// triangulator).
+    fn any_inputs() -> Option<PortKind> {
+        None
+    }
+
+    /// Builds the node from its configuration.
+    fn build(cfg: Self::Config) -> Result<Self>;
+
+    /// Its spec (ports and environment variables).
+    fn spec() -> Spec {
+        Spec {
+            name: Self::NAME,
+            about: Self::ABOUT,
+            inputs: Self::inputs(),
+            any_inputs: Self::any_inputs(),
+            outputs: Self::outputs(),
+            env: env_vars::<Self::Config>(),
+        }
+    }
+
+    /// Builds the node from the YAML's `env:`, relative paths against `base` (the dataflow's
+    /// folder).
+    fn from_env(env: &Env, base: &Path) -> Result<Self> {
+        Self::build(config_from_env::<Self::Config>(Self::NAME, env, base)?)
+    }
+}
+
+/// The environment variables of configuration `C`.
+pub fn env_vars<C: clap::CommandFactory>() -> Vec<EnvVar> {
+    C::command()
+        .get_arguments()
+        .filter_map(|a| {
+            let name = a.get_env()?.to_str()?.to_owned();
+            Some(EnvVar {
+                name,
+                default: (!a.get_default_values().is_empty()).then(|| {
+                    a.get_default_values()
+                        .iter()
+                        .map(|v| v.to_string_lossy().into_owned())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                }),
+                help: a.get_help().map(|h| h.to_string()).unwrap_or_default(),
+            })
+        })
+        .collect()
+}
+
+/// Parses configuration `C` of node `node` from `env` only (not the process environment):
+/// each argument's environment variable, when present, is its value; relative paths (the
+/// arguments of type `PathBuf`) are resolved against `base`.
+pub fn config_from_env<C: clap::Parser>(node: &str, env: &Env, base: &Path) -> Result<C> {
+    let cmd = C::command();
+    let mut argv: Vec<std::ffi::OsString> = vec![node.into()];
+    for a in cmd.get_arguments() {
+        let Some(var) = a.get_env().and_then(|e| e.to_str()) else {
+            continue;
+        };
+        let Some(value) = env.get(var) else { continue };
+        let Some(long) = a.get_long() else { continue };
+        let takes_value = a.get_action().takes_values();
+        if !takes_value {
+            // a flag (SetTrue): present when the value is truthy
+            match value.to_ascii_lowercase().as_str() {
+                "1" | "true" | "yes" | "on" => argv.push(format!("--{long}").into()),
+                "0" | "false" | "no" | "off" | "" => {}
+                other => {
+                    return Err(NodeError::Config {
+                        node: node.into(),
+                        reason: format!("{var} = {other:?}: use true or false"),
+                    });
+                }
+            }
+            continue;
+        }
+        let is_path = a.get_value_parser().type_id() == std::any::TypeId::of::<PathBuf>();
+        let v = if is_path && !value.is_empty() && Path::new(value).is_relative() {
+            base.join(value).into_os_string()
+        } else {
+            value.into()
+        };
+        let mut arg = std::ffi::OsString::from(format!("--{long}="));
+        arg.push(v);
+        argv.push(arg);
+    }
+    // the process environment must not change a node's configuration: drop clap's env reads
+    let vars: Vec<(String, String)> = cmd
+        .get_arguments()
+        .filter_map(|a| {
+            Some((
+                format!("--{}", a.get_long()?),
+                a.get_env()?.to_str()?.to_owned(),
+            ))
+        })
+        .collect();
+    let cmd = cmd.mut_args(|a| a.env(None::<&str>));
+    let reason = |e: clap::Error| NodeError::Config {
+        node: node.into(),
+        reason: clap_reason(&e, &vars),
+    };
+    let matches = cmd.try_get_matches_from(argv).map_err(reason)?;
+    C::from_arg_matches(&matches).map_err(reason)
+}
+
+/// clap's first line, with the option named by its environment variable as the YAML has it.
+fn clap_reason(e: &clap::Error, vars: &[(String, String)]) -> String {
+    let mut text = e
+        .to_string()
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim_start_matches("error: ")
+        .to_owned();
+    if let Some(clap::error::ContextValue::String(arg)) =
+        e.get(clap::error::ContextKind::InvalidArg)
+        && let Some((_, var)) = vars
+            .iter()
+            .find(|(long, _)| arg.split([' ', '=']).next() == Some(long.as_str()))
+    {
+        text = format!("{var}: {text}");
+    }
+    text
+}
+
+/// The process environment as an [`Env`] (what a dora node was started with).
+pub fn process_env() -> Env {
+    std::env::vars_os()
+        .filter_map(|(k, v)| Some((k.into_string().ok()?, v.into_string().ok()?)))
+        .collect()
+}
+
+/// Whether `msg` fits a port of `kind`; the reason if not.
+pub fn check_kind(input: &str, kind: PortKind, msg: &Message) -> Result<()> {
+    match kind {
+        PortKind::Any | PortKind::Timer => Ok(()),
+        PortKind::Message(k) => match msg.kind() {
+            Some(got) if got == k => Ok(()),
+            Some(got) => Err(NodeError::input(
+                input,
+                format!("expected a `{k}` message, got `{got}`: wire this input to a {k} output"),
+            )),
+            None => Err(NodeError::input(
+                input,
+                format!("expected a `{k}` message, got one without `ff.kind` metadata"),
+            )),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cfg {
+        #[arg(long, env = "FF_T_GAIN", default_value_t = 2.0)]
+        gain: f64,
+        #[arg(long, env = "FF_T_MODEL")]
+        model: Option<PathBuf>,
+        #[arg(long, env = "FF_T_ON", default_value_t = false, action = clap::ArgAction::Set)]
+        on: bool,
+        #[arg(long, env = "FF_T_FLAG")]
+        flag: bool,
+    }
+
+    fn env(pairs: &[(&str, &str)]) -> Env {
+        pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn config_comes_from_the_map_with_paths_against_the_dataflow_folder() {
+        let c: Cfg = config_from_env(
+            "ff-t",
+            &env(&[
+                ("FF_T_GAIN", "-3.5"),
+                ("FF_T_MODEL", "policy/p.onnx"),
+                ("FF_T_ON", "true"),
+                ("FF_T_FLAG", "1"),
+            ]),
+            Path::new("/flows"),
+        )
+        .unwrap();
+        assert_eq!(c.gain, -3.5);
+        assert_eq!(c.model.unwrap(), Path::new("/flows/policy/p.onnx"));
+        assert!(c.on && c.flag);
+    }
+
+    #[test]
+    fn the_process_environment_does_not_change_a_config() {
+        // SAFETY: this test's own variable; no other test reads FF_T_GAIN.
+        unsafe { std::env::set_var("FF_T_GAIN", "99") };
+        let c: Cfg = config_from_env("ff-t", &Env::new(), Path::new(".")).unwrap();
+        assert_eq!(c.gain, 2.0);
+    }
+
+    #[test]
+    fn a_bad_value_names_the_node() {
+        let e = config_from_env::<Cfg>("ff-t", &env(&[("FF_T_GAIN", "x")]), Path::new("."))
+            .unwrap_err();
+        assert!(e.to_string().contains("ff-t"), "{e}");
+        assert!(e.to_string().contains("gain"), "{e}");
+        let e = config_from_env::<Cfg>("ff-t", &env(&[("FF_T_FLAG", "maybe")]), Path::new("."))
+            .unwrap_err();
+        assert!(e.to_string().contains("FF_T_FLAG"), "{e}");
+    }
+
+    #[test]
+    fn env_vars_lists_the_configuration() {
+        let v = env_vars::<Cfg>();
+        let names: Vec<_> = v.iter().map(|e| e.name.as_str()).collect();
+        assert_eq!(names, ["FF_T_GAIN", "FF_T_MODEL", "FF_T_ON", "FF_T_FLAG"]);
+        assert_eq!(v[0].default.as_deref(), Some("2"));
+    }
+
+    #[test]
+    fn kinds_are_checked() {
+        let m = Message::encode(
+            "x",
+            &feelforce_schemas::ForceSample {
+                header: feelforce_schemas::Header::new(1, "f"),
+                force: 1.0,
+                unit: feelforce_schemas::ForceUnit::RawNorm,
+            },
+            0,
+        )
+        .unwrap();
+        assert!(check_kind("force", PortKind::Message("force"), &m).is_ok());
+        let e = check_kind("force", PortKind::Message("robot_state"), &m).unwrap_err();
+        assert!(e.is_recoverable() && e.to_string().contains("robot_state"));
+    }
+}

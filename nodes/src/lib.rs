@@ -1,0 +1,60 @@
+//! # feelforce-nodes: every node the in-process runner and the dataflow checks know
+//!
+//! [`Nodes`] maps a YAML `path` (the binary's name) to the node's [`Spec`] and builds it from
+//! its `env:`. A dataflow whose nodes are all here runs in one process
+//! ([`feelforce_graph::run`]) as it runs under dora, each node through the same `NodeDef`.
+
+use std::path::Path;
+
+use feelforce_force_controller::ForceController;
+use feelforce_franka_sink::SinkNode;
+use feelforce_graph::Registry;
+use feelforce_node::{Env, Node, NodeDef, Result, Spec};
+use feelforce_policy_node::PolicyNode;
+use feelforce_recorder::RecorderNode;
+use feelforce_sim_node::SimNode;
+use feelforce_triangulator::Triangulator;
+
+/// The registry of feelforce's nodes.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Nodes;
+
+fn boxed<N: NodeDef>(env: &Env, base: &Path) -> Result<Box<dyn Node>> {
+    N::from_env(env, base).map(|n| Box::new(n) as Box<dyn Node>)
+}
+
+type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
+
+fn entries() -> [(&'static str, Entry); 6] {
+    [
+        (SimNode::NAME, (<SimNode as NodeDef>::spec, boxed::<SimNode>)),
+        (Triangulator::NAME, (Triangulator::spec, boxed::<Triangulator>)),
+        (PolicyNode::NAME, (PolicyNode::spec, boxed::<PolicyNode>)),
+        (ForceController::NAME, (ForceController::spec, boxed::<ForceController>)),
+        (SinkNode::NAME, (SinkNode::spec, boxed::<SinkNode>)),
+        (RecorderNode::NAME, (RecorderNode::spec, boxed::<RecorderNode>)),
+    ]
+}
+
+impl Nodes {
+    /// Every spec, in a fixed order.
+    pub fn specs() -> Vec<Spec> {
+        entries().iter().map(|(_, (spec, _))| spec()).collect()
+    }
+}
+
+impl Registry for Nodes {
+    fn spec(&self, name: &str) -> Option<Spec> {
+        entries()
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, (spec, _))| spec())
+    }
+
+    fn build(&self, name: &str, env: &Env, base: &Path) -> Option<Result<Box<dyn Node>>> {
+        entries()
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, (_, build))| build(env, base))
+    }
+}

@@ -1,0 +1,252 @@
+//! The sink as a node: [`SinkNode`] drives either backend behind the same limits.
+//!
+//! Inputs: `pose` (ee_pose targets), `gripper` (gripper_command), `estop` (any message latches
+//! the e-stop), `tick` (a timer for the watchdog; without one it is checked on every input and
+//! when inputs are quiet), `sim_state` (robot_state from the simulator, sim backend). Outputs:
+//! `sim_pose`, `sim_gripper` (to the simulator, stamped with the command they come from),
+//! `robot_state` (fci backend), `event` (controller_event: clamped, refused, watchdog, estop,
+//! fault). Time is the graph's clock from the node's first input.
+
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, NodeError, Port};
+use feelforce_schemas::{ControllerEvent, EePose, GripperCommand, Header, RobotState};
+
+use crate::fci::FciArm;
+use crate::{Arm, BackendKind, Config, SimArm, Sink, SinkError};
+
+/// How long the sim backend waits for queued commands after the simulator ended, ms.
+const SIM_GONE_DRAIN_MS: u64 = 200;
+
+trait Outbox: Arm {
+    fn flush(&mut self, ctx: &mut Ctx, stamp_ns: i64) -> feelforce_node::Result<()>;
+    fn observe_sim(&mut self, state: RobotState);
+}
+
+impl Outbox for SimArm {
+    fn flush(&mut self, ctx: &mut Ctx, stamp_ns: i64) -> feelforce_node::Result<()> {
+        for p in std::mem::take(&mut self.poses) {
+            let msg = EePose {
+                header: Header::new(stamp_ns, "base"),
+                child_frame_id: "ee".into(),
+                base_from_ee: p,
+            };
+            ctx.send("sim_pose", &msg)?;
+        }
+        for g in std::mem::take(&mut self.grippers) {
+            ctx.send("sim_gripper", &g)?;
+        }
+        Ok(())
+    }
+    fn observe_sim(&mut self, state: RobotState) {
+        self.observe(state);
+    }
+}
+
+impl Outbox for FciArm {
+    fn flush(&mut self, ctx: &mut Ctx, _stamp_ns: i64) -> feelforce_node::Result<()> {
+        if let Some(s) = self.state().map_err(NodeError::fatal)? {
+            ctx.send("robot_state", &s)?;
+        }
+        Ok(())
+    }
+    fn observe_sim(&mut self, _state: RobotState) {}
+}
+
+enum Backend {
+    Sim(Sink<SimArm>),
+    Fci(Box<Sink<FciArm>>),
+}
+
+/// ff-franka-sink's logic over either backend.
+pub struct SinkNode {
+    backend: Backend,
+    t0_ns: Option<i64>,
+    /// Stamp of the latest command: what the commands sent on carry.
+    stamp_ns: i64,
+    sim_gone: bool,
+    failed: bool,
+}
+
+fn step<A: Outbox>(
+    sink: &mut Sink<A>,
+    ctx: &mut Ctx,
+    t: f64,
+    input: &str,
+    msg: &Message,
+    stamp_ns: &mut i64,
+) -> feelforce_node::Result<Result<(), SinkError>> {
+    let r = match input {
+        "estop" => sink.estop(t),
+        "tick" => sink.on_tick(t).map(|_| ()),
+        "pose" => {
+            let p: EePose = msg.decode(input)?;
+            *stamp_ns = p.header.stamp_ns;
+            sink.on_pose(t, &p).map(|_| ())
+        }
+        "gripper" => {
+            let g: GripperCommand = msg.decode(input)?;
+            *stamp_ns = g.header.stamp_ns;
+            sink.on_gripper(t, &g).map(|_| ())
+        }
+        // sim_state
+        _ => {
+            let s: RobotState = msg.decode(input)?;
+            sink.arm().observe_sim(s);
+            sink.pose_known().and_then(|()| sink.on_tick(t).map(|_| ()))
+        }
+    };
+    if let Err(e) = &r {
+        sink.fault(t, e);
+    }
+    sink.arm().flush(ctx, *stamp_ns)?;
+    for ev in sink.take_events() {
+        ctx.send("event", &ev)?;
+    }
+    Ok(r)
+}
+
+impl SinkNode {
+    fn t_s(&mut self, ctx: &Ctx) -> f64 {
+        let t0 = *self.t0_ns.get_or_insert(ctx.now_ns());
+        (ctx.now_ns() - t0) as f64 * 1e-9
+    }
+
+    fn watchdog(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        let t = self.t_s(ctx);
+        let stamp = self.stamp_ns;
+        let r = match &mut self.backend {
+            Backend::Sim(s) => tick_and_flush(s, ctx, t, stamp),
+            Backend::Fci(s) => tick_and_flush(s.as_mut(), ctx, t, stamp),
+        };
+        r
+    }
+}
+
+fn tick_and_flush<A: Outbox>(
+    sink: &mut Sink<A>,
+    ctx: &mut Ctx,
+    t: f64,
+    stamp_ns: i64,
+) -> feelforce_node::Result<()> {
+    let r = sink.on_tick(t);
+    if let Err(e) = &r {
+        sink.fault(t, e);
+    }
+    sink.arm().flush(ctx, stamp_ns)?;
+    for ev in sink.take_events() {
+        ctx.send("event", &ev)?;
+    }
+    r.map(|_| ()).map_err(NodeError::fatal)
+}
+
+fn hold<A: Outbox>(sink: &mut Sink<A>, ctx: &mut Ctx, stamp_ns: i64) {
+    let _ = sink.arm().hold();
+    let _ = sink.arm().flush(ctx, stamp_ns);
+}
+
+impl Node for SinkNode {
+    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+        if input == "sim_state" && !matches!(self.backend, Backend::Sim(_)) {
+            tracing::warn!("sim_state ignored: the fci backend reads the robot itself");
+            return Ok(Flow::Continue);
+        }
+        let t = self.t_s(ctx);
+        let r = match &mut self.backend {
+            Backend::Sim(s) => step(s, ctx, t, input, msg, &mut self.stamp_ns)?,
+            Backend::Fci(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns)?,
+        };
+        match r {
+            Ok(()) => Ok(Flow::Continue),
+            // a robot fault ends the node (the arm is stopped in finish)
+            Err(e) => {
+                self.failed = true;
+                Err(NodeError::fatal(e))
+            }
+        }
+    }
+
+    fn on_input_closed(&mut self, _ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        if input == "sim_state" && matches!(self.backend, Backend::Sim(_)) {
+            tracing::info!("sim_state closed: the simulator ended; stopping");
+            self.sim_gone = true;
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn on_idle(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
+        // Once the simulator has ended, the commands still queued are handled, then the node
+        // stops when nothing more arrives (without waiting for its other inputs).
+        if self.sim_gone {
+            return Ok(Flow::Stop);
+        }
+        self.watchdog(ctx)?;
+        Ok(Flow::Continue)
+    }
+
+    fn idle_ms(&self) -> Option<u64> {
+        Some(SIM_GONE_DRAIN_MS)
+    }
+
+    fn finish(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        // Leaving (end of stream or a fault): stop the arm.
+        let stamp = self.stamp_ns;
+        match &mut self.backend {
+            Backend::Sim(s) => hold(s, ctx, stamp),
+            Backend::Fci(s) => hold(s.as_mut(), ctx, stamp),
+        }
+        Ok(())
+    }
+}
+
+impl NodeDef for SinkNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-franka-sink";
+    const ABOUT: &'static str = "end-effector targets and gripper commands -> a Franka Panda (FCI) or the simulator, behind the safety limits";
+
+    fn inputs() -> Vec<Port> {
+        vec![
+            Port::of::<EePose>("pose", "end-effector targets (base frame)"),
+            Port::of::<GripperCommand>("gripper", "gripper commands"),
+            Port::any("estop", "any message latches the e-stop"),
+            Port::timer("tick", "a timer for the watchdog (optional)"),
+            Port::of::<RobotState>("sim_state", "the simulator's robot state (sim backend)"),
+        ]
+    }
+    fn outputs() -> Vec<Port> {
+        vec![
+            Port::of::<EePose>("sim_pose", "limited targets to the simulator (sim backend)"),
+            Port::of::<GripperCommand>("sim_gripper", "limited gripper commands to the simulator"),
+            Port::of::<RobotState>("robot_state", "the robot (fci backend)"),
+            Port::of::<ControllerEvent>("event", "clamped, refused, watchdog, estop, fault"),
+        ]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        let config = |e: SinkError| NodeError::Config {
+            node: Self::NAME.into(),
+            reason: e.to_string(),
+        };
+        let (arm_limits, gripper_limits) = cfg.limits().map_err(config)?;
+        let backend = match cfg.backend {
+            BackendKind::Sim => {
+                let sink = Sink::new(SimArm::default(), arm_limits, gripper_limits, 0.0)
+                    .map_err(config)?;
+                tracing::info!(backend = "sim", ?arm_limits, ?gripper_limits, "franka-sink ready");
+                Backend::Sim(sink)
+            }
+            BackendKind::Fci => {
+                // connect before joining the loop: no robot means a clear error now
+                let arm = FciArm::connect(&cfg).map_err(config)?;
+                let sink = Sink::new(arm, arm_limits, gripper_limits, 0.0).map_err(config)?;
+                tracing::info!(backend = "fci", robot = %cfg.robot_ip, ?arm_limits, "franka-sink ready");
+                Backend::Fci(Box::new(sink))
+            }
+        };
+        Ok(SinkNode {
+            backend,
+            t0_ns: None,
+            stamp_ns: 0,
+            sim_gone: false,
+            failed: false,
+        })
+    }
+}
+
