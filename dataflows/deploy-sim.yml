@@ -11,9 +11,11 @@
 # ff-point-tracker: to run the tracker on rendered images, set FF_SIM_CAMERA_HZ to 30 and put
 # ff-point-tracker between sim/camera_* and the triangulator, as in deploy.yml).
 #
-# feelforce eval runs this same loop in one process (deterministic per seed); there the arm
-# also waits while the force controller closes, as in the authors' code. Here the nodes run
-# concurrently and the timer paces the simulation at real time.
+# `feelforce eval` runs this file once per trial (its task, seed, policy and output files set
+# on top; `--dataflow FILE` runs an edited copy): in one process on a simulated clock by
+# default (deterministic per seed), or with `dora run` (`--runner dora`), where the nodes run
+# concurrently and the timer paces the simulation at real time. The arm holds its pose while
+# the force controller closes (its `closing` event holds the policy), as in the authors' code.
 #
 # sim --scene_keypoints--> triangulator --points--> policy --ee_pose--> arm (limits) --sim_pose--> sim
 #     --robot_state-------------------------------> policy --gripper_command--> force_controller
@@ -49,6 +51,8 @@ nodes:
       robot_state: { source: sim/robot_state, queue_size: 1, queue_policy: drop_oldest }
       object_points: { source: triangulator/points, queue_size: 1, queue_policy: drop_oldest }
       force: { source: sim/force, queue_size: 1, queue_policy: drop_oldest }
+      # the arm holds while the force controller closes (closing .. converged/timeout/...)
+      gripper_events: force_controller/events
       tick: dora/timer/millis/100         # 10 Hz: the rate of the training data
     outputs: [ee_pose, gripper_command, chunk]
 

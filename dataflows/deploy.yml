@@ -82,6 +82,8 @@ nodes:
       robot_state: { source: arm/robot_state, queue_size: 1, queue_policy: drop_oldest }
       object_points: { source: triangulator/points, queue_size: 1, queue_policy: drop_oldest }
       force: { source: finger/force, queue_size: 1, queue_policy: drop_oldest }
+      # the arm holds while the force controller closes (closing .. converged/timeout/...)
+      gripper_events: force_controller/events
       tick: dora/timer/millis/166                               # ~6 Hz, the paper's policy rate
     outputs: [ee_pose, gripper_command, chunk]
 

@@ -3,13 +3,15 @@
 //! human demos (collect-sim.yml through dora), preprocessing (preprocess-sim.yml through dora),
 //! FTF, the binary-gripper baseline and FTF on robot-teleoperation demos trained briefly, 2 seeded trials each plus the hold-down
 //! disturbance; the table is printed and written, a plot per trial. `feelforce eval` again gives
-//! the same results (seeded). The trained policy then runs in dataflows/deploy-sim.yml, the
-//! nodes as separate processes, until the simulator ends the trial.
+//! the same results.csv, byte for byte; an edited copy of deploy-sim.yml (a tighter arm step,
+//! an extra recorder) changes what eval runs, a misspelled variable is an error; the shipped
+//! deploy-sim.yml then runs through dora (`--runner dora`), nodes as separate processes.
 
 use std::process::Command;
 
+use feelforce_graph::{Dataflow, Registry};
 use feelforce_lerobot::Dataset;
-use feelforce_tests::{dora, node_bin, read_recording, text};
+use feelforce_tests::{node_bin, read_recording, text};
 
 #[test]
 fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
@@ -84,49 +86,93 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
         .unwrap();
     assert!(again.status.success(), "{}", text(&again));
     let csv2 = std::fs::read_to_string(dir.path().join("again/results.csv")).unwrap();
-    let outcomes = |c: &str| -> Vec<String> {
-        c.lines()
-            .map(|l| l.split(',').take(7).collect::<Vec<_>>().join(","))
-            .collect()
-    };
-    assert_eq!(outcomes(&csv), outcomes(&csv2));
+    // deterministic: the same dataflow and seeds give the same results, byte for byte
+    assert_eq!(csv, csv2);
 
-    // the same policy in dataflows/deploy-sim.yml, nodes as processes
-    let flow = dir.path().join("deploy");
-    std::fs::create_dir_all(&flow).unwrap();
+    // a user's edit of deploy-sim.yml changes what eval runs: a tighter step limit on the arm
+    // and an extra recorder node (the file edited as types, its paths made absolute first)
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let yaml = std::fs::read_to_string(root.join("dataflows/deploy-sim.yml"))
-        .unwrap()
-        .replace("FF_SIM_TASK: bread", "FF_SIM_TASK: chips")
-        .replace("FF_SIM_DURATION_S: \"15\"", "FF_SIM_DURATION_S: \"4\"")
-        .replace(
-            "path: ff-",
-            &format!(
-                "path: {}/ff-",
-                node_bin("ff-sim").parent().unwrap().display()
-            ),
-        );
-    std::fs::write(flow.join("deploy-sim.yml"), yaml).unwrap();
-    std::fs::copy(
-        root.join("dataflows/sim-calibration.yml"),
-        flow.join("sim-calibration.yml"),
-    )
-    .unwrap();
-    std::fs::create_dir_all(flow.join("policy")).unwrap();
-    std::fs::copy(
-        out.join("policies/chips/ftf/policy.onnx"),
-        flow.join("policy/policy.onnx"),
-    )
-    .unwrap();
-    let run = dora()
-        .args(["run", "deploy-sim.yml", "--stop-after", "60s"])
-        .current_dir(&flow)
-        .output()
-        .unwrap();
+    let registry = feelforce_nodes::Nodes;
+    let specs = |n: &str| registry.spec(n);
+    let mut flow = Dataflow::load(&root.join("dataflows/deploy-sim.yml")).unwrap();
+    flow.resolve_paths(&specs);
+    flow.set_env("arm", "FF_SINK_MAX_STEP_M", "0.002").unwrap();
+    let mut forces = flow.node("recorder").unwrap().clone();
+    forces.id = "forces".into();
+    forces.inputs.retain(|k, _| k == "force");
+    forces.env.insert(
+        "FF_RECORDER_PATH".into(),
+        serde_yaml::Value::String("forces.mcap".into()),
+    );
+    flow.nodes.push(forces);
+    let edited = dir.path().join("edited.yml");
+    flow.save(&edited).unwrap();
+    let ftf = out.join("policies/chips/ftf");
+    let eval = |flow: &std::path::Path, out_dir: &str, extra: &[&str]| {
+        Command::new(node_bin("feelforce"))
+            .arg("eval")
+            .arg(&ftf)
+            .args([
+                "--tasks",
+                "chips",
+                "--trials",
+                "2",
+                "--no-plots",
+                "--keep-trials",
+            ])
+            .arg("--dataflow")
+            .arg(flow)
+            .args(extra)
+            .arg("--out")
+            .arg(dir.path().join(out_dir))
+            .output()
+            .unwrap()
+    };
+    let run = eval(&edited, "edited", &[]);
     assert!(run.status.success(), "{}", text(&run));
-    let outcome = std::fs::read_to_string(flow.join("out/outcome.json")).unwrap();
+    let limited = |c: &str| -> u64 {
+        c.lines()
+            .skip(1)
+            .filter(|l| l.contains(",ftf,") && l.split(',').nth(1) == Some(""))
+            .map(|l| l.rsplit(',').next().unwrap().parse::<u64>().unwrap())
+            .sum()
+    };
+    let edited_csv = std::fs::read_to_string(dir.path().join("edited/results.csv")).unwrap();
+    assert!(
+        limited(&edited_csv) > limited(&csv) + 10,
+        "a 2 mm step limit clamps many more targets:\n{edited_csv}\nvs\n{csv}"
+    );
+    let (channels, problems) =
+        read_recording(&dir.path().join("edited/trials/chips_ftf_1000/forces.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    assert!(
+        channels["force"].len() > 1000,
+        "{}",
+        channels["force"].len()
+    );
+    // a misspelled variable is an error naming the file, the node and the key
+    flow.set_env("arm", "FF_SINK_MAX_STEPM", "0.01").unwrap();
+    flow.save(&edited).unwrap();
+    let run = eval(&edited, "typo", &[]);
+    assert!(!run.status.success());
+    let t = text(&run);
+    assert!(
+        t.contains("edited.yml") && t.contains("`arm`") && t.contains("env.FF_SINK_MAX_STEPM"),
+        "{t}"
+    );
+
+    // the same shipped file through dora (nodes as processes, real time) until the simulator
+    // ends the trial
+    let run = eval(
+        &root.join("dataflows/deploy-sim.yml"),
+        "dora",
+        &["--runner", "dora", "--duration-s", "4", "--trials", "1"],
+    );
+    assert!(run.status.success(), "{}", text(&run));
+    let trial = dir.path().join("dora/trials/chips_ftf_1000");
+    let outcome = std::fs::read_to_string(trial.join("outcome.json")).unwrap();
     assert!(outcome.contains("\"task\": \"chips\""), "{outcome}");
-    let (channels, _) = read_recording(&flow.join("out/deploy-sim.mcap"));
+    let (channels, _) = read_recording(&trial.join("deploy-sim.mcap"));
     // 4 simulated s in real time: ~400 states, ~40 policy steps, gripper commands
     assert!(
         channels["robot_state"].len() > 300,

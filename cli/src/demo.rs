@@ -213,6 +213,9 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         out: None,
         jobs: a.jobs,
         no_plots: false,
+        dataflow: None,
+        runner: eval::Runner::InProcess,
+        keep_trials: false,
     })?;
     println!(
         "feelforce demo: done in {:.0} s; everything is in {}",

@@ -1,14 +1,18 @@
 //! `feelforce eval`: seeded closed-loop trials of trained policies in the simulator's task
-//! scenes (feelforce-eval), printed as the paper's Table 1 (successes / trials per task and
-//! method, with the failure causes), written as `results.md` + `results.csv`, and a force /
-//! gripper plot per trial.
+//! scenes, each one run of the deployment dataflow (`dataflows/deploy-sim.yml`, or the file of
+//! `--dataflow`) with the trial's task, seed and policy set on it (feelforce-eval), in this
+//! process on a simulated clock (`--runner in-process`, deterministic) or under dora
+//! (`--runner dora`). Printed as the paper's Table 1 (successes / trials per task and method,
+//! with the failure causes), written as `results.md` + `results.csv` (deterministic per
+//! seed), `timings.csv` (measured), and a force / gripper plot per trial.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use feelforce_eval::{Disturbance, TrialResult, TrialSpec, run_trial};
-use feelforce_sim::{Outcome, Task};
+use feelforce_eval::{TrialResult, TrialSpec};
+use feelforce_graph::{Dataflow, Registry};
+use feelforce_sim::{Disturbance, Outcome, Task};
 use plotters::style::RGBColor;
 
 use crate::plot::{Panel, Series, panels};
@@ -43,6 +47,38 @@ pub struct EvalArgs {
     /// No per-trial plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// The dataflow each trial runs (default: the shipped dataflows/deploy-sim.yml). Any
+    /// file a user edits, with one ff-sim and one ff-policy node.
+    #[arg(long)]
+    pub dataflow: Option<PathBuf>,
+    /// Who runs it: in-process (one process, simulated clock, deterministic) or dora
+    /// (`dora run` per trial; real time, the node binaries next to this one).
+    #[arg(long, value_enum, default_value_t = Runner::InProcess)]
+    pub runner: Runner,
+    /// Keep each trial's folder (its outcome, physics trace and any recordings the dataflow
+    /// makes) under `<out>/trials/`.
+    #[arg(long)]
+    pub keep_trials: bool,
+}
+
+/// Who runs a trial's dataflow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Runner {
+    /// feelforce-graph's runner, in this process.
+    InProcess,
+    /// `dora run`.
+    Dora,
+}
+
+/// The shipped deployment dataflow in the simulator.
+pub fn default_dataflow() -> anyhow::Result<PathBuf> {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../dataflows/deploy-sim.yml");
+    for p in [PathBuf::from("dataflows/deploy-sim.yml"), shipped] {
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    bail!("dataflows/deploy-sim.yml not found: run from the repository or pass --dataflow FILE")
 }
 
 /// The methods in the table's column order.
@@ -216,16 +252,13 @@ pub fn table(done: &[Done]) -> String {
     s
 }
 
+/// The results, one row per trial: deterministic per seed with the in-process runner.
 fn csv(done: &[Done]) -> String {
-    let mut s = String::from(
-        "task,disturbance,method,seed,outcome,success,max_force_n,policy_step_p50_ms,limited_targets\n",
-    );
+    let mut s =
+        String::from("task,disturbance,method,seed,outcome,success,max_force_n,limited_targets\n");
     for d in done {
-        let mut ms = d.result.step_ms.clone();
-        ms.sort_by(f64::total_cmp);
-        let p50 = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
         s.push_str(&format!(
-            "{},{},{},{},{},{},{:.3},{:.3},{}\n",
+            "{},{},{},{},{},{},{:.3},{}\n",
             d.row_task,
             d.disturbance.unwrap_or(""),
             d.method,
@@ -233,8 +266,29 @@ fn csv(done: &[Done]) -> String {
             d.result.outcome.name(),
             d.result.outcome == Outcome::Success,
             d.result.max_force_n,
-            p50,
             d.result.limited
+        ));
+    }
+    s
+}
+
+/// Measured compute times (they vary run to run): the policy node's step, median and worst.
+fn timings(done: &[Done]) -> String {
+    let mut s = String::from(
+        "task,disturbance,method,seed,policy_steps,policy_step_p50_ms,policy_step_max_ms\n",
+    );
+    for d in done {
+        let mut ms = d.result.step_ms.clone();
+        ms.sort_by(f64::total_cmp);
+        let p50 = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
+        let max = ms.last().copied().unwrap_or(f64::NAN);
+        s.push_str(&format!(
+            "{},{},{},{},{},{p50:.3},{max:.3}\n",
+            d.row_task,
+            d.disturbance.unwrap_or(""),
+            d.method,
+            d.result.spec.seed,
+            ms.len()
         ));
     }
     s
@@ -344,7 +398,19 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         .disturb
         .iter()
         .map(|d| Disturbance::parse(d))
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("--disturb: {e}"))?;
+    let dataflow = match &a.dataflow {
+        Some(p) => p.clone(),
+        None => default_dataflow()?,
+    };
+    let registry = feelforce_nodes::Nodes;
+    let flow = Dataflow::load(&dataflow)?;
+    flow.check(&|n| registry.spec(n))?;
+    let bin_dir = std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
     // (task, disturbance, method, policy, seed)
     let mut jobs = Vec::new();
     for (task, method, policy) in &found {
@@ -389,9 +455,32 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
             disturbance: *dist,
             ..TrialSpec::new(*task, *seed)
         };
-        let result = match run_trial(policy, &spec) {
+        let name = format!(
+            "{task}{}_{method}_{seed:04}",
+            dist.map(|d| format!("_{}", d.name())).unwrap_or_default()
+        );
+        let trial_dir = out.join("trials").join(&name);
+        let run = || -> anyhow::Result<TrialResult> {
+            if trial_dir.exists() {
+                std::fs::remove_dir_all(&trial_dir)?;
+            }
+            std::fs::create_dir_all(&trial_dir)?;
+            let r = match a.runner {
+                Runner::InProcess => {
+                    feelforce_eval::run_trial(&flow, &registry, policy, &spec, &trial_dir)?
+                }
+                Runner::Dora => feelforce_eval::run_trial_dora(
+                    &flow, &registry, policy, &spec, &trial_dir, &bin_dir,
+                )?,
+            };
+            if !a.keep_trials {
+                std::fs::remove_dir_all(&trial_dir).ok();
+            }
+            Ok(r)
+        };
+        let result = match run() {
             Ok(r) => r,
-            Err(e) => return (None, vec![format!("{task} {method} seed {seed}: {e}")]),
+            Err(e) => return (None, vec![format!("{task} {method} seed {seed}: {e:#}")]),
         };
         let d = Done {
             row_task: *task,
@@ -400,14 +489,10 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
             result,
         };
         let mut errors = Vec::new();
-        if !a.no_plots {
-            let name = format!(
-                "{task}{}_{method}_{seed:04}.png",
-                dist.map(|d| format!("_{}", d.name())).unwrap_or_default()
-            );
-            if let Err(e) = plot_trial(&plots.join(name), &d) {
-                errors.push(format!("plot: {e:#}"));
-            }
+        if !a.no_plots
+            && let Err(e) = plot_trial(&plots.join(format!("{name}.png")), &d)
+        {
+            errors.push(format!("plot: {e:#}"));
         }
         b.set_message(format!(
             "{task} {method} seed {seed}: {}",
@@ -440,15 +525,24 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
     let t = table(&done);
     println!("\n{t}");
     let header = format!(
-        "# feelforce eval\n\n`feelforce eval {}` ({} trials per task and method, seeds {}..{}, {} s each)\n\n",
+        "# feelforce eval\n\n`feelforce eval {}` ({} trials per task and method, seeds {}..{}, {} s each; dataflow {}, {} runner)\n\n",
         a.policies.display(),
         a.trials,
         a.first_seed,
         a.first_seed + a.trials - 1,
-        a.duration_s
+        a.duration_s,
+        dataflow.display(),
+        match a.runner {
+            Runner::InProcess => "in-process",
+            Runner::Dora => "dora",
+        }
     );
     std::fs::write(out.join("results.md"), header + &t)?;
     std::fs::write(out.join("results.csv"), csv(&done))?;
+    std::fs::write(out.join("timings.csv"), timings(&done))?;
+    if !a.keep_trials {
+        std::fs::remove_dir(out.join("trials")).ok();
+    }
     println!(
         "wrote {}/results.md, results.csv{}",
         out.display(),

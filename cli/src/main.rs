@@ -20,6 +20,7 @@ mod demo;
 mod eval;
 mod plot;
 mod preprocess;
+mod robot_demo;
 mod sim;
 mod train;
 

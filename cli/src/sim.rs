@@ -241,7 +241,7 @@ pub fn robot_demos(task: Task, a: &DemosArgs) -> anyhow::Result<usize> {
     let mut episodes = Vec::new();
     let mut good = 0;
     for seed in a.first_seed..a.first_seed + a.count {
-        let (mut ep, outcome) = feelforce_eval::robot_demo(task, seed, a.grasp_force_n)?;
+        let (mut ep, outcome) = crate::robot_demo::robot_demo(task, seed, a.grasp_force_n)?;
         good += usize::from(outcome == feelforce_sim::Outcome::Success);
         let dir = work.join(format!("{task}_{seed:04}"));
         if dir.exists() {

@@ -27,12 +27,24 @@ type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
 
 fn entries() -> [(&'static str, Entry); 6] {
     [
-        (SimNode::NAME, (<SimNode as NodeDef>::spec, boxed::<SimNode>)),
-        (Triangulator::NAME, (Triangulator::spec, boxed::<Triangulator>)),
+        (
+            SimNode::NAME,
+            (<SimNode as NodeDef>::spec, boxed::<SimNode>),
+        ),
+        (
+            Triangulator::NAME,
+            (Triangulator::spec, boxed::<Triangulator>),
+        ),
         (PolicyNode::NAME, (PolicyNode::spec, boxed::<PolicyNode>)),
-        (ForceController::NAME, (ForceController::spec, boxed::<ForceController>)),
+        (
+            ForceController::NAME,
+            (ForceController::spec, boxed::<ForceController>),
+        ),
         (SinkNode::NAME, (SinkNode::spec, boxed::<SinkNode>)),
-        (RecorderNode::NAME, (RecorderNode::spec, boxed::<RecorderNode>)),
+        (
+            RecorderNode::NAME,
+            (RecorderNode::spec, boxed::<RecorderNode>),
+        ),
     ]
 }
 

@@ -15,12 +15,11 @@ use crate::{meta_from_params, monotonic_ns, params_from_meta, report};
 pub fn run<N: NodeDef>() -> ExitCode {
     crate::init_logging();
     let env = feelforce_node::process_env();
-    let result = N::from_env(&env, std::path::Path::new("."))
-        .and_then(|node| {
-            let (dora, events) = DoraNode::init_from_env()
-                .map_err(|e| NodeError::Fatal(format!("connecting to dora: {e}")))?;
-            serve(node, &N::spec(), dora, events)
-        });
+    let result = N::from_env(&env, std::path::Path::new(".")).and_then(|node| {
+        let (dora, events) = DoraNode::init_from_env()
+            .map_err(|e| NodeError::Fatal(format!("connecting to dora: {e}")))?;
+        serve(node, &N::spec(), dora, events)
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

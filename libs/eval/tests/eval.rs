@@ -1,55 +1,105 @@
-//! Robot-teleoperation demos through the deployment's limits and sensors; errors name what is
-//! wrong. (Closed-loop trials of trained policies: tests/demo.rs in the workspace tests.)
+//! A trial is the dataflow with the trial set on top, nothing else changed; errors name what
+//! is wrong. (Closed-loop trials of trained policies: tests/demo.rs in the workspace tests.)
 
-use feelforce_eval::{Disturbance, TrialSpec, robot_demo, run_trial};
-use feelforce_sim::{Outcome, Task};
+use std::path::Path;
+
+use feelforce_eval::{TrialSpec, overlay};
+use feelforce_graph::Dataflow;
+use feelforce_sim::{Disturbance, Task};
+
+const FLOW: &str = "
+nodes:
+  - id: sim
+    path: ff-sim
+    inputs: { tick: dora/timer/millis/10 }
+    outputs: [robot_state]
+    env: { FF_SIM_TASK: bread, FF_SIM_SEED: 1, FF_SIM_DISTURBANCE: press, FF_SIM_SKIN_GAIN: 9 }
+  - id: pol
+    path: ff-policy
+    inputs: { robot_state: sim/robot_state }
+    env: { FF_POLICY_MODEL: policy/policy.onnx, FF_POLICY_TRIGGER: robot_state }
+  - id: rec
+    path: ff-recorder
+    inputs: { robot_state: sim/robot_state }
+    env: { FF_RECORDER_PATH: out/deploy-sim.mcap }
+";
 
 #[test]
-fn a_teleoperated_robot_records_states_object_points_and_its_fingertip() {
-    // 10 N is a firm grasp: fine for the cap, too much for the stacked cups
-    let (ep, outcome) = robot_demo(Task::Cap, 1, 10.0).unwrap();
-    assert_eq!(outcome, Outcome::Success);
-    let secs =
-        (ep.states.last().unwrap().header.stamp_ns - ep.states[0].header.stamp_ns) as f64 * 1e-9;
-    let rate = (ep.states.len() - 1) as f64 / secs;
-    assert!((rate - 30.0).abs() < 1.0, "{rate} Hz");
-    assert!(ep.states.iter().all(|s| s.keypoints.len() == 9));
-    assert!(ep.states.iter().any(|s| s.gripper_closed));
-    assert!(ep.objects.len() + 5 >= ep.states.len());
-    assert!(ep.objects.iter().all(|o| o.points.len() == 2));
-    assert!(ep.forces.len() > 3 * ep.states.len());
-    let peak = ep.forces.iter().map(|f| f.force).fold(0.0, f64::max);
-    // 12 sensor units per newton, 10 N on the pad (plus the touch transient)
-    assert!((90.0..220.0).contains(&peak), "{peak}");
-    let (_, cups) = robot_demo(Task::Cups, 1, 10.0).unwrap();
-    assert_eq!(cups, Outcome::LiftedStack);
+fn the_trial_goes_on_top_and_the_rest_is_the_users() {
+    let flow = Dataflow::parse(FLOW, Path::new("flows/f.yml")).unwrap();
+    let spec = TrialSpec {
+        disturbance: Some(Disturbance::HoldDown),
+        ..TrialSpec::new(Task::Egg, 1007)
+    };
+    let f = overlay(
+        &flow,
+        Path::new("/p/policy.onnx"),
+        &spec,
+        Path::new("/trial"),
+    )
+    .unwrap();
+    let sim = f.node("sim").unwrap().env_strings();
+    assert_eq!(sim["FF_SIM_TASK"], "egg");
+    assert_eq!(sim["FF_SIM_SEED"], "1007");
+    assert_eq!(sim["FF_SIM_DISTURBANCE"], "hold");
+    assert_eq!(sim["FF_SIM_OUTCOME_FILE"], "/trial/outcome.json");
+    assert_eq!(sim["FF_SIM_SKIN_GAIN"], "9", "the user's settings stay");
+    assert_eq!(
+        f.node("pol").unwrap().env_strings()["FF_POLICY_MODEL"],
+        "/p/policy.onnx"
+    );
+    assert_eq!(
+        f.node("pol").unwrap().env_strings()["FF_POLICY_TRIGGER"],
+        "robot_state"
+    );
+    assert_eq!(
+        f.node("rec").unwrap().env_strings()["FF_RECORDER_PATH"],
+        "/trial/deploy-sim.mcap"
+    );
+    // undisturbed: the file's disturbance goes
+    let f = overlay(
+        &flow,
+        Path::new("/p/policy.onnx"),
+        &TrialSpec::new(Task::Egg, 1),
+        Path::new("/t"),
+    )
+    .unwrap();
+    assert!(
+        !f.node("sim")
+            .unwrap()
+            .env
+            .contains_key("FF_SIM_DISTURBANCE")
+    );
 }
 
 #[test]
 fn bad_settings_are_named() {
-    let e = robot_demo(Task::Egg, 1, 100.0).unwrap_err().to_string();
-    assert!(e.contains("0-70 N"), "{e}");
-    let e = run_trial(
-        std::path::Path::new("/nonexistent/policy.onnx"),
-        &TrialSpec::new(Task::Egg, 1),
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("/nonexistent/policy.onnx"), "{e}");
-    let e = run_trial(
-        std::path::Path::new("/nonexistent/policy.onnx"),
-        &TrialSpec {
-            duration_s: 0.0,
-            ..TrialSpec::new(Task::Egg, 1)
-        },
-    )
-    .unwrap_err()
-    .to_string();
+    let flow = Dataflow::parse(FLOW, Path::new("flows/f.yml")).unwrap();
+    let zero = TrialSpec {
+        duration_s: 0.0,
+        ..TrialSpec::new(Task::Egg, 1)
+    };
+    let e = overlay(&flow, Path::new("p.onnx"), &zero, Path::new("/t"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("must be > 0"), "{e}");
+    let mut no_sim = flow.clone();
+    no_sim.remove_node("sim").unwrap();
+    let e = overlay(
+        &no_sim,
+        Path::new("p.onnx"),
+        &TrialSpec::new(Task::Egg, 1),
+        Path::new("/t"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("flows/f.yml") && e.contains("no node runs ff-sim"),
+        "{e}"
+    );
     assert!(
         Disturbance::parse("shake")
             .unwrap_err()
-            .to_string()
             .contains("hold, press or reorient")
     );
 }

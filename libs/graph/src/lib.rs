@@ -67,7 +67,7 @@ pub enum GraphError {
         /// The node id.
         node: String,
         /// Its error.
-        source: NodeError,
+        source: Box<NodeError>,
     },
 }
 
@@ -146,7 +146,9 @@ impl Source {
                 node: node.into(),
                 output: output.into(),
             }),
-            _ => Err(format!("source {s:?}: use node/output or dora/timer/millis/N")),
+            _ => Err(format!(
+                "source {s:?}: use node/output or dora/timer/millis/N"
+            )),
         }
     }
 }
@@ -320,6 +322,42 @@ impl Dataflow {
         Ok(gone)
     }
 
+    /// Makes every relative path in the nodes' env absolute (against this file's folder), for
+    /// the variables `specs` says are paths: the file can then be saved anywhere.
+    pub fn resolve_paths(&mut self, specs: &dyn Fn(&str) -> Option<Spec>) {
+        let base = self.base_dir();
+        let base = std::fs::canonicalize(&base).unwrap_or(base);
+        for n in &mut self.nodes {
+            let Some(spec) = n.binary().and_then(specs) else {
+                continue;
+            };
+            for (k, v) in n.env.iter_mut() {
+                let is_path = spec.env.iter().any(|e| e.name == *k && e.path);
+                if let (true, Some(s)) = (is_path, scalar(v))
+                    && !s.is_empty()
+                    && Path::new(&s).is_relative()
+                {
+                    *v = serde_yaml::Value::String(base.join(&s).display().to_string());
+                }
+            }
+        }
+    }
+
+    /// Removes `key` from node `id`'s env.
+    pub fn remove_env(&mut self, id: &str, key: &str) -> Result<()> {
+        self.node_mut(id)?.env.remove(key);
+        Ok(())
+    }
+
+    /// The ids of the nodes running binary `name`.
+    pub fn nodes_running(&self, name: &str) -> Vec<String> {
+        self.nodes
+            .iter()
+            .filter(|n| n.binary() == Some(name))
+            .map(|n| n.id.clone())
+            .collect()
+    }
+
     /// Removes every node's `build:` (a runner that already has the binaries).
     pub fn strip_build(&mut self) {
         for n in &mut self.nodes {
@@ -331,9 +369,10 @@ impl Dataflow {
     pub fn pin_machine(&mut self, id: &str, machine: &str) -> Result<()> {
         let mut deploy = serde_yaml::Mapping::new();
         deploy.insert("machine".into(), machine.into());
-        self.node_mut(id)?
-            .extra
-            .insert("_unstable_deploy".into(), serde_yaml::Value::Mapping(deploy));
+        self.node_mut(id)?.extra.insert(
+            "_unstable_deploy".into(),
+            serde_yaml::Value::Mapping(deploy),
+        );
         Ok(())
     }
 
@@ -354,8 +393,8 @@ impl Dataflow {
             let spec = n.binary().and_then(specs);
             for (input, decl) in &n.inputs {
                 let key = format!("inputs.{input}");
-                let src =
-                    Source::parse(decl.source()).map_err(|r| self.check_err(&n.id, key.clone(), r))?;
+                let src = Source::parse(decl.source())
+                    .map_err(|r| self.check_err(&n.id, key.clone(), r))?;
                 if let InputDecl::Long {
                     queue_policy: Some(p),
                     ..
@@ -376,7 +415,10 @@ impl Dataflow {
                             return Err(self.check_err(
                                 &n.id,
                                 key,
-                                format!("source {node}/{output}: no node `{node}` (the file has: {})", self.ids()),
+                                format!(
+                                    "source {node}/{output}: no node `{node}` (the file has: {})",
+                                    self.ids()
+                                ),
                             ));
                         };
                         if !up.outputs.iter().any(|o| o == output) {
@@ -399,7 +441,11 @@ impl Dataflow {
                     return Err(self.check_err(
                         &n.id,
                         key,
-                        format!("{} has no input `{input}` (its inputs: {})", spec.name, spec.input_ids()),
+                        format!(
+                            "{} has no input `{input}` (its inputs: {})",
+                            spec.name,
+                            spec.input_ids()
+                        ),
                     ));
                 };
                 let fits = match (kind, from_kind) {
@@ -429,7 +475,11 @@ impl Dataflow {
                     return Err(self.check_err(
                         &n.id,
                         format!("outputs.{o}"),
-                        format!("{} has no output `{o}` (its outputs: {})", spec.name, spec.output_ids()),
+                        format!(
+                            "{} has no output `{o}` (its outputs: {})",
+                            spec.name,
+                            spec.output_ids()
+                        ),
                     ));
                 }
             }
@@ -442,7 +492,9 @@ impl Dataflow {
                         format!(
                             "{} has no variable {k}{}",
                             spec.name,
-                            close.map(|c| format!(" (did you mean {c}?)")).unwrap_or_default()
+                            close
+                                .map(|c| format!(" (did you mean {c}?)"))
+                                .unwrap_or_default()
                         ),
                     ));
                 }
@@ -487,15 +539,23 @@ pub trait Registry {
     /// The spec of binary `name`, if it is known.
     fn spec(&self, name: &str) -> Option<Spec>;
     /// Builds binary `name` from its env (relative paths against `base`); `None` if unknown.
-    fn build(&self, name: &str, env: &Env, base: &Path) -> Option<feelforce_node::Result<Box<dyn Node>>>;
+    fn build(
+        &self,
+        name: &str,
+        env: &Env,
+        base: &Path,
+    ) -> Option<feelforce_node::Result<Box<dyn Node>>>;
 }
+
+/// Sees every message sent: (node id, output id, simulated time ns, message).
+pub type Tap<'a> = dyn FnMut(&str, &str, u64, &Message) + 'a;
 
 /// What [`run`] can be told.
 pub struct RunOptions<'a> {
     /// Stop (every node's `finish`) at this simulated time if the nodes have not all ended.
     pub max_time_ns: u64,
     /// Sees every message sent: (node id, output id, simulated time, message).
-    pub tap: Option<&'a mut dyn FnMut(&str, &str, u64, &Message)>,
+    pub tap: Option<&'a mut Tap<'a>>,
 }
 
 /// What a run did.
@@ -525,19 +585,34 @@ struct Live {
 }
 
 enum Event {
-    Input { to: usize, input: String, msg: Message },
-    Closed { to: usize, input: String },
+    Input {
+        to: usize,
+        input: String,
+        msg: Message,
+    },
+    Closed {
+        to: usize,
+        input: String,
+    },
 }
 
 /// Runs `flow` in this process until every node has ended (or `max_time_ns`). The file is
 /// checked first; every node must be one the registry knows.
-pub fn run(flow: &Dataflow, registry: &dyn Registry, mut opts: RunOptions<'_>) -> Result<RunReport> {
+pub fn run(
+    flow: &Dataflow,
+    registry: &dyn Registry,
+    mut opts: RunOptions<'_>,
+) -> Result<RunReport> {
     flow.check(&|n| registry.spec(n))?;
     let base = flow.base_dir();
     let mut live: Vec<Live> = Vec::new();
     for n in &flow.nodes {
         let name = n.binary().ok_or_else(|| {
-            flow.check_err(&n.id, "path".into(), "no path: the in-process runner needs one of feelforce's nodes".into())
+            flow.check_err(
+                &n.id,
+                "path".into(),
+                "no path: the in-process runner needs one of feelforce's nodes".into(),
+            )
         })?;
         let spec = registry.spec(name).ok_or_else(|| {
             flow.check_err(
@@ -551,7 +626,7 @@ pub fn run(flow: &Dataflow, registry: &dyn Registry, mut opts: RunOptions<'_>) -
             .expect("the registry knows the spec, so the node")
             .map_err(|source| GraphError::Node {
                 node: n.id.clone(),
-                source,
+                source: Box::new(source),
             })?;
         let inputs: Vec<(String, Source)> = n
             .inputs
@@ -588,7 +663,7 @@ pub fn run(flow: &Dataflow, registry: &dyn Registry, mut opts: RunOptions<'_>) -
         // the timers due now, in file order
         let due: Vec<(usize, String)> = timers
             .iter()
-            .filter(|(p, i, _)| now % p == 0 && live[*i].running)
+            .filter(|(p, i, _)| now.is_multiple_of(*p) && live[*i].running)
             .map(|(_, i, input)| (*i, input.clone()))
             .collect();
         for (i, input) in due {
@@ -603,11 +678,16 @@ pub fn run(flow: &Dataflow, registry: &dyn Registry, mut opts: RunOptions<'_>) -
         for i in 0..live.len() {
             if live[i].running {
                 let mut ctx = Ctx::new(now as i64);
-                let flow_ = live[i].node.on_idle(&mut ctx).map_err(|source| GraphError::Node {
-                    node: live[i].id.clone(),
-                    source,
-                })?;
-                emit(&mut live, &subs, &mut queue, i, &mut ctx, now, &mut opts, flow_)?;
+                let flow_ = live[i]
+                    .node
+                    .on_idle(&mut ctx)
+                    .map_err(|source| GraphError::Node {
+                        node: live[i].id.clone(),
+                        source: Box::new(source),
+                    })?;
+                emit(
+                    &mut live, &subs, &mut queue, i, &mut ctx, now, &mut opts, flow_,
+                )?;
                 drain(&mut live, &subs, &mut queue, now, &mut report, &mut opts)?;
             }
         }
@@ -629,14 +709,18 @@ pub fn run(flow: &Dataflow, registry: &dyn Registry, mut opts: RunOptions<'_>) -
         }
     }
     // the end: every node still running is stopped
+    #[allow(clippy::needless_range_loop)]
     for i in 0..live.len() {
         if live[i].running {
             live[i].running = false;
             let mut ctx = Ctx::new(now as i64);
-            live[i].node.finish(&mut ctx).map_err(|source| GraphError::Node {
-                node: live[i].id.clone(),
-                source,
-            })?;
+            live[i]
+                .node
+                .finish(&mut ctx)
+                .map_err(|source| GraphError::Node {
+                    node: live[i].id.clone(),
+                    source: Box::new(source),
+                })?;
         }
     }
     report.end_ns = now;
@@ -672,10 +756,13 @@ fn emit(
     if flow == Flow::Stop && live[from].running {
         live[from].running = false;
         let mut end = Ctx::new(now as i64);
-        live[from].node.finish(&mut end).map_err(|source| GraphError::Node {
-            node: id.clone(),
-            source,
-        })?;
+        live[from]
+            .node
+            .finish(&mut end)
+            .map_err(|source| GraphError::Node {
+                node: id.clone(),
+                source: Box::new(source),
+            })?;
         // what finish sends still goes out, then its outputs close
         for (output, msg) in end.take() {
             if let Some(tap) = opts.tap.as_mut() {
@@ -755,7 +842,7 @@ fn drain(
             Err(source) => {
                 return Err(GraphError::Node {
                     node: live[to].id.clone(),
-                    source,
+                    source: Box::new(source),
                 });
             }
         };

@@ -13,7 +13,12 @@ struct Count {
     left: u32,
 }
 impl Node for Count {
-    fn on_input(&mut self, ctx: &mut Ctx, _input: &str, _msg: &Message) -> feelforce_node::Result<Flow> {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        _input: &str,
+        _msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
         if self.left == 0 {
             return Ok(Flow::Stop);
         }
@@ -51,7 +56,12 @@ struct Log {
     log: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
 }
 impl Node for Log {
-    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
         let f: ForceSample = msg.decode(input)?;
         self.log
             .lock()
@@ -83,7 +93,12 @@ impl Registry for Reg {
             _ => None,
         }
     }
-    fn build(&self, name: &str, env: &Env, base: &Path) -> Option<feelforce_node::Result<Box<dyn Node>>> {
+    fn build(
+        &self,
+        name: &str,
+        env: &Env,
+        base: &Path,
+    ) -> Option<feelforce_node::Result<Box<dyn Node>>> {
         match name {
             "ff-count" => Some(Count::from_env(env, base).map(|n| Box::new(n) as Box<dyn Node>)),
             "ff-log" => Some(Ok(Box::new(Log {
@@ -174,11 +189,17 @@ fn misspelled_keys_are_errors_naming_file_node_and_key() {
     assert!(check(FLOW).is_ok());
     let e = check(&FLOW.replace("FF_COUNT_N", "FF_COUNT_NN")).unwrap_err();
     assert!(
-        e.contains("flows/f.yml") && e.contains("`count`") && e.contains("env.FF_COUNT_NN") && e.contains("did you mean FF_COUNT_N"),
+        e.contains("flows/f.yml")
+            && e.contains("`count`")
+            && e.contains("env.FF_COUNT_NN")
+            && e.contains("did you mean FF_COUNT_N"),
         "{e}"
     );
     let e = check(&FLOW.replace("      force: {", "      forse: {")).unwrap_err();
-    assert!(e.contains("inputs.forse") && e.contains("its inputs: force"), "{e}");
+    assert!(
+        e.contains("inputs.forse") && e.contains("its inputs: force"),
+        "{e}"
+    );
     let e = check(&FLOW.replace("source: count/force", "source: count/forces")).unwrap_err();
     assert!(e.contains("no output `forces`"), "{e}");
     let e = check(&FLOW.replace("source: count/force", "source: counter/force")).unwrap_err();
@@ -197,9 +218,18 @@ fn misspelled_keys_are_errors_naming_file_node_and_key() {
 
 #[test]
 fn timers_parse() {
-    assert_eq!(Source::parse("dora/timer/millis/10"), Ok(Source::Timer(10_000_000)));
-    assert_eq!(Source::parse("dora/timer/secs/2"), Ok(Source::Timer(2_000_000_000)));
-    assert_eq!(Source::parse("dora/timer/hz/100"), Ok(Source::Timer(10_000_000)));
+    assert_eq!(
+        Source::parse("dora/timer/millis/10"),
+        Ok(Source::Timer(10_000_000))
+    );
+    assert_eq!(
+        Source::parse("dora/timer/secs/2"),
+        Ok(Source::Timer(2_000_000_000))
+    );
+    assert_eq!(
+        Source::parse("dora/timer/hz/100"),
+        Ok(Source::Timer(10_000_000))
+    );
     assert!(Source::parse("dora/timer/millis/0").is_err());
     assert!(Source::parse("nodeonly").is_err());
 }

@@ -213,6 +213,8 @@ pub struct EnvVar {
     pub default: Option<String>,
     /// Its help text.
     pub help: String,
+    /// Whether it names a file or folder (relative values are against the dataflow's folder).
+    pub path: bool,
 }
 
 impl Spec {
@@ -431,6 +433,7 @@ pub fn env_vars<C: clap::CommandFactory>() -> Vec<EnvVar> {
                         .join(",")
                 }),
                 help: a.get_help().map(|h| h.to_string()).unwrap_or_default(),
+                path: a.get_value_parser().type_id() == std::any::TypeId::of::<PathBuf>(),
             })
         })
         .collect()

@@ -7,10 +7,12 @@ pub mod observe;
 pub mod scene;
 pub mod sim;
 pub mod tasks;
+pub mod trace;
 
 pub use scene::{BoxSpec, CameraSpec, PandaAssets, SceneSpec, build_mjcf};
 pub use sim::{HOME_Q, HandCommand, MAX_WIDTH_M, Sim};
 pub use tasks::{Disturbance, Grip, Monitor, Outcome, Script, Style, Task, TaskSetup};
+pub use trace::TraceRow;
 
 /// Errors of feelforce-sim.
 #[derive(Debug, thiserror::Error)]

@@ -144,6 +144,22 @@ impl Outcome {
             Outcome::Misplaced => "misplaced",
         }
     }
+
+    /// Every outcome.
+    pub const ALL: [Outcome; 7] = [
+        Outcome::Success,
+        Outcome::Crushed,
+        Outcome::LiftedStack,
+        Outcome::BottleLifted,
+        Outcome::Dropped,
+        Outcome::NotLifted,
+        Outcome::Misplaced,
+    ];
+
+    /// From its [`Outcome::name`].
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|o| o.name() == s)
+    }
 }
 
 /// A small seeded generator (xorshift64*).

@@ -277,7 +277,12 @@ impl ForceController {
 }
 
 impl Node for ForceController {
-    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
         let out = match input {
             "policy" => {
                 let cmd: GripperCommand = msg.decode(input)?;
@@ -393,7 +398,10 @@ mod tests {
             ..grasp
         };
         let out = node.on_policy(&open, 6_000_000_000);
-        assert!(matches!(&out[0], Output::Gripper(g) if *g == open), "{out:?}");
+        assert!(
+            matches!(&out[0], Output::Gripper(g) if *g == open),
+            "{out:?}"
+        );
         assert!(matches!(&out[1], Output::Event(e) if e.event == ControllerEventKind::Opened));
     }
 
@@ -415,7 +423,10 @@ mod tests {
         };
         for cmd in [binary, continuous] {
             let out = node.on_policy(&cmd, 0);
-            assert!(matches!(&out[..], [Output::Gripper(g)] if *g == cmd), "{out:?}");
+            assert!(
+                matches!(&out[..], [Output::Gripper(g)] if *g == cmd),
+                "{out:?}"
+            );
             assert!(!node.controller().is_closing());
         }
     }

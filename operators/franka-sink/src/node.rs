@@ -52,7 +52,7 @@ impl Outbox for FciArm {
 }
 
 enum Backend {
-    Sim(Sink<SimArm>),
+    Sim(Box<Sink<SimArm>>),
     Fci(Box<Sink<FciArm>>),
 }
 
@@ -113,11 +113,10 @@ impl SinkNode {
     fn watchdog(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
         let t = self.t_s(ctx);
         let stamp = self.stamp_ns;
-        let r = match &mut self.backend {
-            Backend::Sim(s) => tick_and_flush(s, ctx, t, stamp),
+        match &mut self.backend {
+            Backend::Sim(s) => tick_and_flush(s.as_mut(), ctx, t, stamp),
             Backend::Fci(s) => tick_and_flush(s.as_mut(), ctx, t, stamp),
-        };
-        r
+        }
     }
 }
 
@@ -144,14 +143,19 @@ fn hold<A: Outbox>(sink: &mut Sink<A>, ctx: &mut Ctx, stamp_ns: i64) {
 }
 
 impl Node for SinkNode {
-    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
         if input == "sim_state" && !matches!(self.backend, Backend::Sim(_)) {
             tracing::warn!("sim_state ignored: the fci backend reads the robot itself");
             return Ok(Flow::Continue);
         }
         let t = self.t_s(ctx);
         let r = match &mut self.backend {
-            Backend::Sim(s) => step(s, ctx, t, input, msg, &mut self.stamp_ns)?,
+            Backend::Sim(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns)?,
             Backend::Fci(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns)?,
         };
         match r {
@@ -190,7 +194,7 @@ impl Node for SinkNode {
         // Leaving (end of stream or a fault): stop the arm.
         let stamp = self.stamp_ns;
         match &mut self.backend {
-            Backend::Sim(s) => hold(s, ctx, stamp),
+            Backend::Sim(s) => hold(s.as_mut(), ctx, stamp),
             Backend::Fci(s) => hold(s.as_mut(), ctx, stamp),
         }
         Ok(())
@@ -229,8 +233,13 @@ impl NodeDef for SinkNode {
             BackendKind::Sim => {
                 let sink = Sink::new(SimArm::default(), arm_limits, gripper_limits, 0.0)
                     .map_err(config)?;
-                tracing::info!(backend = "sim", ?arm_limits, ?gripper_limits, "franka-sink ready");
-                Backend::Sim(sink)
+                tracing::info!(
+                    backend = "sim",
+                    ?arm_limits,
+                    ?gripper_limits,
+                    "franka-sink ready"
+                );
+                Backend::Sim(Box::new(sink))
             }
             BackendKind::Fci => {
                 // connect before joining the loop: no robot means a clear error now
@@ -249,4 +258,3 @@ impl NodeDef for SinkNode {
         })
     }
 }
-

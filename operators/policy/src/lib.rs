@@ -10,10 +10,10 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use feelforce_geometry::retarget::{default_keypoint_offsets, pose_from_keypoints};
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_policy::aggregate::{GripperHysteresis, TemporalAggregator};
 use feelforce_policy::runtime::{ObservationHistory, OrtPolicy};
 use feelforce_policy::{ActionSpace, PolicyCard};
-use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_schemas::{
     ActionChunk, ActionStep, ControllerEvent, ControllerEventKind, EePose, ForceSample, ForceUnit,
     GripperAction, GripperCommand, Header, Points3d, RobotState,
@@ -119,6 +119,7 @@ pub struct PolicyNode {
     holding: bool,
     /// The robot's node ended (a timer-stepped node stops at the next tick).
     robot_gone: bool,
+    gripper_obs: Option<f32>,
 }
 
 impl PolicyNode {
@@ -164,6 +165,7 @@ impl PolicyNode {
             commanded_closed: None,
             holding: false,
             robot_gone: false,
+            gripper_obs: None,
             cfg,
         })
     }
@@ -270,6 +272,7 @@ impl PolicyNode {
             Some(f) => (f.force, f.unit),
             None => (state.force, state.force_unit),
         };
+        self.gripper_obs = Some(gripper);
         self.history
             .push(robot, objects.concat(), gripper, force as f32);
         let Some(window) = self.history.window() else {
@@ -371,6 +374,12 @@ impl PolicyNode {
         self.holding
     }
 
+    /// The gripper value of the latest observation (+1 closed, -1 open; the opening for the
+    /// continuous baseline), if the policy has stepped.
+    pub fn gripper_observation(&self) -> Option<f32> {
+        self.gripper_obs
+    }
+
     /// The gripper state the policy last commanded, if it has stepped.
     pub fn commanded_closed(&self) -> Option<bool> {
         self.commanded_closed
@@ -413,7 +422,12 @@ fn obs(input: &str, e: NodeError) -> feelforce_node::NodeError {
 }
 
 impl Node for PolicyNode {
-    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
         let action = match input {
             "robot_state" => {
                 let s: RobotState = msg.decode(input)?;
@@ -467,10 +481,19 @@ impl NodeDef for PolicyNode {
 
     fn inputs() -> Vec<Port> {
         vec![
-            Port::of::<RobotState>("robot_state", "the robot (steps the policy with FF_POLICY_TRIGGER=robot_state)"),
-            Port::of::<Points3d>("object_points", "triangulated object points (steps it with FF_POLICY_TRIGGER=object_points)"),
+            Port::of::<RobotState>(
+                "robot_state",
+                "the robot (steps the policy with FF_POLICY_TRIGGER=robot_state)",
+            ),
+            Port::of::<Points3d>(
+                "object_points",
+                "triangulated object points (steps it with FF_POLICY_TRIGGER=object_points)",
+            ),
             Port::of::<ForceSample>("force", "the fingertip force (replaces the robot state's)"),
-            Port::of::<ControllerEvent>("gripper_events", "the force controller's events: closing holds the policy until the episode ends"),
+            Port::of::<ControllerEvent>(
+                "gripper_events",
+                "the force controller's events: closing holds the policy until the episode ends",
+            ),
             Port::timer("tick", "a timer (steps it with FF_POLICY_TRIGGER=tick)"),
             Port {
                 id: "reset",
@@ -482,7 +505,10 @@ impl NodeDef for PolicyNode {
     fn outputs() -> Vec<Port> {
         vec![
             Port::of::<EePose>("ee_pose", "the target pose (base frame)"),
-            Port::of::<GripperCommand>("gripper_command", "FTF: grasp with target_force; baselines: their own commands"),
+            Port::of::<GripperCommand>(
+                "gripper_command",
+                "FTF: grasp with target_force; baselines: their own commands",
+            ),
             Port::of::<ActionChunk>("chunk", "the raw prediction"),
         ]
     }

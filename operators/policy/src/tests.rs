@@ -110,7 +110,10 @@ fn pose_follows_predicted_keypoints_and_gripper_carries_the_force() {
     );
     assert_eq!(a.gripper.action, GripperAction::Grasp);
     // FTF: a force target for the force controller, no grasp force in newtons
-    let target = a.gripper.target_force.expect("an FTF grasp carries its force target");
+    let target = a
+        .gripper
+        .target_force
+        .expect("an FTF grasp carries its force target");
     assert!((target - 30.0).abs() < 1e-3, "{target}");
     assert_eq!(a.gripper.force_n, 0.0);
     assert_eq!(a.chunk.steps.len(), 4);
@@ -232,4 +235,69 @@ fn an_object_points_trigger_steps_on_each_observation_at_its_capture_stamp() {
     bad.trigger = "camera".into();
     let e = PolicyNode::new(bad).err().unwrap().to_string();
     assert!(e.contains("object_points"), "{e}");
+}
+
+/// The gripper-state bug of deploy.yml and deploy-sim.yml: the force controller squeezes with
+/// `move` commands, so the simulator reports `gripper_closed = false` and a Franka reports
+/// `is_grasped = false` while the fingers hold the object. The policy's gripper observation is
+/// what it commanded (as in its training data), whatever the backend reports.
+#[test]
+fn the_policy_observes_its_commanded_grasp_while_the_robot_reports_open() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut node = PolicyNode::new(config(constant_policy(
+        dir.path(),
+        0.9,
+        30.0,
+        ActionSpace::Ftf,
+    )))
+    .unwrap();
+    node.on_object_points(&objects()).unwrap();
+    let open = state(2);
+    assert!(
+        !open.gripper_closed,
+        "both backends report open under move commands"
+    );
+    let a = node.on_robot_state(&open).unwrap().unwrap();
+    assert_eq!(a.gripper.action, GripperAction::Grasp);
+    // before any decision: the robot's report
+    assert_eq!(node.gripper_observation(), Some(-1.0));
+    node.on_robot_state(&state(3)).unwrap().unwrap();
+    assert_eq!(
+        node.gripper_observation(),
+        Some(1.0),
+        "the policy must see its grasp"
+    );
+    assert_eq!(node.commanded_closed(), Some(true));
+}
+
+/// While the force controller closes (its `closing` event), the policy does not step, so the
+/// arm holds its pose; any end of the episode releases it.
+#[test]
+fn the_policy_holds_while_the_force_controller_closes() {
+    use feelforce_schemas::{ControllerEvent, ControllerEventKind, ForceUnit, Header};
+    let dir = tempfile::tempdir().unwrap();
+    let mut node = PolicyNode::new(config(constant_policy(
+        dir.path(),
+        0.9,
+        30.0,
+        ActionSpace::Ftf,
+    )))
+    .unwrap();
+    node.on_object_points(&objects()).unwrap();
+    let event = |kind| ControllerEvent {
+        header: Header::new(0, "gripper"),
+        event: kind,
+        target_force: 30.0,
+        measured_force: 0.0,
+        gripper_width_m: 0.08,
+        iteration: 0,
+        force_unit: ForceUnit::RawNorm,
+        detail: String::new(),
+    };
+    node.on_controller_event(&event(ControllerEventKind::Closing));
+    assert!(node.on_robot_state(&state(2)).unwrap().is_none());
+    node.on_controller_event(&event(ControllerEventKind::Trace));
+    assert!(node.holding());
+    node.on_controller_event(&event(ControllerEventKind::Converged));
+    assert!(node.on_robot_state(&state(3)).unwrap().is_some());
 }

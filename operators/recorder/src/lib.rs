@@ -13,8 +13,8 @@ use std::time::Duration;
 
 use arrow::array::ArrayRef;
 use clap::Parser;
-use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_mcap::{LogWriter, WriteOptions};
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_schemas::meta::keys;
 use feelforce_schemas::{Meta, MetaValue};
 
@@ -162,6 +162,101 @@ impl Recorder {
     }
 }
 
+/// The recorder as a node: every input (any id, any kind) goes into the file.
+pub struct RecorderNode {
+    rec: Option<Recorder>,
+    flush_ms: u64,
+}
+
+impl RecorderNode {
+    fn rec(&mut self) -> feelforce_node::Result<&mut Recorder> {
+        self.rec
+            .as_mut()
+            .ok_or_else(|| feelforce_node::NodeError::fatal("the recording is already closed"))
+    }
+}
+
+impl Node for RecorderNode {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
+        let rec = self.rec()?;
+        let gap = rec
+            .record(input, &msg.data, &msg.meta, ctx.log_ns(), msg.sent_ns)
+            .map_err(feelforce_node::NodeError::fatal)?;
+        if gap > 0 {
+            tracing::warn!(input, missing = gap, "gap in the sender's seq numbers");
+        }
+        rec.tick(ctx.log_ns())
+            .map_err(feelforce_node::NodeError::fatal)?;
+        Ok(Flow::Continue)
+    }
+
+    fn on_dropped(&mut self, input: &str, count: u64) {
+        if let Some(rec) = self.rec.as_mut() {
+            rec.note_dropped(input, count);
+        }
+        tracing::error!(
+            input,
+            dropped = count,
+            "messages dropped before the recorder saw them: use queue_policy: backpressure"
+        );
+    }
+
+    fn on_idle(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
+        let now = ctx.log_ns();
+        self.rec()?
+            .tick(now)
+            .map_err(feelforce_node::NodeError::fatal)?;
+        Ok(Flow::Continue)
+    }
+
+    fn idle_ms(&self) -> Option<u64> {
+        Some(self.flush_ms.clamp(10, 1000))
+    }
+
+    fn finish(&mut self, _ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        if let Some(rec) = self.rec.take() {
+            let counts = rec.finish().map_err(feelforce_node::NodeError::fatal)?;
+            for (input, c) in &counts {
+                tracing::info!(%input, received = c.received, missing = c.missing, dropped = c.dropped, "recorded");
+            }
+        }
+        Ok(())
+    }
+}
+
+impl NodeDef for RecorderNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-recorder";
+    const ABOUT: &'static str =
+        "records every input into one MCAP file (give inputs queue_policy: backpressure)";
+
+    fn inputs() -> Vec<Port> {
+        Vec::new()
+    }
+    fn any_inputs() -> Option<PortKind> {
+        Some(PortKind::Any)
+    }
+    fn outputs() -> Vec<Port> {
+        Vec::new()
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        let rec = Recorder::open(&cfg).map_err(|e| feelforce_node::NodeError::Config {
+            node: Self::NAME.into(),
+            reason: e.to_string(),
+        })?;
+        tracing::info!(path = %cfg.path.display(), "recording");
+        Ok(RecorderNode {
+            rec: Some(rec),
+            flush_ms: cfg.flush_ms,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -218,87 +313,5 @@ mod tests {
         let err = Recorder::open(&cfg).err().unwrap().to_string();
         assert!(err.contains("FF_RECORDER_OVERWRITE"), "{err}");
         assert_eq!(std::fs::read(&path).unwrap(), b"keep");
-    }
-}
-
-/// The recorder as a node: every input (any id, any kind) goes into the file.
-pub struct RecorderNode {
-    rec: Option<Recorder>,
-    flush_ms: u64,
-}
-
-impl RecorderNode {
-    fn rec(&mut self) -> feelforce_node::Result<&mut Recorder> {
-        self.rec
-            .as_mut()
-            .ok_or_else(|| feelforce_node::NodeError::fatal("the recording is already closed"))
-    }
-}
-
-impl Node for RecorderNode {
-    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
-        let rec = self.rec()?;
-        let gap = rec
-            .record(input, &msg.data, &msg.meta, ctx.log_ns(), msg.sent_ns)
-            .map_err(feelforce_node::NodeError::fatal)?;
-        if gap > 0 {
-            tracing::warn!(input, missing = gap, "gap in the sender's seq numbers");
-        }
-        rec.tick(ctx.log_ns()).map_err(feelforce_node::NodeError::fatal)?;
-        Ok(Flow::Continue)
-    }
-
-    fn on_dropped(&mut self, input: &str, count: u64) {
-        if let Some(rec) = self.rec.as_mut() {
-            rec.note_dropped(input, count);
-        }
-        tracing::error!(input, dropped = count, "messages dropped before the recorder saw them: use queue_policy: backpressure");
-    }
-
-    fn on_idle(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
-        let now = ctx.log_ns();
-        self.rec()?.tick(now).map_err(feelforce_node::NodeError::fatal)?;
-        Ok(Flow::Continue)
-    }
-
-    fn idle_ms(&self) -> Option<u64> {
-        Some(self.flush_ms.clamp(10, 1000))
-    }
-
-    fn finish(&mut self, _ctx: &mut Ctx) -> feelforce_node::Result<()> {
-        if let Some(rec) = self.rec.take() {
-            let counts = rec.finish().map_err(feelforce_node::NodeError::fatal)?;
-            for (input, c) in &counts {
-                tracing::info!(%input, received = c.received, missing = c.missing, dropped = c.dropped, "recorded");
-            }
-        }
-        Ok(())
-    }
-}
-
-impl NodeDef for RecorderNode {
-    type Config = Config;
-    const NAME: &'static str = "ff-recorder";
-    const ABOUT: &'static str = "records every input into one MCAP file (give inputs queue_policy: backpressure)";
-
-    fn inputs() -> Vec<Port> {
-        Vec::new()
-    }
-    fn any_inputs() -> Option<PortKind> {
-        Some(PortKind::Any)
-    }
-    fn outputs() -> Vec<Port> {
-        Vec::new()
-    }
-    fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let rec = Recorder::open(&cfg).map_err(|e| feelforce_node::NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })?;
-        tracing::info!(path = %cfg.path.display(), "recording");
-        Ok(RecorderNode {
-            rec: Some(rec),
-            flush_ms: cfg.flush_ms,
-        })
     }
 }

@@ -24,8 +24,8 @@
 #![warn(missing_docs)]
 
 use clap::Parser;
-use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
 use feelforce_anyskin::force::ForceEstimator;
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
 use feelforce_schemas::Keypoints2d;
 use feelforce_schemas::{
     AnySkinFrame, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header, Image,
@@ -35,8 +35,8 @@ use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from
 use feelforce_sim::scene::HUMAN_MAX_WIDTH_M;
 use feelforce_sim::tasks::Rng;
 use feelforce_sim::{
-    Disturbance, Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style, Task,
-    TaskSetup,
+    Disturbance, Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style,
+    Task, TaskSetup, TraceRow,
 };
 use nalgebra::Isometry3;
 
@@ -116,61 +116,6 @@ pub struct Config {
     /// finger force on the object, opening, TCP height, TCP turn), if set.
     #[arg(long, env = "FF_SIM_TRACE_FILE")]
     pub trace_file: Option<std::path::PathBuf>,
-}
-
-/// The physics after one tick (what `FF_SIM_TRACE_FILE` holds).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TraceRow {
-    /// Simulated time, s.
-    pub t_s: f64,
-    /// The fingertip AnySkin's force (sensor units; NaN before its baseline).
-    pub force_measured: f64,
-    /// The finger force on the task's object, N.
-    pub object_force_n: f64,
-    /// Gripper opening, m.
-    pub width_m: f64,
-    /// TCP height above the table, m.
-    pub tcp_z_m: f64,
-    /// TCP rotation about the vertical since the start, rad.
-    pub tcp_yaw_rad: f64,
-}
-
-impl TraceRow {
-    /// The CSV header.
-    pub const HEADER: &'static str =
-        "t_s,force_measured,object_force_n,width_m,tcp_z_m,tcp_yaw_rad";
-
-    /// One CSV line.
-    pub fn csv(&self) -> String {
-        format!(
-            "{:.3},{:.4},{:.4},{:.5},{:.5},{:.5}",
-            self.t_s,
-            self.force_measured,
-            self.object_force_n,
-            self.width_m,
-            self.tcp_z_m,
-            self.tcp_yaw_rad
-        )
-    }
-
-    /// Parses a line written by [`TraceRow::csv`].
-    pub fn parse(line: &str) -> Option<Self> {
-        let v: Vec<f64> = line
-            .split(',')
-            .map(|x| x.trim().parse().ok())
-            .collect::<Option<_>>()?;
-        let [t_s, force_measured, object_force_n, width_m, tcp_z_m, tcp_yaw_rad] = v[..] else {
-            return None;
-        };
-        Some(TraceRow {
-            t_s,
-            force_measured,
-            object_force_n,
-            width_m,
-            tcp_z_m,
-            tcp_yaw_rad,
-        })
-    }
 }
 
 /// What one tick produces.
@@ -532,7 +477,10 @@ impl SimNode {
             self.lifted_at = Some(t);
         }
         let (push, down_n) = match d {
-            Disturbance::HoldDown => (self.closing_since.is_some_and(|c| t >= c && t < c + 1.0), 3.0),
+            Disturbance::HoldDown => (
+                self.closing_since.is_some_and(|c| t >= c && t < c + 1.0),
+                3.0,
+            ),
             Disturbance::Press => (
                 self.lifted_at.is_some_and(|l| t >= l + 0.5 && t < l + 1.5),
                 4.0,
@@ -652,7 +600,12 @@ impl SimNode {
 }
 
 impl Node for SimNode {
-    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
         match input {
             "tick" => {
                 let t0 = *self.t0_ns.get_or_insert(ctx.now_ns());
@@ -715,15 +668,30 @@ impl NodeDef for SimNode {
     fn inputs() -> Vec<Port> {
         vec![
             Port::timer("tick", "one physics tick (FF_SIM_TICK_S) each"),
-            Port::of::<EePose>("pose", "limited end-effector targets (ff-franka-sink's sim_pose)"),
-            Port::of::<GripperCommand>("gripper", "gripper commands (ff-franka-sink's sim_gripper)"),
+            Port::of::<EePose>(
+                "pose",
+                "limited end-effector targets (ff-franka-sink's sim_pose)",
+            ),
+            Port::of::<GripperCommand>(
+                "gripper",
+                "gripper commands (ff-franka-sink's sim_gripper)",
+            ),
         ]
     }
     fn outputs() -> Vec<Port> {
         vec![
-            Port::of::<RobotState>("robot_state", "the Panda: TCP in the base frame, opening, fingertip force"),
-            Port::of::<Keypoints2d>("scene_keypoints", "the task's object points in both cameras (with a task)"),
-            Port::of::<Keypoints2d>("hand_keypoints", "the human hand's keypoints in both cameras (human mode)"),
+            Port::of::<RobotState>(
+                "robot_state",
+                "the Panda: TCP in the base frame, opening, fingertip force",
+            ),
+            Port::of::<Keypoints2d>(
+                "scene_keypoints",
+                "the task's object points in both cameras (with a task)",
+            ),
+            Port::of::<Keypoints2d>(
+                "hand_keypoints",
+                "the human hand's keypoints in both cameras (human mode)",
+            ),
             Port::of::<AnySkinFrame>("skin", "the fingertip (or glove) AnySkin's raw frames"),
             Port::of::<ForceSample>("force", "its force"),
             Port::of::<Image>("camera_1", "bgr8 images at FF_SIM_CAMERA_HZ"),

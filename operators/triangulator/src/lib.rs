@@ -13,10 +13,10 @@ use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 
 use clap::Parser;
-use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
-use feelforce_schemas::ArrowMessage;
 use feelforce_geometry::triangulate::{Observation, TriangulateOptions, triangulate};
 use feelforce_geometry::{Calibration, GeometryError};
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
+use feelforce_schemas::ArrowMessage;
 use feelforce_schemas::{Header, Keypoints2d, Point3dObs, Points3d};
 use nalgebra::{Point2, Point3};
 
@@ -229,6 +229,50 @@ impl Triangulator {
     }
 }
 
+impl Node for Triangulator {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
+        let kp: Keypoints2d = msg.decode(input)?;
+        // a set the views disagree on is reported and skipped
+        if let Some(points) = self
+            .push(kp)
+            .map_err(|e| feelforce_node::NodeError::input(input, e))?
+        {
+            ctx.send("points", &points)?;
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl NodeDef for Triangulator {
+    type Config = Config;
+    const NAME: &'static str = "ff-triangulator";
+    const ABOUT: &'static str = "2D keypoints from several calibrated cameras (any input ids; the camera is the frame_id) -> 3D points in the base frame";
+
+    fn inputs() -> Vec<Port> {
+        Vec::new()
+    }
+    fn any_inputs() -> Option<PortKind> {
+        Some(PortKind::Message(Keypoints2d::KIND))
+    }
+    fn outputs() -> Vec<Port> {
+        vec![Port::of::<Points3d>(
+            "points",
+            "triangulated points (points_3d)",
+        )]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        Triangulator::new(&cfg).map_err(|e| feelforce_node::NodeError::Config {
+            node: Self::NAME.into(),
+            reason: e.to_string(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -322,41 +366,5 @@ mod tests {
         let cfg = Config::parse_from(["x", "--calibration", "/nonexistent/cal.yml"]);
         let err = Triangulator::new(&cfg).err().unwrap().to_string();
         assert!(err.contains("/nonexistent/cal.yml"), "{err}");
-    }
-}
-
-impl Node for Triangulator {
-    fn on_input(&mut self, ctx: &mut Ctx, input: &str, msg: &Message) -> feelforce_node::Result<Flow> {
-        let kp: Keypoints2d = msg.decode(input)?;
-        // a set the views disagree on is reported and skipped
-        if let Some(points) = self
-            .push(kp)
-            .map_err(|e| feelforce_node::NodeError::input(input, e))?
-        {
-            ctx.send("points", &points)?;
-        }
-        Ok(Flow::Continue)
-    }
-}
-
-impl NodeDef for Triangulator {
-    type Config = Config;
-    const NAME: &'static str = "ff-triangulator";
-    const ABOUT: &'static str = "2D keypoints from several calibrated cameras (any input ids; the camera is the frame_id) -> 3D points in the base frame";
-
-    fn inputs() -> Vec<Port> {
-        Vec::new()
-    }
-    fn any_inputs() -> Option<PortKind> {
-        Some(PortKind::Message(Keypoints2d::KIND))
-    }
-    fn outputs() -> Vec<Port> {
-        vec![Port::of::<Points3d>("points", "triangulated points (points_3d)")]
-    }
-    fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        Triangulator::new(&cfg).map_err(|e| feelforce_node::NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })
     }
 }

@@ -660,39 +660,54 @@ fn deploy_bench(seconds: f64) -> anyhow::Result<Vec<Goal>> {
     // the policy alone, through ONNX Runtime (one thread, as ff-policy)
     let infer = inference_ms(&model)?;
     // in process: feelforce eval's loop
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let registry = feelforce_nodes::Nodes;
+    let specs = |n: &str| feelforce_graph::Registry::spec(&registry, n);
+    let shipped = feelforce_graph::Dataflow::load(&root.join("dataflows/deploy-sim.yml"))?;
     let mut steps = Vec::new();
     for seed in 0..3 {
+        let trial = d.join(format!("trial{seed}"));
+        std::fs::create_dir_all(&trial)?;
         let r = feelforce_eval::run_trial(
+            &shipped,
+            &registry,
             &model,
             &feelforce_eval::TrialSpec {
                 duration_s: 8.0,
                 ..feelforce_eval::TrialSpec::new(feelforce_sim::Task::Bread, 1000 + seed)
             },
+            &trial,
         )?;
         steps.extend(r.step_ms);
     }
     let (s50, s99) = p50_p99(steps);
     let (i50, i99) = p50_p99(infer);
-    // as dora nodes: the policy stepped on every robot state (100 Hz)
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let yaml = std::fs::read_to_string(root.join("dataflows/deploy-sim.yml"))?
-        .replace("FF_POLICY_TRIGGER: tick", "FF_POLICY_TRIGGER: robot_state")
-        .replace(
-            "FF_SIM_DURATION_S: \"15\"",
-            &format!("FF_SIM_DURATION_S: \"{seconds}\""),
-        )
-        .replace(
-            "path: ff-",
-            &format!(
-                "path: {}/ff-",
-                bin("ff-sim")?.parent().context("bin dir")?.display()
-            ),
-        );
-    std::fs::copy(
-        root.join("dataflows/sim-calibration.yml"),
-        d.join("sim-calibration.yml"),
+    // as dora nodes: the policy stepped on every robot state (100 Hz); the shipped file
+    // edited as types, its paths made absolute
+    let mut flow = shipped.clone();
+    flow.resolve_paths(&specs);
+    flow.strip_build();
+    flow.set_env("policy", "FF_POLICY_TRIGGER", "robot_state")?;
+    flow.set_env("policy", "FF_POLICY_MODEL", model.display().to_string())?;
+    flow.set_env("sim", "FF_SIM_DURATION_S", seconds.to_string())?;
+    std::fs::create_dir_all(d.join("out"))?;
+    flow.set_env(
+        "recorder",
+        "FF_RECORDER_PATH",
+        d.join("out/deploy-sim.mcap").display().to_string(),
     )?;
-    dora_run(d, &yaml)?;
+    flow.set_env(
+        "sim",
+        "FF_SIM_OUTCOME_FILE",
+        d.join("out/outcome.json").display().to_string(),
+    )?;
+    let bins = bin("ff-sim")?.parent().context("bin dir")?.to_path_buf();
+    for n in flow.nodes.clone() {
+        if let Some(b) = n.binary() {
+            flow.set_path(&n.id, bins.join(b).display().to_string())?;
+        }
+    }
+    dora_run(d, &flow.to_yaml())?;
     let bytes = std::fs::read(d.join("out/deploy-sim.mcap"))?;
     let mut state_at: std::collections::HashMap<i64, u64> = Default::default();
     let mut poses: Vec<(i64, u64)> = Vec::new();
