@@ -128,7 +128,7 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
             .output()
             .unwrap()
     };
-    let run = eval(&edited, "edited", &[]);
+    let run = eval(&edited, "edited", &["--trials", "2"]);
     assert!(run.status.success(), "{}", text(&run));
     let limited = |c: &str| -> u64 {
         c.lines()
@@ -153,7 +153,7 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     // a misspelled variable is an error naming the file, the node and the key
     flow.set_env("arm", "FF_SINK_MAX_STEPM", "0.01").unwrap();
     flow.save(&edited).unwrap();
-    let run = eval(&edited, "typo", &[]);
+    let run = eval(&edited, "typo", &["--trials", "2"]);
     assert!(!run.status.success());
     let t = text(&run);
     assert!(
