@@ -9,20 +9,20 @@ fn force_controller_closes_until_the_model_reads_the_target_then_opens() {
         r#"
 nodes:
   - id: model
-    path: {bin:ff-gripper-model}
+    path: ff-gripper-model
     env: { FF_MODEL_TARGET: "70", FF_MODEL_SECONDS: "4", FF_MODEL_NOISE: "0.5" }
     inputs:
       gripper: controller/gripper
     outputs: [policy, force]
   - id: controller
-    path: {bin:ff-force-controller}
+    path: ff-force-controller
     env: { FF_FORCE_CEILING: "150" }
     inputs:
       policy: model/policy
       force: model/force
     outputs: [gripper, events]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       events: { source: controller/events, queue_size: 1000, queue_policy: backpressure }

@@ -9,15 +9,15 @@ use feelforce_tests::{Flow, metadata_records, read_recording, seqs, text};
 const REPLAY_TO_RECORDER: &str = r#"
 nodes:
   - id: replay
-    path: {bin:ff-replay}
+    path: ff-replay
     env:
-      FF_REPLAY_PATH: {dir}/input.mcap
+      FF_REPLAY_PATH: "{dir}/input.mcap"
       FF_REPLAY_SPEED: "0"
     outputs: [camera_1, camera_2, glove, force]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env:
-      FF_RECORDER_PATH: {dir}/output.mcap
+      FF_RECORDER_PATH: "{dir}/output.mcap"
     inputs:
       camera_1: { source: replay/camera_1, queue_size: 64, queue_policy: backpressure }
       camera_2: { source: replay/camera_2, queue_size: 64, queue_policy: backpressure }
@@ -78,15 +78,15 @@ fn recorder_keeps_every_frame_of_a_30fps_stream_and_a_200hz_stream() {
         r#"
 nodes:
   - id: camera
-    path: {bin:ff-synthetic-source}
+    path: ff-synthetic-source
     env: { FF_SYNTH_KIND: image, FF_SYNTH_HZ: "30", FF_SYNTH_COUNT: "300", FF_SYNTH_FRAME_ID: camera_1 }
     outputs: [out]
   - id: glove
-    path: {bin:ff-synthetic-source}
+    path: ff-synthetic-source
     env: { FF_SYNTH_KIND: force, FF_SYNTH_HZ: "200", FF_SYNTH_COUNT: "2000", FF_SYNTH_FRAME_ID: glove }
     outputs: [out]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       camera_1: { source: camera/out, queue_size: 64, queue_policy: backpressure }
@@ -114,11 +114,11 @@ fn a_recorder_killed_with_sigkill_leaves_a_readable_file() {
         r#"
 nodes:
   - id: glove
-    path: {bin:ff-synthetic-source}
+    path: ff-synthetic-source
     env: { FF_SYNTH_KIND: force, FF_SYNTH_HZ: "200", FF_SYNTH_FRAME_ID: glove }
     outputs: [out]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     args: --path {dir}/killed.mcap --flush-ms 100
     inputs:
       force: { source: glove/out, queue_size: 1000, queue_policy: backpressure }
@@ -320,24 +320,24 @@ mod geometry_pipeline {
             r#"
 nodes:
   - id: replay
-    path: {bin:ff-replay}
+    path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/hand.mcap", FF_REPLAY_SPEED: "0" }
     outputs: [camera_1, camera_2, force]
   - id: triangulator
-    path: {bin:ff-triangulator}
+    path: ff-triangulator
     env: { FF_TRIANGULATOR_CALIBRATION: "{dir}/calibration.yml" }
     inputs:
       camera_1: { source: replay/camera_1, queue_size: 1000, queue_policy: backpressure }
       camera_2: { source: replay/camera_2, queue_size: 1000, queue_policy: backpressure }
     outputs: [points]
   - id: retargeter
-    path: {bin:ff-retargeter}
+    path: ff-retargeter
     inputs:
       hand: { source: triangulator/points, queue_size: 1000, queue_policy: backpressure }
       force: { source: replay/force, queue_size: 1000, queue_policy: backpressure }
     outputs: [state]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       state: { source: retargeter/state, queue_size: 1000, queue_policy: backpressure }

@@ -25,11 +25,11 @@ fn a_replayed_demo_becomes_a_dataset_with_the_known_numbers() {
         r#"
 nodes:
   - id: replay
-    path: {bin:ff-replay}
+    path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/demo.mcap", FF_REPLAY_SPEED: "0" }
     outputs: [state, object_points, force]
   - id: writer
-    path: {bin:ff-dataset-writer}
+    path: ff-dataset-writer
     env: { FF_WRITER_OUT: "{dir}/dataset", FF_WRITER_TASK: "pick up the bread" }
     inputs:
       state: { source: replay/state, queue_size: 1000, queue_policy: backpressure }

@@ -112,14 +112,7 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
         Command::new(node_bin("feelforce"))
             .arg("eval")
             .arg(&ftf)
-            .args([
-                "--tasks",
-                "chips",
-                "--trials",
-                "2",
-                "--no-plots",
-                "--keep-trials",
-            ])
+            .args(["--tasks", "chips", "--no-plots", "--keep-trials"])
             .arg("--dataflow")
             .arg(flow)
             .args(extra)

@@ -15,15 +15,15 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 const FLOW: &str = r#"
 nodes:
   - id: replay
-    path: {bin:ff-replay}
+    path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1" }
     outputs: [pose, gripper]
   - id: arm
-    path: {bin:ff-franka-sink}
+    path: ff-franka-sink
     env:
       FF_SINK_BACKEND: fci
-      FF_SINK_ROBOT_IP: "@ROBOT@"
-      FF_SINK_GRIPPER_IP: "@GRIPPER@"
+      FF_SINK_ROBOT_IP: "set by flow_for"
+      FF_SINK_GRIPPER_IP: "set by flow_for"
       FF_SINK_REALTIME: "false"
       FF_SINK_WATCHDOG_S: "0.4"
     inputs:
@@ -32,7 +32,7 @@ nodes:
       tick: dora/timer/millis/20
     outputs: [robot_state, event]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       robot_state: { source: arm/robot_state, queue_size: 1000, queue_policy: backpressure }
@@ -96,11 +96,14 @@ fn write_targets(path: &std::path::Path, steps: usize, sim_state: bool) {
 }
 
 fn flow_for(emu: &Emulator) -> Flow {
-    Flow::new(
-        &FLOW
-            .replace("@ROBOT@", &emu.robot_address())
-            .replace("@GRIPPER@", &emu.gripper_address()),
-    )
+    let dir = tempfile::tempdir().unwrap();
+    let mut flow = feelforce_graph::Dataflow::parse(FLOW, &dir.path().join("flow.yml")).unwrap();
+    let sink = flow.nodes_running("ff-franka-sink").remove(0);
+    flow.set_env(&sink, "FF_SINK_ROBOT_IP", emu.robot_address())
+        .unwrap();
+    flow.set_env(&sink, "FF_SINK_GRIPPER_IP", emu.gripper_address())
+        .unwrap();
+    Flow::from_dataflow(dir, flow)
 }
 
 fn col_major_xyz(m: &[f64; 16]) -> [f64; 3] {
@@ -220,11 +223,11 @@ fn the_sim_backend_forwards_only_limited_commands_to_the_simulator() {
         r#"
 nodes:
   - id: replay
-    path: {bin:ff-replay}
+    path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "0" }
     outputs: [pose, gripper, sim_state]
   - id: arm
-    path: {bin:ff-franka-sink}
+    path: ff-franka-sink
     env: { FF_SINK_BACKEND: sim }
     inputs:
       sim_state: { source: replay/sim_state, queue_size: 1000, queue_policy: backpressure }
@@ -232,7 +235,7 @@ nodes:
       gripper: { source: replay/gripper, queue_size: 1000, queue_policy: backpressure }
     outputs: [sim_pose, sim_gripper, event]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       sim_pose: { source: arm/sim_pose, queue_size: 1000, queue_policy: backpressure }

@@ -21,22 +21,22 @@ fn detector_node_reports_the_library_result_per_camera() {
         r#"
 nodes:
   - id: camera_1
-    path: {bin:ff-camera-source}
+    path: ff-camera-source
     env: { FF_CAMERA_SOURCE: "{dir}/cam_1/", FF_CAMERA_ID: camera_1, FF_CAMERA_PACE: unpaced }
     outputs: [image]
   - id: camera_2
-    path: {bin:ff-camera-source}
+    path: ff-camera-source
     env: { FF_CAMERA_SOURCE: "{dir}/cam_2/", FF_CAMERA_ID: camera_2, FF_CAMERA_PACE: unpaced }
     outputs: [image]
   - id: detector
-    path: {bin:ff-keypoint-detector}
+    path: ff-keypoint-detector
     env: { FF_DETECTOR_POINT_SET: ftf9, FF_DETECTOR_CAMERAS: "camera_1,camera_2", FF_DETECTOR_IMAGE_SIZE: 640x480 }
     inputs:
       camera_1: { source: camera_1/image, queue_size: 1000, queue_policy: backpressure }
       camera_2: { source: camera_2/image, queue_size: 1000, queue_policy: backpressure }
     outputs: [keypoints]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       keypoints: { source: detector/keypoints, queue_size: 1000, queue_policy: backpressure }

@@ -1,5 +1,6 @@
-//! Helpers for the workspace tests: find the node binaries, write a dataflow YAML with absolute
-//! paths into a fresh temp dir, run it with `dora run`, read recordings back.
+//! Helpers for the workspace tests: find the node binaries, write a dataflow (parsed and
+//! edited as types) with this build's binaries into a fresh temp dir, run it with `dora run`,
+//! read recordings back.
 //!
 //! The node binaries must be built first (`cargo build --workspace --bins`, which the README's
 //! test command does); `dora` must be on PATH (`. ./.env.sh`).
@@ -8,6 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use feelforce_graph::Dataflow;
 use feelforce_mcap::{LogReader, LoggedMessage, Problem, ReadItem};
 
 /// The folder holding this build's binaries (`target/debug`).
@@ -40,18 +42,37 @@ pub struct Flow {
 }
 
 impl Flow {
-    /// Writes `yaml` (with `{bin:NAME}` replaced by absolute node paths and `{dir}` by the
-    /// temp dir) to `flow.yml` in a new temp dir.
+    /// Parses `yaml` and writes it to `flow.yml` in a new temp dir: each node whose `path` is a
+    /// bare binary name (`ff-recorder`) runs this build's binary, and `{dir}` in an env value or
+    /// in `args` is the temp dir (resolved on the parsed file, not in the text).
     pub fn new(yaml: &str) -> Self {
         let dir = tempfile::tempdir().expect("temp dir");
-        let mut text = yaml.replace("{dir}", &dir.path().display().to_string());
-        while let Some(start) = text.find("{bin:") {
-            let end = start + text[start..].find('}').expect("closing brace");
-            let name = text[start + 5..end].to_owned();
-            text.replace_range(start..=end, &node_bin(&name).display().to_string());
+        let path = dir.path().join("flow.yml");
+        let flow = Dataflow::parse(yaml, &path).expect("a dataflow");
+        Self::from_dataflow(dir, flow)
+    }
+
+    /// [`Flow::new`] for a file already parsed (and edited as types).
+    pub fn from_dataflow(dir: tempfile::TempDir, mut flow: Dataflow) -> Self {
+        let here = dir.path().display().to_string();
+        for n in &mut flow.nodes {
+            if let Some(b) = n.binary().map(str::to_owned)
+                && n.path.as_deref() == Some(b.as_str())
+                && (b.starts_with("ff-") || b.starts_with("feelforce"))
+            {
+                n.path = Some(node_bin(&b).display().to_string());
+            }
+            for v in n.env.values_mut() {
+                if let serde_yaml::Value::String(s) = v {
+                    *s = s.replace("{dir}", &here);
+                }
+            }
+            if let Some(serde_yaml::Value::String(a)) = n.extra.get_mut("args") {
+                *a = a.replace("{dir}", &here);
+            }
         }
         let path = dir.path().join("flow.yml");
-        std::fs::write(&path, text).expect("write yaml");
+        flow.save(&path).expect("write yaml");
         Self { dir, yaml: path }
     }
 

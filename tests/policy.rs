@@ -18,18 +18,18 @@ use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 const FLOW: &str = r#"
 nodes:
   - id: replay
-    path: {bin:ff-replay}
+    path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/demo.mcap", FF_REPLAY_SPEED: "0" }
     outputs: [robot_state, object_points]
   - id: policy
-    path: {bin:ff-policy}
+    path: ff-policy
     env: { FF_POLICY_MODEL: "{dir}/policy/policy.onnx" }
     inputs:
       object_points: { source: replay/object_points, queue_size: 1000, queue_policy: backpressure }
       robot_state: { source: replay/robot_state, queue_size: 1000, queue_policy: backpressure }
     outputs: [ee_pose, gripper_command, chunk]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       ee_pose: { source: policy/ee_pose, queue_size: 1000, queue_policy: backpressure }

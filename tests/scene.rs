@@ -211,24 +211,24 @@ fn annotated_points_are_propagated_tracked_and_triangulated_in_a_dataflow() {
         r#"
 nodes:
   - id: replay
-    path: {bin:ff-replay}
+    path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/demo.mcap", FF_REPLAY_SPEED: "0" }
     outputs: [camera_1, camera_2]
   - id: tracker
-    path: {bin:ff-point-tracker}
+    path: ff-point-tracker
     env: { FF_TRACKER_ANNOTATION: "{dir}/scene.yml" }
     inputs:
       camera_1: { source: replay/camera_1, queue_size: 1000, queue_policy: backpressure }
       camera_2: { source: replay/camera_2, queue_size: 1000, queue_policy: backpressure }
     outputs: [points]
   - id: triangulator
-    path: {bin:ff-triangulator}
+    path: ff-triangulator
     env: { FF_TRIANGULATOR_CALIBRATION: "{dir}/calibration.yml" }
     inputs:
       scene: { source: tracker/points, queue_size: 1000, queue_policy: backpressure }
     outputs: [points]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       points_2d: { source: tracker/points, queue_size: 1000, queue_policy: backpressure }

@@ -11,14 +11,14 @@ fn glove_flow(format: &str, faults: &str, frames: u64, extra_env: &str) -> Flow 
         r#"
 nodes:
   - id: board
-    path: {{bin:ff-anyskin-emulator}}
+    path: ff-anyskin-emulator
     env: {{ FF_EMULATOR_LINK: "{{dir}}/anyskin0", FF_EMULATOR_FRAMES: "{frames}", FF_EMULATOR_HZ: "200", FF_EMULATOR_FORMAT: {format}, FF_EMULATOR_FAULTS: "{faults}" }}
   - id: glove
-    path: {{bin:ff-glove-source}}
+    path: ff-glove-source
     env: {{ FF_GLOVE_PORT: "{{dir}}/anyskin0", FF_GLOVE_FORMAT: {format}, FF_GLOVE_END_AFTER_DISCONNECT_S: "2", FF_GLOVE_OPEN_TIMEOUT_S: "30" {extra_env} }}
     outputs: [raw, force]
   - id: recorder
-    path: {{bin:ff-recorder}}
+    path: ff-recorder
     env: {{ FF_RECORDER_PATH: "{{dir}}/out.mcap" }}
     inputs:
       glove_raw: {{ source: glove/raw, queue_size: 1000, queue_policy: backpressure }}
@@ -149,7 +149,7 @@ fn a_missing_glove_port_is_a_clear_error_naming_it() {
         r#"
 nodes:
   - id: glove
-    path: {bin:ff-glove-source}
+    path: ff-glove-source
     env: { FF_GLOVE_PORT: "/dev/ttyNOPE42", FF_GLOVE_OPEN_TIMEOUT_S: "0.5" }
     outputs: [raw, force]
 "#,
@@ -241,11 +241,11 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
         r#"
 nodes:
   - id: replay
-    path: {{bin:ff-replay}}
+    path: ff-replay
     env: {{ FF_REPLAY_PATH: "{}", FF_REPLAY_SPEED: "0" }}
     outputs: [camera_1, camera_2, glove, force]
   - id: recorder
-    path: {{bin:ff-recorder}}
+    path: ff-recorder
     env: {{ FF_RECORDER_PATH: "{{dir}}/again.mcap" }}
     inputs:
       camera_1: {{ source: replay/camera_1, queue_size: 200, queue_policy: backpressure }}
@@ -277,7 +277,7 @@ fn a_missing_camera_is_a_clear_error_naming_it() {
         r#"
 nodes:
   - id: cam
-    path: {bin:ff-camera-source}
+    path: ff-camera-source
     env: { FF_CAMERA_SOURCE: "/dev/video93" }
     outputs: [image]
 "#,
@@ -300,20 +300,20 @@ fn the_rezero_input_retakes_the_force_baseline() {
         r#"
 nodes:
   - id: board
-    path: {bin:ff-anyskin-emulator}
+    path: ff-anyskin-emulator
     env: { FF_EMULATOR_LINK: "{dir}/anyskin0", FF_EMULATOR_FRAMES: "600", FF_EMULATOR_HZ: "200" }
   - id: button
-    path: {bin:ff-synthetic-source}
+    path: ff-synthetic-source
     env: { FF_SYNTH_KIND: force, FF_SYNTH_HZ: "2", FF_SYNTH_COUNT: "4" }
     outputs: [out]
   - id: glove
-    path: {bin:ff-glove-source}
+    path: ff-glove-source
     env: { FF_GLOVE_PORT: "{dir}/anyskin0", FF_GLOVE_END_AFTER_DISCONNECT_S: "2" }
     inputs:
       rezero: button/out
     outputs: [raw, force]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       raw: { source: glove/raw, queue_size: 1000, queue_policy: backpressure }

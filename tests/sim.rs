@@ -14,7 +14,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 const FLOW: &str = r#"
 nodes:
   - id: sim
-    path: {bin:ff-sim}
+    path: ff-sim
     env: { FF_SIM_DURATION_S: "3" }
     inputs:
       tick: dora/timer/millis/10
@@ -22,11 +22,11 @@ nodes:
       gripper: arm/sim_gripper
     outputs: [robot_state, camera_1, camera_2, skin, force]
   - id: targets
-    path: {bin:ff-replay}
+    path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1" }
     outputs: [pose, gripper]
   - id: arm
-    path: {bin:ff-franka-sink}
+    path: ff-franka-sink
     env: { FF_SINK_BACKEND: sim, FF_SINK_WATCHDOG_S: "5" }
     inputs:
       sim_state: sim/robot_state
@@ -34,7 +34,7 @@ nodes:
       gripper: targets/gripper
     outputs: [sim_pose, sim_gripper, event]
   - id: recorder
-    path: {bin:ff-recorder}
+    path: ff-recorder
     env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
     inputs:
       robot_state: { source: sim/robot_state, queue_size: 1000, queue_policy: backpressure }

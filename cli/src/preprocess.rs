@@ -13,6 +13,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use feelforce_graph::Dataflow;
 use feelforce_lerobot::{DEFAULT_FEATURES, Dataset, DatasetWriter, EpisodeFrames};
 use feelforce_scene::Annotation;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -134,31 +135,16 @@ const WORK_FILES: [&str; 5] = [
 
 /// The dataflow for a cluster: every node pinned to `machine` (`deploy: {machine: ..}`), and the
 /// work folder's files named by absolute path (a daemon runs its nodes in its own folder).
-fn for_machine(yaml: &str, work: &Path, machine: &str) -> anyhow::Result<String> {
-    let mut doc: serde_yaml::Value =
-        serde_yaml::from_str(yaml).context("the preprocessing dataflow")?;
-    let nodes = doc
-        .get_mut("nodes")
-        .and_then(|n| n.as_sequence_mut())
-        .context("the preprocessing dataflow has no node list")?;
-    for node in nodes {
-        let map = node
-            .as_mapping_mut()
-            .context("a node that is not a mapping")?;
-        let mut deploy = serde_yaml::Mapping::new();
-        deploy.insert("machine".into(), machine.into());
-        map.insert("deploy".into(), deploy.into());
-        if let Some(env) = map.get_mut("env").and_then(|e| e.as_mapping_mut()) {
-            for (_, v) in env.iter_mut() {
-                if let Some(s) = v.as_str()
-                    && WORK_FILES.contains(&s)
-                {
-                    *v = work.join(s).display().to_string().into();
-                }
+fn for_machine(flow: &mut Dataflow, work: &Path, machine: &str) -> anyhow::Result<()> {
+    for node in flow.nodes.clone() {
+        flow.pin_machine(&node.id, machine)?;
+        for (k, v) in node.env_strings() {
+            if WORK_FILES.contains(&v.as_str()) {
+                flow.set_env(&node.id, &k, work.join(&v).display().to_string())?;
             }
         }
     }
-    Ok(serde_yaml::to_string(&doc)?)
+    Ok(())
 }
 
 /// Sets up the work folder of one demo.
@@ -188,21 +174,19 @@ fn prepare(
         }
         ann.save(&work.join("scene.yml"))?;
     }
-    let task = serde_json::to_string(&args.task)?;
-    let graph = if args.synthetic {
-        DATAFLOW_SIM
+    let (graph, name) = if args.synthetic {
+        (DATAFLOW_SIM, "dataflows/preprocess-sim.yml")
     } else {
-        DATAFLOW
+        (DATAFLOW, "dataflows/preprocess.yml")
     };
-    let yaml = graph.replace(
-        "FF_WRITER_TASK: demonstration",
-        &format!("FF_WRITER_TASK: {task}"),
-    );
-    let yaml = match machine {
-        Some(m) => for_machine(&yaml, &absolute(work)?, m)?,
-        None => yaml,
-    };
-    std::fs::write(work.join("preprocess.yml"), yaml)?;
+    let mut flow = Dataflow::parse(graph, Path::new(name))?;
+    for writer in flow.nodes_running("ff-dataset-writer") {
+        flow.set_env(&writer, "FF_WRITER_TASK", args.task.clone())?;
+    }
+    if let Some(m) = machine {
+        for_machine(&mut flow, &absolute(work)?, m)?;
+    }
+    flow.save(&work.join("preprocess.yml"))?;
     Ok(())
 }
 

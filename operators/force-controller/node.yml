@@ -7,14 +7,16 @@ description: >
   unit), averaging settle samples per iteration; in contact, steps sized by the stiffness fitted
   from its own steps and readings so the predicted force stays inside the target's band and below
   the ceiling; at most max_step per iteration, ending an episode at the iteration cap or the
-  timeout (closure held), and backing off when a reading passes the hard force ceiling. Opens at
-  once on any non-grasp decision.
+  timeout (closure held), and backing off when a reading passes the hard force ceiling. Only
+  FTF's decisions are its own (grasp with `target_force`); every other command (FTF's open
+  move, a baseline's grasp in newtons, a continuous opening) goes to `gripper` unchanged and
+  ends a closing episode.
 inputs:
-  policy: {type: feelforce-schemas `gripper_command`, doc: "grasp = close to force_n (unit of the force stream); move/stop/homing = open"}
+  policy: {type: feelforce-schemas `gripper_command`, doc: "grasp with target_force = close until the fingertip reads it (unit of the force stream); anything else passes on unchanged"}
   force: {type: feelforce-schemas `force`, doc: the fingertip AnySkin (glove-source with FF_GLOVE_SENSOR robot_finger)}
 outputs:
   gripper: {type: feelforce-schemas `gripper_command`, doc: "move to width_m = (1 - g) * FF_FORCE_MAX_WIDTH_M"}
-  events: {type: feelforce-schemas `controller_event`, doc: "converged, timeout, iteration_cap, ceiling, saturated (once), opened; trace per iteration with FF_FORCE_TRACE"}
+  events: {type: feelforce-schemas `controller_event`, doc: "closing (an episode starts: wire to ff-policy's gripper_events so the arm holds), converged, timeout, iteration_cap, ceiling, saturated (once), opened; trace per iteration with FF_FORCE_TRACE"}
 env:
   FF_FORCE_KP: {type: float, default: 0.001, doc: "paper, in its units: command (-1 open .. +1 closed) per force unit"}
   FF_FORCE_KD: {type: float, default: 0, doc: "paper calls it PD; the authors' code is P only"}

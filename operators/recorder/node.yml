@@ -14,9 +14,9 @@ file_format:
   channel_topic: the input id
   message_encoding: arrow.ipc   # a self-contained Arrow IPC stream, one column `data`
   schema_encoding: arrow.ipc.schema
-  metadata: JSON in the IPC schema metadata key `ff.meta`, tagged by type ({"stamp_ns": {"int": 5}})
-  log_time: receive time, ns since the UNIX epoch
-  publish_time: the sender's dora timestamp, ns since the UNIX epoch
+  metadata: 'JSON in the IPC schema metadata key `ff.meta`, tagged by type ({"stamp_ns": {"int": 5}})'
+  log_time: "receive time, ns since the UNIX epoch (in-process runs: the simulated clock)"
+  publish_time: "the sender's timestamp, ns (dora: since the UNIX epoch; in-process: the simulated clock)"
   foxglove: with FF_RECORDER_FOXGLOVE, images also as `<input>/foxglove` (foxglove.RawImage / CompressedImage, JSON)
 env:
   FF_RECORDER_PATH: {type: path, required: true, doc: output file}

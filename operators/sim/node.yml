@@ -15,6 +15,8 @@ outputs:
   camera_2: {type: feelforce-schemas `image` (bgr8 640x480), keys: frame_id = camera_2}
   skin: {type: feelforce-schemas `anyskin_frame` (5 magnetometers, raw units), keys: frame_id = FF_SIM_SKIN_ID}
   force: {type: feelforce-schemas `force` (raw_norm; baseline = mean of the first 5 frames, as ff-glove-source)}
+  scene_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the task's object points projected into both cameras with pixel noise (with FF_SIM_TASK)"}
+  hand_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the human hand's 9 keypoints in both cameras (FF_SIM_MODE=human)"}
 env:
   FF_PANDA_ASSETS: {type: path, doc: "the Panda model folder (written to .env.sh by scripts/setup.sh)"}
   FF_SIM_TICK_S: {type: float, default: 0.01}
@@ -25,6 +27,15 @@ env:
   FF_SIM_SKIN_NOISE: {type: float, default: 0.4, doc: per axis, standard deviation}
   FF_SIM_SKIN_DRIFT: {type: float, default: 0.05, doc: raw units per second}
   FF_SIM_SEED: {type: int, default: 1}
+  FF_SIM_TASK: {type: "bread | cups | egg | chips | cap", doc: "a task scene (layout seeded by FF_SIM_SEED); unset: a cube on the table"}
+  FF_SIM_MODE: {type: "robot | human", default: robot, doc: "human: the synthetic demonstrator (needs FF_SIM_TASK)"}
+  FF_SIM_KEYPOINT_HZ: {type: float, default: 30}
+  FF_SIM_KEYPOINT_NOISE_PX: {type: float, default: 1}
+  FF_SIM_KEYPOINT_DROPOUT: {type: float, default: 0.02, doc: chance per camera and frame that the hand is missed}
+  FF_SIM_CLOCK: {type: "host | sim", default: host, doc: "what stamps count: the graph's clock, or the node's start plus simulated time"}
+  FF_SIM_OUTCOME_FILE: {type: path, doc: "the task's outcome at the end (JSON)"}
+  FF_SIM_DISTURBANCE: {type: "hold | press | reorient", doc: "a person's hand on the object (needs a task, robot mode): hold 3 N down for 1 s once the hand starts closing, press 4 N down for 1 s 0.5 s after the lift, reorient 25 degrees before the start"}
+  FF_SIM_TRACE_FILE: {type: path, doc: "the physics of every tick at the end (CSV: t_s, force_measured, object_force_n, width_m, tcp_z_m, tcp_yaw_rad)"}
 errors: >
   Missing Panda model files name FF_PANDA_ASSETS and the set-up command; a failed EGL context
   names the Debian packages (libegl1 libegl-mesa0 libgl1-mesa-dri).

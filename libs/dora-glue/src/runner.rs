@@ -10,12 +10,14 @@ use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, NodeError, Spec, check_k
 use crate::{meta_from_params, monotonic_ns, params_from_meta, report};
 
 /// The `main` of a node binary: logging, the configuration from the process environment
-/// (the YAML's `env:`; relative paths against the working folder, where dora starts nodes),
+/// (the YAML's `env:`) and the command line (`args:`, which wins; relative paths against the
+/// working folder, where dora starts nodes),
 /// then [`serve`]; on error prints `<name>: <error with causes>` and exits 1.
 pub fn run<N: NodeDef>() -> ExitCode {
     crate::init_logging();
     let env = feelforce_node::process_env();
-    let result = N::from_env(&env, std::path::Path::new(".")).and_then(|node| {
+    let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+    let result = N::from_env_and_args(&env, &args, std::path::Path::new(".")).and_then(|node| {
         let (dora, events) = DoraNode::init_from_env()
             .map_err(|e| NodeError::Fatal(format!("connecting to dora: {e}")))?;
         serve(node, &N::spec(), dora, events)

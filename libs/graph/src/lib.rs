@@ -365,15 +365,26 @@ impl Dataflow {
         }
     }
 
-    /// Pins node `id` to dora machine `machine` (`_unstable_deploy.machine`).
+    /// Pins node `id` to dora machine `machine` (`deploy: {machine: ...}`).
     pub fn pin_machine(&mut self, id: &str, machine: &str) -> Result<()> {
         let mut deploy = serde_yaml::Mapping::new();
         deploy.insert("machine".into(), machine.into());
-        self.node_mut(id)?.extra.insert(
-            "_unstable_deploy".into(),
-            serde_yaml::Value::Mapping(deploy),
-        );
+        self.node_mut(id)?
+            .extra
+            .insert("deploy".into(), serde_yaml::Value::Mapping(deploy));
         Ok(())
+    }
+
+    /// Points each node whose `path` is a bare binary name found in `bin_dir` at that file.
+    pub fn use_binaries(&mut self, bin_dir: &Path) {
+        for n in &mut self.nodes {
+            if let Some(b) = n.binary().map(str::to_owned)
+                && n.path.as_deref() == Some(b.as_str())
+                && bin_dir.join(&b).is_file()
+            {
+                n.path = Some(bin_dir.join(&b).display().to_string());
+            }
+        }
     }
 
     fn check_err(&self, node: &str, key: String, reason: String) -> GraphError {

@@ -181,13 +181,24 @@ fn overlays_change_what_runs_and_the_yaml_round_trips() {
 #[test]
 fn misspelled_keys_are_errors_naming_file_node_and_key() {
     let r = reg();
-    let check = |text: &str| {
-        Dataflow::parse(text, Path::new("flows/f.yml"))
-            .and_then(|f| f.check(&|n| r.spec(n)))
-            .map_err(|e| e.to_string())
+    let base = Dataflow::parse(FLOW, Path::new("flows/f.yml")).unwrap();
+    let check = |f: &Dataflow| f.check(&|n| r.spec(n)).map_err(|e| e.to_string());
+    // each case: the file edited as types, as a user's typo would leave it
+    let edit = |change: &dyn Fn(&mut Dataflow)| {
+        let mut f = base.clone();
+        change(&mut f);
+        check(&f).unwrap_err()
     };
-    assert!(check(FLOW).is_ok());
-    let e = check(&FLOW.replace("FF_COUNT_N", "FF_COUNT_NN")).unwrap_err();
+    let source = |f: &mut Dataflow, to: &str| {
+        let log = f.nodes.iter_mut().find(|n| n.id == "log").unwrap();
+        log.inputs
+            .insert("force".into(), InputDecl::Short(to.into()));
+    };
+    assert!(check(&base).is_ok());
+    let e = edit(&|f| {
+        f.remove_env("count", "FF_COUNT_N").unwrap();
+        f.set_env("count", "FF_COUNT_NN", "3").unwrap();
+    });
     assert!(
         e.contains("flows/f.yml")
             && e.contains("`count`")
@@ -195,24 +206,43 @@ fn misspelled_keys_are_errors_naming_file_node_and_key() {
             && e.contains("did you mean FF_COUNT_N"),
         "{e}"
     );
-    let e = check(&FLOW.replace("      force: {", "      forse: {")).unwrap_err();
+    let e = edit(&|f| {
+        let log = f.nodes.iter_mut().find(|n| n.id == "log").unwrap();
+        let d = log.inputs.remove("force").unwrap();
+        log.inputs.insert("forse".into(), d);
+    });
     assert!(
         e.contains("inputs.forse") && e.contains("its inputs: force"),
         "{e}"
     );
-    let e = check(&FLOW.replace("source: count/force", "source: count/forces")).unwrap_err();
+    let e = edit(&|f| source(f, "count/forces"));
     assert!(e.contains("no output `forces`"), "{e}");
-    let e = check(&FLOW.replace("source: count/force", "source: counter/force")).unwrap_err();
+    let e = edit(&|f| source(f, "counter/force"));
     assert!(e.contains("no node `counter`"), "{e}");
-    let e = check(&FLOW.replace("outputs: [force]", "outputs: [force, extra]")).unwrap_err();
-    assert!(e.contains("outputs.extra"), "{e}");
-    let e = check(&FLOW.replace("drop_oldest", "drop_newest")).unwrap_err();
-    assert!(e.contains("queue_policy"), "{e}");
-    let e = check(&FLOW.replace("source: count/force", "source: dora/timer/millis/5")).unwrap_err();
+    let e = edit(&|f| source(f, "dora/timer/millis/5"));
     assert!(e.contains("takes `force`"), "{e}");
-    let e = check("nodes: [{id: a}, {id: a}]").unwrap_err();
+    let e = edit(&|f| f.nodes[0].outputs.push("extra".into()));
+    assert!(e.contains("outputs.extra"), "{e}");
+    let e = edit(&|f| {
+        let log = f.nodes.iter_mut().find(|n| n.id == "log").unwrap();
+        log.inputs.insert(
+            "force".into(),
+            InputDecl::Long {
+                source: "count/force".into(),
+                queue_size: Some(1),
+                queue_policy: Some("drop_newest".into()),
+                extra: Default::default(),
+            },
+        );
+    });
+    assert!(e.contains("queue_policy"), "{e}");
+    let e = Dataflow::parse("nodes: [{id: a}, {id: a}]", Path::new("f.yml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("two nodes"), "{e}");
-    let e = check("nodes: 3").unwrap_err();
+    let e = Dataflow::parse("nodes: 3", Path::new("f.yml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not a dora dataflow"), "{e}");
 }
 

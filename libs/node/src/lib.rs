@@ -395,6 +395,12 @@ pub trait NodeDef: Node + Sized + 'static {
         None
     }
 
+    /// Variables the node reads from the process environment besides its configuration
+    /// (`FF_PANDA_ASSETS`, `ORT_DYLIB_PATH`): declared, so the YAML checks accept them.
+    fn extra_env() -> Vec<EnvVar> {
+        Vec::new()
+    }
+
     /// Builds the node from its configuration.
     fn build(cfg: Self::Config) -> Result<Self>;
 
@@ -406,7 +412,10 @@ pub trait NodeDef: Node + Sized + 'static {
             inputs: Self::inputs(),
             any_inputs: Self::any_inputs(),
             outputs: Self::outputs(),
-            env: env_vars::<Self::Config>(),
+            env: env_vars::<Self::Config>()
+                .into_iter()
+                .chain(Self::extra_env())
+                .collect(),
         }
     }
 
@@ -414,6 +423,11 @@ pub trait NodeDef: Node + Sized + 'static {
     /// folder).
     fn from_env(env: &Env, base: &Path) -> Result<Self> {
         Self::build(config_from_env::<Self::Config>(Self::NAME, env, base)?)
+    }
+
+    /// Builds the node from `env:` and the command line (`args:`).
+    fn from_env_and_args(env: &Env, args: &[std::ffi::OsString], base: &Path) -> Result<Self> {
+        Self::build(config_from::<Self::Config>(Self::NAME, env, args, base)?)
     }
 }
 
@@ -443,14 +457,35 @@ pub fn env_vars<C: clap::CommandFactory>() -> Vec<EnvVar> {
 /// each argument's environment variable, when present, is its value; relative paths (the
 /// arguments of type `PathBuf`) are resolved against `base`.
 pub fn config_from_env<C: clap::Parser>(node: &str, env: &Env, base: &Path) -> Result<C> {
+    config_from::<C>(node, env, &[], base)
+}
+
+/// [`config_from_env`] with command-line arguments too (the YAML's `args:`, which dora passes
+/// to the process); an option given on the command line wins over its variable.
+pub fn config_from<C: clap::Parser>(
+    node: &str,
+    env: &Env,
+    args: &[std::ffi::OsString],
+    base: &Path,
+) -> Result<C> {
     let cmd = C::command();
     let mut argv: Vec<std::ffi::OsString> = vec![node.into()];
+    let given = |long: &str| {
+        let flag = format!("--{long}");
+        args.iter().any(|a| {
+            a.to_str()
+                .is_some_and(|a| a == flag || a.starts_with(&format!("{flag}=")))
+        })
+    };
     for a in cmd.get_arguments() {
         let Some(var) = a.get_env().and_then(|e| e.to_str()) else {
             continue;
         };
         let Some(value) = env.get(var) else { continue };
         let Some(long) = a.get_long() else { continue };
+        if given(long) {
+            continue;
+        }
         let takes_value = a.get_action().takes_values();
         if !takes_value {
             // a flag (SetTrue): present when the value is truthy
@@ -486,6 +521,7 @@ pub fn config_from_env<C: clap::Parser>(node: &str, env: &Env, base: &Path) -> R
             ))
         })
         .collect();
+    argv.extend(args.iter().cloned());
     let cmd = cmd.mut_args(|a| a.env(None::<&str>));
     let reason = |e: clap::Error| NodeError::Config {
         node: node.into(),
@@ -580,6 +616,19 @@ mod tests {
         assert_eq!(c.gain, -3.5);
         assert_eq!(c.model.unwrap(), Path::new("/flows/policy/p.onnx"));
         assert!(c.on && c.flag);
+    }
+
+    #[test]
+    fn the_command_line_wins_over_the_variable() {
+        let c: Cfg = config_from(
+            "ff-t",
+            &env(&[("FF_T_GAIN", "1"), ("FF_T_FLAG", "true")]),
+            &["--gain".into(), "7".into()],
+            Path::new("."),
+        )
+        .unwrap();
+        assert_eq!(c.gain, 7.0);
+        assert!(c.flag);
     }
 
     #[test]

@@ -698,6 +698,15 @@ impl NodeDef for SimNode {
             Port::of::<Image>("camera_2", "bgr8 images at FF_SIM_CAMERA_HZ"),
         ]
     }
+    fn extra_env() -> Vec<feelforce_node::EnvVar> {
+        vec![feelforce_node::EnvVar {
+            name: "FF_PANDA_ASSETS".into(),
+            default: None,
+            help: "the Panda model folder (read from the process environment; .env.sh sets it)"
+                .into(),
+            path: true,
+        }]
+    }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
         SimNode::new(cfg).map_err(|e| feelforce_node::NodeError::Config {
             node: Self::NAME.into(),

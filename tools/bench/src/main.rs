@@ -289,26 +289,16 @@ fn preprocess_bench(seconds: f64, runs: usize) -> anyhow::Result<Vec<Goal>> {
     )];
     for (name, extra) in [
         ("dataflows/preprocess.yml, full models", ""),
-        (
-            "dataflows/preprocess.yml, lite models",
-            "\n      FF_DETECTOR_COMPLEXITY: \"0\"",
-        ),
+        ("dataflows/preprocess.yml, lite models", "0"),
     ] {
-        let yaml = PREPROCESS.replace(
-            "FF_DETECTOR_MODE: tracking",
-            &format!("FF_DETECTOR_MODE: tracking{extra}"),
-        );
+        let mut flow =
+            feelforce_graph::Dataflow::parse(PREPROCESS, Path::new("dataflows/preprocess.yml"))?;
+        if !extra.is_empty() {
+            flow.set_env("hands", "FF_DETECTOR_COMPLEXITY", extra)?;
+        }
         // node binaries of this build, not whatever PATH has
-        let yaml = yaml
-            .lines()
-            .map(|l| match l.trim_start().strip_prefix("path: ") {
-                Some(node) if node.starts_with("ff-") => {
-                    Ok(l.replace(node, &bin(node)?.display().to_string()))
-                }
-                _ => Ok(l.to_string()),
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?
-            .join("\n");
+        flow.use_binaries(bin("ff-replay")?.parent().context("bin dir")?);
+        let yaml = flow.to_yaml();
         pipelines.push((name.to_string(), yaml));
     }
     // the pipelines interleaved, `runs` times: drift of the machine touches them alike

@@ -1,0 +1,76 @@
+//! Each registered node's `node.yml` contract lists exactly the inputs, outputs and `FF_*`
+//! variables the code declares (its `NodeDef`): the contract cannot drift from the code.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use feelforce_nodes::Nodes;
+
+fn keys(v: &serde_yaml::Value, key: &str) -> BTreeSet<String> {
+    v.get(key)
+        .and_then(|m| m.as_mapping())
+        .map(|m| {
+            m.keys()
+                .filter_map(|k| k.as_str().map(str::to_owned))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[test]
+fn node_yml_contracts_match_the_code() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../operators");
+    let mut problems = Vec::new();
+    for spec in Nodes::specs() {
+        let found = std::fs::read_dir(&root)
+            .unwrap()
+            .flatten()
+            .map(|e| e.path().join("node.yml"))
+            .filter(|p| p.is_file())
+            .find_map(|p| {
+                let v: serde_yaml::Value =
+                    serde_yaml::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+                (v.get("id").and_then(|i| i.as_str()) == Some(spec.name)).then_some((p, v))
+            });
+        let Some((path, v)) = found else {
+            problems.push(format!(
+                "{}: no operators/*/node.yml with this id",
+                spec.name
+            ));
+            continue;
+        };
+        let inputs: BTreeSet<String> = spec.inputs.iter().map(|p| p.id.to_owned()).collect();
+        let outputs: BTreeSet<String> = spec.outputs.iter().map(|p| p.id.to_owned()).collect();
+        let env: BTreeSet<String> = spec
+            .env
+            .iter()
+            .map(|e| e.name.clone())
+            .filter(|n| n.starts_with("FF_"))
+            .collect();
+        let yi = keys(&v, "inputs");
+        let yi: BTreeSet<String> = if spec.any_inputs.is_some() {
+            yi.intersection(&inputs).cloned().collect()
+        } else {
+            yi
+        };
+        let ye: BTreeSet<String> = keys(&v, "env")
+            .into_iter()
+            .filter(|n| n.starts_with("FF_"))
+            .collect();
+        for (what, code, yml) in [
+            ("inputs", inputs, yi),
+            ("outputs", outputs, keys(&v, "outputs")),
+            ("env", env, ye),
+        ] {
+            if code != yml {
+                problems.push(format!(
+                    "{}: {what}: only in the code {:?}, only in node.yml {:?}",
+                    path.display(),
+                    code.difference(&yml).collect::<Vec<_>>(),
+                    yml.difference(&code).collect::<Vec<_>>()
+                ));
+            }
+        }
+    }
+    assert!(problems.is_empty(), "\n{}", problems.join("\n"));
+}
