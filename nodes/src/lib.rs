@@ -8,10 +8,12 @@ use std::path::Path;
 
 use feelforce_force_controller::ForceController;
 use feelforce_franka_sink::SinkNode;
+use feelforce_gap_filler::GapFillerNode;
 use feelforce_graph::Registry;
 use feelforce_node::{Env, Node, NodeDef, Result, Spec};
 use feelforce_policy_node::PolicyNode;
 use feelforce_recorder::RecorderNode;
+use feelforce_retargeter::RetargetNode;
 use feelforce_sim_node::SimNode;
 use feelforce_triangulator::Triangulator;
 
@@ -25,7 +27,7 @@ fn boxed<N: NodeDef>(env: &Env, base: &Path) -> Result<Box<dyn Node>> {
 
 type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
 
-fn entries() -> [(&'static str, Entry); 6] {
+fn entries() -> [(&'static str, Entry); 8] {
     [
         (
             SimNode::NAME,
@@ -44,6 +46,14 @@ fn entries() -> [(&'static str, Entry); 6] {
         (
             RecorderNode::NAME,
             (RecorderNode::spec, boxed::<RecorderNode>),
+        ),
+        (
+            RetargetNode::NAME,
+            (RetargetNode::spec, boxed::<RetargetNode>),
+        ),
+        (
+            GapFillerNode::NAME,
+            (GapFillerNode::spec, boxed::<GapFillerNode>),
         ),
     ]
 }

@@ -11,6 +11,8 @@ use std::collections::BTreeMap;
 use clap::Parser;
 use feelforce_hands::gapfill::GapReport;
 use feelforce_hands::{GapFill, HandsError};
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
+use feelforce_schemas::ArrowMessage;
 use feelforce_schemas::Keypoints2d;
 
 /// Configuration (env `FF_GAPFILL_*`); defaults are the authors'.
@@ -90,6 +92,79 @@ impl GapFiller {
             (a.header.stamp_ns, &a.header.frame_id).cmp(&(b.header.stamp_ns, &b.header.frame_id))
         });
         Ok((out, reports))
+    }
+}
+
+/// The gap filler as a node: every input (any id) buffered; everything sent, filled, at the end.
+pub struct GapFillerNode {
+    cfg: Config,
+    filler: Option<GapFiller>,
+}
+
+impl Node for GapFillerNode {
+    fn on_input(
+        &mut self,
+        _ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
+        let k: Keypoints2d = msg.decode(input)?;
+        let max = self.cfg.max_messages;
+        self.filler
+            .as_mut()
+            .ok_or_else(|| feelforce_node::NodeError::fatal("already finished"))?
+            .push(k, max)
+            .map_err(feelforce_node::NodeError::Fatal)?;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        let Some(filler) = self.filler.take() else {
+            return Ok(());
+        };
+        let (out, reports) = filler
+            .finish(&self.cfg.gap_fill())
+            .map_err(feelforce_node::NodeError::fatal)?;
+        for ((camera, set), r) in &reports {
+            tracing::info!(%camera, point_set = %set, outliers = r.outliers, filled = r.filled, missing = r.missing, "gap filling");
+        }
+        for k in &out {
+            ctx.send("keypoints", k)?;
+        }
+        tracing::info!(messages = out.len(), "gap-filler done");
+        Ok(())
+    }
+}
+
+impl NodeDef for GapFillerNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-gap-filler";
+    const ABOUT: &'static str = "offline: keypoint streams (any input ids) -> the same streams with outliers dropped and gaps interpolated, sent when the inputs end";
+
+    fn inputs() -> Vec<Port> {
+        Vec::new()
+    }
+    fn any_inputs() -> Option<PortKind> {
+        Some(PortKind::Message(Keypoints2d::KIND))
+    }
+    fn outputs() -> Vec<Port> {
+        vec![Port::of::<Keypoints2d>(
+            "keypoints",
+            "every message, filled, in stamp order",
+        )]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        // check the parameters before any data arrives
+        feelforce_hands::fill_gaps(&mut [], &cfg.gap_fill()).map_err(|e| {
+            feelforce_node::NodeError::Config {
+                node: Self::NAME.into(),
+                reason: e.to_string(),
+            }
+        })?;
+        Ok(GapFillerNode {
+            cfg,
+            filler: Some(GapFiller::default()),
+        })
     }
 }
 

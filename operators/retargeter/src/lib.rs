@@ -16,6 +16,7 @@ use feelforce_geometry::GeometryError;
 use feelforce_geometry::retarget::{
     GripperPoint, HandLayout, RetargetConfig, Retargeter, default_keypoint_offsets,
 };
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
 use feelforce_schemas::{ForceSample, ForceUnit, Header, Points3d, RobotState};
 use nalgebra::Vector3;
 
@@ -149,6 +150,7 @@ pub struct RetargetNode {
     forces: VecDeque<ForceSample>,
     hands: VecDeque<Points3d>,
     prev_hand_ns: Option<i64>,
+    skipped: u64,
 }
 
 const MAX_PENDING_HANDS: usize = 64;
@@ -164,6 +166,7 @@ impl RetargetNode {
             forces: VecDeque::new(),
             hands: VecDeque::new(),
             prev_hand_ns: None,
+            skipped: 0,
         })
     }
 
@@ -284,6 +287,78 @@ impl RetargetNode {
             }),
             Err(e) => skip(e.to_string()),
         }
+    }
+}
+
+impl RetargetNode {
+    fn emit(&mut self, ctx: &mut Ctx, out: Vec<Outcome>) -> feelforce_node::Result<()> {
+        for o in out {
+            match o {
+                Outcome::State(s) => ctx.send("state", &s)?,
+                Outcome::Skipped { stamp_ns, reason } => {
+                    self.skipped += 1;
+                    tracing::warn!(stamp_ns, "hand frame skipped: {reason}");
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Node for RetargetNode {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
+        let out = match input {
+            "hand" => self.push_hand(msg.decode(input)?),
+            _ => self.push_force(msg.decode(input)?),
+        };
+        self.emit(ctx, out)?;
+        Ok(Flow::Continue)
+    }
+
+    fn on_input_closed(&mut self, ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        if input == "force" {
+            let out = self.flush();
+            self.emit(ctx, out)?;
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        // frames still waiting for force when the stream ended: send what can be sent
+        let out = self.flush();
+        self.emit(ctx, out)?;
+        tracing::info!(skipped = self.skipped, "retargeter finished");
+        Ok(())
+    }
+}
+
+impl NodeDef for RetargetNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-retargeter";
+    const ABOUT: &'static str = "triangulated hand keypoints + fingertip force -> robot states (end-effector pose, keypoints, gripper state, force)";
+
+    fn inputs() -> Vec<Port> {
+        vec![
+            Port::of::<Points3d>("hand", "triangulated hand keypoints (mediapipe21 or ftf9)"),
+            Port::of::<ForceSample>("force", "the glove's force, aligned by capture stamp"),
+        ]
+    }
+    fn outputs() -> Vec<Port> {
+        vec![Port::of::<RobotState>(
+            "state",
+            "one robot state per retargeted hand frame",
+        )]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        RetargetNode::new(&cfg).map_err(|e| feelforce_node::NodeError::Config {
+            node: Self::NAME.into(),
+            reason: e.to_string(),
+        })
     }
 }
 
