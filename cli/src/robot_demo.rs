@@ -45,7 +45,7 @@ fn pose_msg(stamp_ns: i64, base_from_ee: Isometry3<f64>) -> EePose {
 }
 
 /// The streams of one demonstration, ready for the dataset writer.
-pub type Episode = feelforce_dataset_writer::Episode;
+pub type Episode = feelforce_lerobot::episode::Episode;
 
 /// A scripted robot teleoperation of `task`: the Panda follows the demonstrator's path with
 /// the hand grasping at `grasp_force_n` (the Franka Hand's grasp force; the operator's button

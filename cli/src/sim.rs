@@ -247,15 +247,8 @@ pub fn robot_demos(task: Task, a: &DemosArgs) -> anyhow::Result<usize> {
         if dir.exists() {
             std::fs::remove_dir_all(&dir)?;
         }
-        let cfg = feelforce_dataset_writer::Config {
-            out: dir.clone(),
-            reference_hz: 30.0,
-            subsample: 3,
-            sync_ms: 50.0,
-            task: task.title().into(),
-            robot_type: "franka_panda".into(),
-        };
-        feelforce_dataset_writer::write_dataset(&cfg, &mut ep)?;
+        let opts = feelforce_lerobot::episode::EpisodeOptions::new(dir.clone(), task.title());
+        feelforce_lerobot::episode::write_episode(&opts, &mut ep)?;
         episodes.push(dir);
         b.inc(1);
     }

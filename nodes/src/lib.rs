@@ -6,15 +6,22 @@
 
 use std::path::Path;
 
+use feelforce_camera_source::CameraNode;
+use feelforce_dataset_writer::WriterNode;
 use feelforce_force_controller::ForceController;
 use feelforce_franka_sink::SinkNode;
 use feelforce_gap_filler::GapFillerNode;
+use feelforce_glove_source::GloveNode;
 use feelforce_graph::Registry;
+use feelforce_keypoint_detector::DetectorNode;
 use feelforce_node::{Env, Node, NodeDef, Result, Spec};
+use feelforce_point_tracker::TrackerNode;
 use feelforce_policy_node::PolicyNode;
 use feelforce_recorder::RecorderNode;
+use feelforce_replay::ReplayNode;
 use feelforce_retargeter::RetargetNode;
 use feelforce_sim_node::SimNode;
+use feelforce_synthetic_source::SyntheticSource;
 use feelforce_triangulator::Triangulator;
 
 /// The registry of feelforce's nodes.
@@ -27,7 +34,7 @@ fn boxed<N: NodeDef>(env: &Env, base: &Path) -> Result<Box<dyn Node>> {
 
 type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
 
-fn entries() -> [(&'static str, Entry); 8] {
+fn entries() -> [(&'static str, Entry); 15] {
     [
         (
             SimNode::NAME,
@@ -54,6 +61,19 @@ fn entries() -> [(&'static str, Entry); 8] {
         (
             GapFillerNode::NAME,
             (GapFillerNode::spec, boxed::<GapFillerNode>),
+        ),
+        (WriterNode::NAME, (WriterNode::spec, boxed::<WriterNode>)),
+        (TrackerNode::NAME, (TrackerNode::spec, boxed::<TrackerNode>)),
+        (
+            DetectorNode::NAME,
+            (DetectorNode::spec, boxed::<DetectorNode>),
+        ),
+        (CameraNode::NAME, (CameraNode::spec, boxed::<CameraNode>)),
+        (GloveNode::NAME, (GloveNode::spec, boxed::<GloveNode>)),
+        (ReplayNode::NAME, (ReplayNode::spec, boxed::<ReplayNode>)),
+        (
+            SyntheticSource::NAME,
+            (SyntheticSource::spec, boxed::<SyntheticSource>),
         ),
     ]
 }

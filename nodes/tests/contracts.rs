@@ -57,9 +57,15 @@ fn node_yml_contracts_match_the_code() {
             .into_iter()
             .filter(|n| n.starts_with("FF_"))
             .collect();
+        let yo = keys(&v, "outputs");
+        let yo: BTreeSet<String> = if spec.any_outputs.is_some() {
+            yo.intersection(&outputs).cloned().collect()
+        } else {
+            yo
+        };
         for (what, code, yml) in [
             ("inputs", inputs, yi),
-            ("outputs", outputs, keys(&v, "outputs")),
+            ("outputs", outputs, yo),
             ("env", env, ye),
         ] {
             if code != yml {

@@ -139,13 +139,7 @@ pub fn dora_time_ns(metadata: &Metadata) -> u64 {
 
 /// Now on the host monotonic clock (`CLOCK_MONOTONIC`), nanoseconds: the clock of `stamp_ns`.
 pub fn monotonic_ns() -> i64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
+    feelforce_node::host_monotonic_ns()
 }
 
 /// Now on the system clock, nanoseconds since the UNIX epoch (0 if the clock is before 1970).

@@ -4,8 +4,8 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraNode, Event, EventStream};
-use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, NodeError, Spec, check_kind};
+use dora_node_api::{DoraNode, Event, EventStream, StopCause, TryRecvError};
+use feelforce_node::{Ctx, Flow, Message, Next, Node, NodeDef, NodeError, Spec, check_kind};
 
 use crate::{meta_from_params, monotonic_ns, params_from_meta, report};
 
@@ -34,7 +34,7 @@ pub fn run<N: NodeDef>() -> ExitCode {
 fn flush(dora: &mut DoraNode, ctx: &mut Ctx) -> Result<(), NodeError> {
     for (output, msg) in ctx.take() {
         dora.send_output(
-            DataId::from(output.to_owned()),
+            DataId::from(output.clone().into_owned()),
             params_from_meta(&msg.meta),
             msg.data,
         )
@@ -43,34 +43,119 @@ fn flush(dora: &mut DoraNode, ctx: &mut Ctx) -> Result<(), NodeError> {
     Ok(())
 }
 
-/// Drives `node` with dora's events until the stream ends or the node stops: inputs checked
-/// against the spec (unknown ids and wrong kinds are reported and skipped), a bad message
-/// skipped with its error, `Stop` drained (dora 1.1 may announce it before inputs still
-/// queued), [`Node::on_idle`] every [`Node::idle_ms`], [`Node::finish`] at the end.
+fn live_ctx() -> Ctx {
+    Ctx::live(monotonic_ns(), crate::unix_ns())
+}
+
+/// One dora event for the node: inputs checked against the spec (unknown ids and wrong
+/// kinds reported and skipped), `Stop` drained (dora 1.1 may announce it before inputs still
+/// queued). `None`: the event asks nothing of the node.
+fn on_event<N: Node>(
+    node: &mut N,
+    spec: &Spec,
+    ctx: &mut Ctx,
+    event: Event,
+) -> Option<Result<Flow, NodeError>> {
+    match event {
+        Event::Input { id, metadata, data } => {
+            let Some(kind) = spec.input(id.as_str()) else {
+                tracing::warn!(
+                    input = %id,
+                    "unknown input ignored (expected {})",
+                    spec.input_ids()
+                );
+                return None;
+            };
+            let msg = Message {
+                data: data.as_array().clone(),
+                meta: meta_from_params(&metadata.parameters),
+                sent_ns: crate::dora_time_ns(&metadata),
+            };
+            Some(
+                check_kind(id.as_str(), kind, &msg)
+                    .and_then(|()| node.on_input(ctx, id.as_str(), &msg)),
+            )
+        }
+        Event::InputClosed { id } => Some(node.on_input_closed(ctx, id.as_str())),
+        // a source goes on producing when its (optional) inputs close
+        Event::Stop(StopCause::AllInputsClosed) if spec.source => None,
+        // a source stops at dora's stop; any other node drains: its loop ends with the stream
+        Event::Stop(cause) => {
+            tracing::debug!(?cause, "stop received");
+            spec.source.then_some(Ok(Flow::Stop))
+        }
+        _ => None,
+    }
+}
+
+/// What became of one call: stop or go on; a recoverable error is logged and skipped, any
+/// other is kept in `result`.
+fn settle(flow: Result<Flow, NodeError>, result: &mut Result<(), NodeError>) -> bool {
+    match flow {
+        Ok(Flow::Continue) => false,
+        Ok(Flow::Stop) => true,
+        Err(e) if e.is_recoverable() => {
+            tracing::error!("{e}; skipped");
+            false
+        }
+        Err(e) => {
+            *result = Err(e);
+            true
+        }
+    }
+}
+
+/// Drives `node` with dora's events until the stream ends or the node stops: see
+/// [`on_event`]; [`Node::on_idle`] every [`Node::idle_ms`]; a source's [`Node::produce`]
+/// between events, at the time it asks; [`Node::finish`] at the end.
 pub fn serve<N: Node>(
     mut node: N,
     spec: &Spec,
     mut dora: DoraNode,
     mut events: EventStream,
 ) -> Result<(), NodeError> {
-    let idle = node.idle_ms().map(Duration::from_millis);
+    let declared: Vec<String> = dora
+        .node_config()
+        .outputs
+        .iter()
+        .map(|o| o.to_string())
+        .collect();
+    // dora's testing mode declares none: then the node does not filter
+    if !declared.is_empty() {
+        node.declared_outputs(&declared);
+    }
     let mut result = Ok(());
+    if spec.source {
+        serve_source(&mut node, spec, &mut dora, &mut events, &mut result)?;
+    } else {
+        serve_inputs(&mut node, spec, &mut dora, &mut events, &mut result)?;
+    }
+    let mut ctx = live_ctx();
+    let end = node.finish(&mut ctx);
+    let sent = flush(&mut dora, &mut ctx);
+    result.and(end).and(sent)
+}
+
+fn serve_inputs<N: Node>(
+    node: &mut N,
+    spec: &Spec,
+    dora: &mut DoraNode,
+    events: &mut EventStream,
+    result: &mut Result<(), NodeError>,
+) -> Result<(), NodeError> {
+    let idle = node.idle_ms().map(Duration::from_millis);
     loop {
         let event = match idle {
             Some(d) => match events.recv_timeout(d) {
                 // a timeout comes back as an error event
                 Some(Event::Error(_)) => {
-                    let mut ctx = Ctx::new(monotonic_ns()).with_log_ns(crate::unix_ns());
+                    let mut ctx = live_ctx();
                     let flow = node.on_idle(&mut ctx);
-                    flush(&mut dora, &mut ctx)?;
-                    match flow {
-                        Ok(Flow::Continue) => continue,
-                        Ok(Flow::Stop) => break,
-                        Err(e) => {
-                            result = Err(e);
-                            break;
-                        }
+                    flush(dora, &mut ctx)?;
+                    if settle(flow, result) {
+                        return Ok(());
                     }
+                    continue;
                 }
                 other => other,
             },
@@ -81,53 +166,79 @@ pub fn serve<N: Node>(
                 node.on_dropped(input.as_str(), dropped);
             }
         }
-        let Some(event) = event else { break };
-        let mut ctx = Ctx::new(monotonic_ns()).with_log_ns(crate::unix_ns());
-        let flow = match event {
-            Event::Input { id, metadata, data } => {
-                let Some(kind) = spec.input(id.as_str()) else {
-                    tracing::warn!(
-                        input = %id,
-                        "unknown input ignored (expected {})",
-                        spec.input_ids()
-                    );
-                    continue;
-                };
-                let msg = Message {
-                    data: data.as_array().clone(),
-                    meta: meta_from_params(&metadata.parameters),
-                    sent_ns: crate::dora_time_ns(&metadata),
-                };
-                check_kind(id.as_str(), kind, &msg)
-                    .and_then(|()| node.on_input(&mut ctx, id.as_str(), &msg))
-            }
-            Event::InputClosed { id } => node.on_input_closed(&mut ctx, id.as_str()),
-            // drain: the loop ends when the event stream does
-            Event::Stop(cause) => {
-                tracing::debug!(?cause, "stop received; draining");
-                Ok(Flow::Continue)
-            }
-            _ => Ok(Flow::Continue),
+        let Some(event) = event else {
+            return Ok(());
         };
-        let stop = match flow {
-            Ok(Flow::Continue) => false,
-            Ok(Flow::Stop) => true,
-            Err(e) if e.is_recoverable() => {
-                tracing::error!("{e}; skipped");
-                false
-            }
-            Err(e) => {
-                result = Err(e);
-                true
-            }
-        };
-        flush(&mut dora, &mut ctx)?;
+        let mut ctx = live_ctx();
+        let stop = on_event(node, spec, &mut ctx, event).is_some_and(|f| settle(f, result));
+        flush(dora, &mut ctx)?;
         if stop {
-            break;
+            return Ok(());
         }
     }
-    let mut ctx = Ctx::new(monotonic_ns()).with_log_ns(crate::unix_ns());
-    let end = node.finish(&mut ctx);
-    let sent = flush(&mut dora, &mut ctx);
-    result.and(end).and(sent)
+}
+
+fn serve_source<N: Node>(
+    node: &mut N,
+    spec: &Spec,
+    dora: &mut DoraNode,
+    events: &mut EventStream,
+    result: &mut Result<(), NodeError>,
+) -> Result<(), NodeError> {
+    let mut stream_open = true;
+    let mut due: Option<i64> = None;
+    loop {
+        // the inputs first: everything waiting, then (while the source is not due) whatever
+        // arrives until it is
+        while stream_open {
+            let wait_ns = due.map_or(0, |t| t - monotonic_ns());
+            let event = if wait_ns > 0 {
+                match events.recv_timeout(Duration::from_nanos(wait_ns as u64)) {
+                    Some(Event::Error(_)) => break,
+                    other => other,
+                }
+            } else {
+                match events.try_recv() {
+                    Ok(e) => Some(e),
+                    Err(TryRecvError::Empty) => break,
+                    Err(_) => None,
+                }
+            };
+            for (input, dropped) in events.drain_drop_counts() {
+                if dropped > 0 {
+                    node.on_dropped(input.as_str(), dropped);
+                }
+            }
+            let Some(event) = event else {
+                stream_open = false;
+                break;
+            };
+            let mut ctx = live_ctx();
+            let stop = on_event(node, spec, &mut ctx, event).is_some_and(|f| settle(f, result));
+            flush(dora, &mut ctx)?;
+            if stop {
+                return Ok(());
+            }
+        }
+        if let Some(t) = due {
+            let wait_ns = t - monotonic_ns();
+            if wait_ns > 0 {
+                std::thread::sleep(Duration::from_nanos(wait_ns as u64));
+            }
+        }
+        let mut ctx = live_ctx();
+        let next = node.produce(&mut ctx);
+        flush(dora, &mut ctx)?;
+        match next {
+            Ok(Next::Now) => due = None,
+            Ok(Next::At(t)) => due = Some(t),
+            Ok(Next::Done) => return Ok(()),
+            Err(e) => {
+                if settle(Err(e), result) {
+                    return Ok(());
+                }
+                due = None;
+            }
+        }
+    }
 }

@@ -16,7 +16,7 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 
-use feelforce_node::{Ctx, Env, Flow, Message, Node, NodeError, PortKind, Spec, check_kind};
+use feelforce_node::{Ctx, Env, Flow, Message, Next, Node, NodeError, PortKind, Spec, check_kind};
 use serde::{Deserialize, Serialize};
 
 /// Errors of loading, checking and running a dataflow.
@@ -154,7 +154,7 @@ impl Source {
 }
 
 /// One node of the file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct NodeDecl {
     /// Its id.
     pub id: String,
@@ -176,6 +176,45 @@ pub struct NodeDecl {
 }
 
 impl NodeDecl {
+    /// A node `id` running `path`, with these outputs and nothing else yet.
+    pub fn new(id: &str, path: &str, outputs: &[&str]) -> Self {
+        NodeDecl {
+            id: id.into(),
+            path: Some(path.into()),
+            outputs: outputs.iter().map(|o| (*o).to_owned()).collect(),
+            ..NodeDecl::default()
+        }
+    }
+
+    /// The same with `key` in its env.
+    pub fn with_env(mut self, key: &str, value: impl Into<String>) -> Self {
+        self.env
+            .insert(key.into(), serde_yaml::Value::String(value.into()));
+        self
+    }
+
+    /// The same with input `input` from `source` (`node/output` or a timer).
+    pub fn with_input(mut self, input: &str, source: &str) -> Self {
+        self.inputs
+            .insert(input.into(), InputDecl::Short(source.into()));
+        self
+    }
+
+    /// The same with input `input` from `source` through a dora queue of `size` and
+    /// `policy` (`drop_oldest` or `backpressure`).
+    pub fn with_queued_input(mut self, input: &str, source: &str, size: u64, policy: &str) -> Self {
+        self.inputs.insert(
+            input.into(),
+            InputDecl::Long {
+                source: source.into(),
+                queue_size: Some(size),
+                queue_policy: Some(policy.into()),
+                extra: BTreeMap::new(),
+            },
+        );
+        self
+    }
+
     /// The binary's name: the last component of `path` without `.exe`.
     pub fn binary(&self) -> Option<&str> {
         let p = self.path.as_deref()?;
@@ -300,6 +339,12 @@ impl Dataflow {
         self.node_mut(id)?
             .env
             .insert(key.into(), serde_yaml::Value::String(value.into()));
+        Ok(())
+    }
+
+    /// Wires node `id`'s input `input` to `decl` (a new input, or a new source for one).
+    pub fn set_input(&mut self, id: &str, input: &str, decl: InputDecl) -> Result<()> {
+        self.node_mut(id)?.inputs.insert(input.into(), decl);
         Ok(())
     }
 
@@ -444,7 +489,7 @@ impl Dataflow {
                         }
                         up.binary()
                             .and_then(specs)
-                            .and_then(|s| s.output(output).map(|p| p.kind))
+                            .and_then(|s| s.output_kind(output))
                     }
                 };
                 let Some(spec) = &spec else { continue };
@@ -482,7 +527,7 @@ impl Dataflow {
             }
             let Some(spec) = &spec else { continue };
             for o in &n.outputs {
-                if spec.output(o).is_none() {
+                if spec.output_kind(o).is_none() {
                     return Err(self.check_err(
                         &n.id,
                         format!("outputs.{o}"),
@@ -593,6 +638,8 @@ struct Live {
     inputs: Vec<(String, Source)>,
     open: BTreeMap<String, bool>,
     running: bool,
+    /// A source's next produce call, simulated ns.
+    next_at: Option<u64>,
 }
 
 enum Event {
@@ -644,7 +691,10 @@ pub fn run(
             .iter()
             .map(|(k, d)| (k.clone(), Source::parse(d.source()).expect("checked")))
             .collect();
+        let mut node = node;
+        node.declared_outputs(&n.outputs);
         live.push(Live {
+            next_at: spec.source.then_some(0),
             id: n.id.clone(),
             open: inputs.iter().map(|(k, _)| (k.clone(), true)).collect(),
             spec,
@@ -685,6 +735,41 @@ pub fn run(
             });
             drain(&mut live, &subs, &mut queue, now, &mut report, &mut opts)?;
         }
+        // the sources due now, in file order
+        for i in 0..live.len() {
+            if !live[i].running || live[i].next_at.is_none_or(|t| t > now) {
+                continue;
+            }
+            let mut ctx = Ctx::new(now as i64);
+            let next = live[i].node.produce(&mut ctx);
+            let flow_ = match next {
+                Ok(Next::Now) => {
+                    live[i].next_at = Some(now + 1_000_000);
+                    Flow::Continue
+                }
+                Ok(Next::At(t)) => {
+                    live[i].next_at = Some((t.max(0) as u64).max(now + 1));
+                    Flow::Continue
+                }
+                Ok(Next::Done) => Flow::Stop,
+                Err(e) if e.is_recoverable() => {
+                    tracing::error!(node = %live[i].id, "{e}; skipped");
+                    *report.skipped.entry(live[i].id.clone()).or_default() += 1;
+                    live[i].next_at = Some(now + 1_000_000);
+                    Flow::Continue
+                }
+                Err(source) => {
+                    return Err(GraphError::Node {
+                        node: live[i].id.clone(),
+                        source: Box::new(source),
+                    });
+                }
+            };
+            emit(
+                &mut live, &subs, &mut queue, i, &mut ctx, now, &mut opts, flow_,
+            )?;
+            drain(&mut live, &subs, &mut queue, now, &mut report, &mut opts)?;
+        }
         // nothing is left at this instant: idle calls
         for i in 0..live.len() {
             if live[i].running {
@@ -705,11 +790,12 @@ pub fn run(
         if live.iter().all(|l| !l.running) {
             break;
         }
-        // the next instant a timer fires
+        // the next instant a timer fires or a source is due
         let next = timers
             .iter()
             .filter(|(_, i, _)| live[*i].running)
             .map(|(p, _, _)| (now / p + 1) * p)
+            .chain(live.iter().filter(|l| l.running).filter_map(|l| l.next_at))
             .min();
         match next {
             Some(t) if t <= opts.max_time_ns => now = t,
@@ -752,9 +838,9 @@ fn emit(
     let id = live[from].id.clone();
     for (output, msg) in ctx.take() {
         if let Some(tap) = opts.tap.as_mut() {
-            tap(&id, output, now, &msg);
+            tap(&id, &output, now, &msg);
         }
-        if let Some(to) = subs.get(&(id.clone(), output.to_owned())) {
+        if let Some(to) = subs.get(&(id.clone(), output.into_owned())) {
             for (i, input) in to {
                 queue.push_back(Event::Input {
                     to: *i,
@@ -777,9 +863,9 @@ fn emit(
         // what finish sends still goes out, then its outputs close
         for (output, msg) in end.take() {
             if let Some(tap) = opts.tap.as_mut() {
-                tap(&id, output, now, &msg);
+                tap(&id, &output, now, &msg);
             }
-            if let Some(to) = subs.get(&(id.clone(), output.to_owned())) {
+            if let Some(to) = subs.get(&(id.clone(), output.into_owned())) {
                 for (i, input) in to {
                     queue.push_back(Event::Input {
                         to: *i,
@@ -836,7 +922,8 @@ fn drain(
                     .inputs
                     .iter()
                     .all(|(k, s)| matches!(s, Source::Output { .. }) && !live[to].open[k]);
-                if all_closed && matches!(r, Ok(Flow::Continue)) {
+                // (a source goes on producing: its inputs are optional)
+                if all_closed && !live[to].spec.source && matches!(r, Ok(Flow::Continue)) {
                     r = Ok(Flow::Stop);
                 }
                 (r, input, None)

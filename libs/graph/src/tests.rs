@@ -88,6 +88,8 @@ impl Registry for Reg {
                 inputs: vec![Port::of::<ForceSample>("force", "")],
                 any_inputs: None,
                 outputs: vec![],
+                any_outputs: None,
+                source: false,
                 env: vec![],
             }),
             _ => None,

@@ -8,6 +8,7 @@
 //! `fixed_size_list<float>[n]`; extra columns make it fail, so the data files hold exactly the
 //! declared features plus the five automatic ones.
 
+pub mod episode;
 mod error;
 mod reader;
 mod stats;

@@ -200,6 +200,12 @@ pub struct Spec {
     pub any_inputs: Option<PortKind>,
     /// Its outputs.
     pub outputs: Vec<Port>,
+    /// Whether outputs of any other id may be declared too (the replay: one per recorded
+    /// topic), and what they carry.
+    pub any_outputs: Option<PortKind>,
+    /// Whether it produces on its own (a camera, the glove, a replay): runners call
+    /// [`Node::produce`].
+    pub source: bool,
     /// Its environment variables (from the configuration).
     pub env: Vec<EnvVar>,
 }
@@ -230,6 +236,10 @@ impl Spec {
     pub fn output(&self, id: &str) -> Option<&Port> {
         self.outputs.iter().find(|p| p.id == id)
     }
+    /// The kind output `id` carries, if the node has it (declared, or any id it accepts).
+    pub fn output_kind(&self, id: &str) -> Option<PortKind> {
+        self.output(id).map(|p| p.kind).or(self.any_outputs)
+    }
     /// The ids of its inputs, for error messages.
     pub fn input_ids(&self) -> String {
         ids(&self.inputs)
@@ -257,12 +267,48 @@ pub enum Flow {
     Stop,
 }
 
+/// An output's id: a declared port's (static) or one the graph names (the replay's topics).
+pub type OutputId = std::borrow::Cow<'static, str>;
+
+/// The graph's clock as a device source reads it after blocking (a camera frame's capture
+/// time): the host's monotonic clock live, the simulated instant in-process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Clock {
+    /// `CLOCK_MONOTONIC` of the host (dora runs).
+    Host,
+    /// A simulated instant, nanoseconds (the in-process runner).
+    Simulated(i64),
+}
+
+impl Clock {
+    /// Now on this clock, nanoseconds.
+    pub fn now_ns(self) -> i64 {
+        match self {
+            Clock::Host => host_monotonic_ns(),
+            Clock::Simulated(t) => t,
+        }
+    }
+}
+
+/// Now on the host monotonic clock (`CLOCK_MONOTONIC`), nanoseconds: the clock of every
+/// `stamp_ns` in a live graph.
+pub fn host_monotonic_ns() -> i64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
+}
+
 /// The outputs and the clock of one call.
 #[derive(Debug)]
 pub struct Ctx {
     now_ns: i64,
     log_ns: u64,
-    sent: Vec<(&'static str, Message)>,
+    clock: Clock,
+    sent: Vec<(OutputId, Message)>,
 }
 
 impl Ctx {
@@ -271,8 +317,23 @@ impl Ctx {
         Ctx {
             now_ns,
             log_ns: now_ns.max(0) as u64,
+            clock: Clock::Simulated(now_ns),
             sent: Vec::new(),
         }
+    }
+    /// A context of a live run at this instant of the host's monotonic clock.
+    pub fn live(now_ns: i64, log_ns: u64) -> Self {
+        Ctx {
+            now_ns,
+            log_ns,
+            clock: Clock::Host,
+            sent: Vec::new(),
+        }
+    }
+    /// The graph's clock, for a source that blocks on a device and stamps what it got after
+    /// (every other use: [`Ctx::now_ns`]).
+    pub fn clock(&self) -> Clock {
+        self.clock
     }
     /// The same with a separate time to log at (dora: UNIX time, for recordings people open
     /// in Foxglove; in-process it is the simulated clock).
@@ -300,7 +361,7 @@ impl Ctx {
     /// Sends `msg` on `output`.
     pub fn send<M: ArrowMessage>(&mut self, output: &'static str, msg: &M) -> Result<()> {
         let m = Message::encode(output, msg, self.sent_ns())?;
-        self.sent.push((output, m));
+        self.sent.push((output.into(), m));
         Ok(())
     }
     /// Sends `msg`, moving its payload (images).
@@ -311,7 +372,7 @@ impl Ctx {
         })?;
         let sent_ns = self.sent_ns();
         self.sent.push((
-            output,
+            output.into(),
             Message {
                 data,
                 meta,
@@ -320,11 +381,11 @@ impl Ctx {
         ));
         Ok(())
     }
-    /// Sends a raw payload.
-    pub fn send_raw(&mut self, output: &'static str, data: ArrayRef, meta: Meta) {
+    /// Sends a raw payload (on a declared output or one the graph names).
+    pub fn send_raw(&mut self, output: impl Into<OutputId>, data: ArrayRef, meta: Meta) {
         let sent_ns = self.sent_ns();
         self.sent.push((
-            output,
+            output.into(),
             Message {
                 data,
                 meta,
@@ -337,9 +398,21 @@ impl Ctx {
         self.sent.is_empty()
     }
     /// What was sent, in order (for the runner).
-    pub fn take(&mut self) -> Vec<(&'static str, Message)> {
+    pub fn take(&mut self) -> Vec<(OutputId, Message)> {
         std::mem::take(&mut self.sent)
     }
+}
+
+/// When a source wants its next [`Node::produce`] call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Next {
+    /// As soon as waiting inputs are handled (a device that blocks until its next frame or
+    /// bytes; in-process: one millisecond later).
+    Now,
+    /// At this time of the graph's clock, nanoseconds (a paced replay, a fixed rate).
+    At(i64),
+    /// It is exhausted: the node ends (its outputs close).
+    Done,
 }
 
 /// A node: reacts to its inputs, sends on its outputs. dora-free.
@@ -361,6 +434,16 @@ pub trait Node {
     /// The runner dropped `count` messages of `input` before delivering them (a queue's
     /// `drop_oldest`).
     fn on_dropped(&mut self, _input: &str, _count: u64) {}
+
+    /// A source's turn (its spec says `source`): send what is due, say when to call again.
+    /// Runners call it between inputs; a source never ends because its inputs closed.
+    fn produce(&mut self, _ctx: &mut Ctx) -> Result<Next> {
+        Ok(Next::Done)
+    }
+
+    /// The outputs the dataflow declares for this node, before the first call (the replay
+    /// sends only the recorded topics the graph wants).
+    fn declared_outputs(&mut self, _outputs: &[String]) {}
 
     /// How often [`Node::on_idle`] is wanted when inputs are quiet, milliseconds.
     fn idle_ms(&self) -> Option<u64> {
@@ -389,6 +472,12 @@ pub trait NodeDef: Node + Sized + 'static {
     fn inputs() -> Vec<Port>;
     /// Declared outputs.
     fn outputs() -> Vec<Port>;
+    /// The kind outputs of undeclared ids carry, if the graph may name any (the replay).
+    fn any_outputs() -> Option<PortKind> {
+        None
+    }
+    /// Whether the node produces on its own ([`Node::produce`]).
+    const SOURCE: bool = false;
     /// The kind inputs of undeclared ids take, if any are accepted (the recorder, the
     /// triangulator).
     fn any_inputs() -> Option<PortKind> {
@@ -412,6 +501,8 @@ pub trait NodeDef: Node + Sized + 'static {
             inputs: Self::inputs(),
             any_inputs: Self::any_inputs(),
             outputs: Self::outputs(),
+            any_outputs: Self::any_outputs(),
+            source: Self::SOURCE,
             env: env_vars::<Self::Config>()
                 .into_iter()
                 .chain(Self::extra_env())

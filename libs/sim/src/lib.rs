@@ -3,6 +3,7 @@
 //! on the CPU, end-effector targets, the hand's width or squeezing force, the fingertip pad's
 //! contact force. [`scene`] writes the MJCF, [`sim`] runs it.
 
+mod gains;
 pub mod observe;
 pub mod scene;
 pub mod sim;

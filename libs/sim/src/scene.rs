@@ -385,7 +385,7 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
     }
     writeln!(x, "  </tendon>")?;
     // the hand's actuator of panda_hand.xml (24 * ctrl - 600 * opening - 50 * velocity on the
-    // fingers' tendon) made 5x stiffer (see sim::PANDA_HAND), with a control range that also
+    // fingers' tendon) made 5x stiffer (see gains::PANDA_HAND), with a control range that also
     // squeezes: the package's stops at ctrl 0, while the Franka Hand grasps with up to 70 N
     // per finger (140 N on the tendon)
     let arm_actuators = children_text(&arm_src, child(ar, "actuator"), |_| false).join("\n    ");
@@ -393,17 +393,17 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
     writeln!(
         x,
         "    <general name=\"panda_hand_actuator\" tendon=\"split\" biastype=\"affine\" gainprm=\"{} 0 0\" biasprm=\"0 -{} -50\" ctrllimited=\"true\" ctrlrange=\"{} 1\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
-        crate::sim::PANDA_HAND.gain,
-        crate::sim::PANDA_HAND.stiffness_n_m,
-        crate::sim::MIN_CTRL
+        crate::gains::PANDA_HAND.gain,
+        crate::gains::PANDA_HAND.stiffness_n_m,
+        crate::gains::MIN_CTRL
     )?;
     if spec.human_hand {
         writeln!(
             x,
             "    <general name=\"human_hand_actuator\" tendon=\"human_split\" biastype=\"affine\" gainprm=\"{} 0 0\" biasprm=\"0 -{} -50\" ctrllimited=\"true\" ctrlrange=\"{} 2\" forcelimited=\"true\" forcerange=\"-140 140\"/>",
-            crate::sim::HUMAN_HAND.gain,
-            crate::sim::HUMAN_HAND.stiffness_n_m,
-            crate::sim::MIN_CTRL
+            crate::gains::HUMAN_HAND.gain,
+            crate::gains::HUMAN_HAND.stiffness_n_m,
+            crate::gains::MIN_CTRL
         )?;
     }
     writeln!(x, "  </actuator>")?;

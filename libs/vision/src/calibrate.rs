@@ -115,7 +115,7 @@ pub fn find_checkerboard(
     Ok(Some(corners))
 }
 
-fn charuco_board(
+pub(crate) fn charuco_board(
     squares_x: u32,
     squares_y: u32,
     square_m: f64,
@@ -128,37 +128,6 @@ fn charuco_board(
         marker_m as f32,
         &dictionary()?,
     )?)
-}
-
-/// Render a ChArUco board image (for printing or tests), `px_per_square` pixels per square,
-/// plus a margin of one square.
-pub fn charuco_texture(
-    squares_x: u32,
-    squares_y: u32,
-    square_m: f64,
-    marker_m: f64,
-    px_per_square: u32,
-) -> Result<crate::render::PlaneTexture> {
-    let mut board = charuco_board(squares_x, squares_y, square_m, marker_m)?;
-    let s = px_per_square as i32;
-    let inner = Size::new(squares_x as i32 * s, squares_y as i32 * s);
-    let mut img = Mat::default();
-    board.draw(inner, &mut img, 0, 1)?;
-    let mut padded = Mat::default();
-    opencv::core::copy_make_border(
-        &img,
-        &mut padded,
-        s,
-        s,
-        s,
-        s,
-        opencv::core::BORDER_CONSTANT,
-        opencv::core::Scalar::all(255.0),
-    )?;
-    Ok(crate::render::PlaneTexture {
-        image: padded,
-        px_per_m: f64::from(px_per_square) / square_m,
-    })
 }
 
 fn mat3(m: &Mat) -> Result<Matrix3<f64>> {

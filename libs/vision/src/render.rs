@@ -68,6 +68,37 @@ pub fn checkerboard(
     })
 }
 
+/// Render a ChArUco board image (for printing or tests), `px_per_square` pixels per square,
+/// plus a margin of one square.
+pub fn charuco_texture(
+    squares_x: u32,
+    squares_y: u32,
+    square_m: f64,
+    marker_m: f64,
+    px_per_square: u32,
+) -> Result<PlaneTexture> {
+    let mut board = crate::calibrate::charuco_board(squares_x, squares_y, square_m, marker_m)?;
+    let s = px_per_square as i32;
+    let inner = Size::new(squares_x as i32 * s, squares_y as i32 * s);
+    let mut img = Mat::default();
+    board.draw(inner, &mut img, 0, 1)?;
+    let mut padded = Mat::default();
+    opencv::core::copy_make_border(
+        &img,
+        &mut padded,
+        s,
+        s,
+        s,
+        s,
+        opencv::core::BORDER_CONSTANT,
+        opencv::core::Scalar::all(255.0),
+    )?;
+    Ok(PlaneTexture {
+        image: padded,
+        px_per_m: f64::from(px_per_square) / square_m,
+    })
+}
+
 /// An ArUco marker (dictionary 4x4_50) of side `side_m` with a white quiet zone of `margin_m`
 /// around it. Its corners in the plane frame: top-left `(margin, margin)`, then clockwise.
 pub fn aruco_marker(id: i32, side_m: f64, margin_m: f64, px_per_m: f64) -> Result<PlaneTexture> {

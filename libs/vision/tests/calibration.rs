@@ -4,9 +4,8 @@
 use feelforce_geometry::PinholeCamera;
 use feelforce_vision::calibrate::{
     Board, MarkerView, base_from_camera_looking_at, calibrate_extrinsics, calibrate_intrinsics,
-    charuco_texture,
 };
-use feelforce_vision::render::{aruco_marker, checkerboard, render_plane};
+use feelforce_vision::render::{aruco_marker, charuco_texture, checkerboard, render_plane};
 use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
 
 fn true_camera() -> PinholeCamera {

@@ -11,7 +11,8 @@
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use feelforce_schemas::{Header, Image};
+use feelforce_node::{Ctx, Flow, Message, Next, Node, NodeDef, NodeError, Port};
+use feelforce_schemas::{ArrowMessage, Header, Image, MetaValue};
 use feelforce_vision::capture::{Capture, CaptureRequest, DropCounter, SourceSpec};
 use feelforce_vision::convert::image_from_mat;
 use feelforce_vision::opencv::prelude::*;
@@ -204,6 +205,82 @@ impl CameraSource {
             dropped_before,
             dropped_total: self.drops.dropped(),
         }))
+    }
+}
+
+/// The camera as a node: output `image` (metadata `dropped_frames`: the running count of a
+/// live camera's dropped frames).
+pub struct CameraNode {
+    source: CameraSource,
+    sent: u64,
+}
+
+impl Node for CameraNode {
+    fn on_input(&mut self, _: &mut Ctx, _: &str, _: &Message) -> feelforce_node::Result<Flow> {
+        Ok(Flow::Continue)
+    }
+
+    fn produce(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Next> {
+        let clock = ctx.clock();
+        let Some(frame) = self
+            .source
+            .next(move || clock.now_ns())
+            .map_err(NodeError::fatal)?
+        else {
+            return Ok(Next::Done);
+        };
+        let camera = &self.source.cfg.camera_id;
+        if frame.dropped_before > 0 {
+            tracing::warn!(%camera, dropped = frame.dropped_before, total = frame.dropped_total, "camera dropped frames");
+        }
+        let (array, mut meta) = frame
+            .image
+            .into_arrow()
+            .map_err(|source| NodeError::Encode {
+                output: "image".into(),
+                source,
+            })?;
+        meta.insert(
+            "dropped_frames".into(),
+            MetaValue::Int(frame.dropped_total as i64),
+        );
+        ctx.send_raw("image", array, meta);
+        self.sent += 1;
+        if self.sent.is_multiple_of(300) {
+            tracing::info!(%camera, frames = self.sent, dropped = frame.dropped_total, "camera");
+        }
+        Ok(Next::Now)
+    }
+
+    fn finish(&mut self, _: &mut Ctx) -> feelforce_node::Result<()> {
+        tracing::info!(camera = %self.source.cfg.camera_id, frames = self.sent, loops = self.source.loops(), "camera-source done");
+        Ok(())
+    }
+}
+
+impl NodeDef for CameraNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-camera-source";
+    const ABOUT: &'static str =
+        "frames from a camera, a video file or a folder of images, stamped at capture and numbered";
+    const SOURCE: bool = true;
+
+    fn inputs() -> Vec<Port> {
+        Vec::new()
+    }
+    fn outputs() -> Vec<Port> {
+        vec![Port::of::<Image>(
+            "image",
+            "frame_id = FF_CAMERA_ID; metadata dropped_frames",
+        )]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        let source = CameraSource::open(cfg).map_err(|e| NodeError::Config {
+            node: Self::NAME.into(),
+            reason: e.to_string(),
+        })?;
+        tracing::info!(source = %source.spec(), camera = %source.cfg.camera_id, "capturing");
+        Ok(CameraNode { source, sent: 0 })
     }
 }
 

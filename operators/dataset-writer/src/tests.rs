@@ -99,21 +99,24 @@ fn a_separate_force_stream_wins_and_empty_streams_are_errors() {
             unit: ForceUnit::RawNorm,
         });
     }
-    let (frames, report) = ep.frames(&c).expect("frames");
+    let (frames, report) = ep.frames(&c.options()).expect("frames");
     assert_eq!(
         frames.features["observation.force"],
         vec![100.0, 103.0, 106.0]
     );
     assert_eq!(report.state_force, 0);
     let e = Episode::default()
-        .frames(&c)
+        .frames(&c.options())
         .expect_err("empty")
         .to_string();
     assert!(e.contains("no robot states"), "{e}");
     let mut no_objects = Episode::default();
     no_objects.states.push(state(0));
     // No object stream at all: a dataset without object points is fine.
-    assert_eq!(no_objects.frames(&c).expect("robot only").0.len, 1);
+    assert_eq!(
+        no_objects.frames(&c.options()).expect("robot only").0.len,
+        1
+    );
     let bad = Config::parse_from(["ff-dataset-writer", "--out", "x", "--subsample", "0"]);
     assert!(bad.validate().is_err());
 }

@@ -432,6 +432,9 @@ pub fn parse_faults(text: &str) -> Result<Vec<(u64, emulator::Fault)>, String> {
     Ok(out)
 }
 
+mod node;
+pub use node::GloveNode;
+
 #[cfg(test)]
 mod tests {
     use super::*;

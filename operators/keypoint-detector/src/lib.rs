@@ -252,6 +252,11 @@ impl KeypointDetector {
         &self.counts
     }
 
+    /// The counts, to take them (the node adds them up at a reset).
+    pub fn counts_mut(&mut self) -> &mut BTreeMap<String, (u64, u64)> {
+        &mut self.counts
+    }
+
     /// Palm detection runs so far (all cameras).
     pub fn palm_runs(&self) -> u64 {
         self.detector.palm_runs()
@@ -349,6 +354,9 @@ impl Workers {
         (counts, palm)
     }
 }
+
+mod node;
+pub use node::DetectorNode;
 
 #[cfg(test)]
 mod tests;

@@ -15,10 +15,12 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::Parser;
+use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_scene::onnx::OnnxOnlineTracker;
 use feelforce_scene::{
     Annotation, LkTracker, PointTracker, PropagateConfig, Propagator, SceneError, TrackerConfig,
 };
+use feelforce_schemas::ArrowMessage;
 use feelforce_schemas::{Header, Image, Keypoint2d, Keypoints2d};
 use nalgebra::Point2;
 
@@ -305,5 +307,79 @@ impl SceneTracker {
             height: image.height,
             points,
         })
+    }
+}
+/// The tracker as a node (the frames it sent, for the end's log).
+pub struct TrackerNode {
+    tracker: SceneTracker,
+    frames: u64,
+}
+
+impl Node for TrackerNode {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
+        if input == "reset" {
+            self.tracker.reset();
+            tracing::info!("reset: tracks start over on the next frames");
+            return Ok(Flow::Continue);
+        }
+        let image: Image = msg.decode(input)?;
+        match self.tracker.push(&image) {
+            Ok(points) => {
+                ctx.send("points", &points)?;
+                self.frames += 1;
+            }
+            // a model or annotation that cannot work is fatal; a bad frame is not
+            Err(e) if e.is_fatal() => return Err(feelforce_node::NodeError::fatal(e)),
+            Err(e) => return Err(feelforce_node::NodeError::input(input, e)),
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, _ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        let review = self.tracker.review();
+        if !review.is_empty() {
+            tracing::warn!(
+                count = review.len(),
+                "propagated points need review: fix them with `feelforce annotate --load`"
+            );
+        }
+        tracing::info!(frames = self.frames, "point-tracker done");
+        Ok(())
+    }
+}
+
+impl NodeDef for TrackerNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-point-tracker";
+    const ABOUT: &'static str = "camera images (any input ids) -> 2D scene points per camera: propagated from the annotation, then tracked";
+
+    fn inputs() -> Vec<Port> {
+        vec![Port::any(
+            "reset",
+            "any message: tracks start over on the next frames",
+        )]
+    }
+    fn any_inputs() -> Option<PortKind> {
+        Some(PortKind::Message(Image::KIND))
+    }
+    fn outputs() -> Vec<Port> {
+        vec![Port::of::<Keypoints2d>(
+            "points",
+            "the scene points per camera",
+        )]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        let tracker =
+            SceneTracker::new(cfg.clone()).map_err(|e| feelforce_node::NodeError::Config {
+                node: Self::NAME.into(),
+                reason: e.to_string(),
+            })?;
+        tracing::info!(annotation = %cfg.annotation.display(), points = ?tracker.names(), backend = ?cfg.backend, "tracking scene points");
+        Ok(TrackerNode { tracker, frames: 0 })
     }
 }

@@ -10,7 +10,6 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 use arrow::array::ArrayRef;
 use clap::Parser;
@@ -36,6 +35,10 @@ pub struct Config {
     /// Exit with an error when the file is damaged (after replaying what is readable).
     #[arg(long, env = "FF_REPLAY_STRICT", default_value_t = false)]
     pub strict: bool,
+    /// Progress for a supervising tool (`feelforce preprocess`): the file holds
+    /// `<replayed s> <total s>`, rewritten every 200 ms.
+    #[arg(long, env = "FF_REPLAY_PROGRESS_FILE")]
+    pub progress_file: Option<PathBuf>,
 }
 
 /// Errors of the replay.
@@ -216,7 +219,7 @@ impl Iterator for Replay<'_> {
 #[derive(Debug, Clone)]
 pub struct Pacer {
     speed: f64,
-    origin: Option<(u64, Instant)>,
+    origin: Option<(u64, i64)>,
 }
 
 impl Pacer {
@@ -228,17 +231,19 @@ impl Pacer {
         }
     }
 
-    /// How long to wait, from `now`, before sending a message logged at `log_time_ns`.
-    pub fn wait(&mut self, log_time_ns: u64, now: Instant) -> Duration {
+    /// When to send a message logged at `log_time_ns`, nanoseconds of the graph's clock (the
+    /// first message: `now_ns`; unpaced: `now_ns`).
+    pub fn due_ns(&mut self, log_time_ns: u64, now_ns: i64) -> i64 {
         if self.speed <= 0.0 {
-            return Duration::ZERO;
+            return now_ns;
         }
-        let (t0, start) = *self.origin.get_or_insert((log_time_ns, now));
-        let offset =
-            Duration::from_secs_f64(log_time_ns.saturating_sub(t0) as f64 / 1e9 / self.speed);
-        (start + offset).saturating_duration_since(now)
+        let (t0, start) = *self.origin.get_or_insert((log_time_ns, now_ns));
+        start + (log_time_ns.saturating_sub(t0) as f64 / self.speed).round() as i64
     }
 }
+
+mod node;
+pub use node::ReplayNode;
 
 #[cfg(test)]
 mod tests {
@@ -246,17 +251,14 @@ mod tests {
 
     #[test]
     fn pacer_follows_recorded_gaps_scaled_by_speed() {
-        let t = Instant::now();
+        let t = 7_000;
         let mut p = Pacer::new(2.0);
-        assert_eq!(p.wait(1_000_000_000, t), Duration::ZERO);
-        assert_eq!(p.wait(1_500_000_000, t), Duration::from_millis(250));
-        assert_eq!(
-            p.wait(2_000_000_000, t + Duration::from_secs(1)),
-            Duration::ZERO
-        );
+        assert_eq!(p.due_ns(1_000_000_000, t), t);
+        assert_eq!(p.due_ns(1_500_000_000, t + 10), t + 250_000_000);
+        assert_eq!(p.due_ns(2_000_000_000, t + 1_000_000_000), t + 500_000_000);
         let mut fast = Pacer::new(0.0);
-        assert_eq!(fast.wait(5, t), Duration::ZERO);
-        assert_eq!(fast.wait(5_000_000_000, t), Duration::ZERO);
+        assert_eq!(fast.due_ns(5, t), t);
+        assert_eq!(fast.due_ns(5_000_000_000, t + 3), t + 3);
     }
 
     #[test]

@@ -5,9 +5,8 @@
 //! `count` messages (0 = until stopped). Consumers use `seq` to prove nothing was lost.
 #![warn(missing_docs)]
 
-use std::time::{Duration, Instant};
-
 use clap::{Parser, ValueEnum};
+use feelforce_node::{Ctx, Flow, Message, Next, Node, NodeDef, NodeError, Port};
 use feelforce_schemas::{ArrowMessage, ForceSample, ForceUnit, Header, Image, ImageEncoding};
 
 /// What to emit.
@@ -47,18 +46,19 @@ pub struct Config {
 pub struct Source {
     cfg: Config,
     frames: Vec<Vec<u8>>,
-    start: Option<Instant>,
+    start_ns: Option<i64>,
     next: u64,
 }
 
 impl Source {
     /// Prepares a few frames up front so emitting costs no rendering.
-    pub fn new(cfg: Config) -> anyhow::Result<Self> {
-        anyhow::ensure!(
-            cfg.hz >= 0.0 && cfg.hz.is_finite(),
-            "FF_SYNTH_HZ must be >= 0, got {}",
-            cfg.hz
-        );
+    pub fn new(cfg: Config) -> Result<Self, NodeError> {
+        if !(cfg.hz >= 0.0 && cfg.hz.is_finite()) {
+            return Err(NodeError::Config {
+                node: SyntheticSource::NAME.into(),
+                reason: format!("FF_SYNTH_HZ must be >= 0, got {}", cfg.hz),
+            });
+        }
         let frames = match cfg.kind {
             Kind::Image => (0..4)
                 .map(|i| feelforce_synth::camera_frame(0, i * 8, cfg.width, cfg.height))
@@ -68,7 +68,7 @@ impl Source {
         Ok(Self {
             cfg,
             frames,
-            start: None,
+            start_ns: None,
             next: 0,
         })
     }
@@ -78,14 +78,14 @@ impl Source {
         self.cfg.count > 0 && self.next >= self.cfg.count
     }
 
-    /// How long to wait before the next message.
-    pub fn wait(&mut self, now: Instant) -> Duration {
+    /// When the next message is due, nanoseconds of the graph's clock (the first at `now_ns`;
+    /// unpaced: now).
+    pub fn due_ns(&mut self, now_ns: i64) -> i64 {
         if self.cfg.hz <= 0.0 {
-            return Duration::ZERO;
+            return now_ns;
         }
-        let start = *self.start.get_or_insert(now);
-        let due = start + Duration::from_secs_f64(self.next as f64 / self.cfg.hz);
-        due.saturating_duration_since(now)
+        let start = *self.start_ns.get_or_insert(now_ns);
+        start + (self.next as f64 / self.cfg.hz * 1e9).round() as i64
     }
 
     /// The next message, stamped `stamp_ns`.
@@ -119,6 +119,60 @@ impl Source {
     }
 }
 
+/// The source as a node: output `out`, one message when due.
+pub struct SyntheticSource(Source);
+
+impl Node for SyntheticSource {
+    fn on_input(&mut self, _: &mut Ctx, _: &str, _: &Message) -> feelforce_node::Result<Flow> {
+        Ok(Flow::Continue)
+    }
+
+    fn produce(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Next> {
+        if self.0.done() {
+            return Ok(Next::Done);
+        }
+        let now = ctx.now_ns();
+        let due = self.0.due_ns(now);
+        if due > now {
+            return Ok(Next::At(due));
+        }
+        let (array, meta) = self
+            .0
+            .next_message(now)
+            .map_err(|source| NodeError::Encode {
+                output: "out".into(),
+                source,
+            })?;
+        ctx.send_raw("out", array, meta);
+        Ok(if self.0.done() {
+            Next::Done
+        } else {
+            Next::At(self.0.due_ns(now))
+        })
+    }
+}
+
+impl NodeDef for SyntheticSource {
+    type Config = Config;
+    const NAME: &'static str = "ff-synthetic-source";
+    const ABOUT: &'static str =
+        "a numbered synthetic image or force stream at a fixed rate (tests, benchmarks)";
+    const SOURCE: bool = true;
+
+    fn inputs() -> Vec<Port> {
+        Vec::new()
+    }
+    fn outputs() -> Vec<Port> {
+        vec![Port::any(
+            "out",
+            "image (bgr8) or force (raw_norm), by FF_SYNTH_KIND",
+        )]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        Source::new(cfg).map(SyntheticSource)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,12 +183,12 @@ mod tests {
             "x", "--kind", "image", "--hz", "10", "--count", "3", "--width", "8", "--height", "4",
         ]);
         let mut s = Source::new(cfg).unwrap();
-        let t = Instant::now();
-        assert_eq!(s.wait(t), Duration::ZERO);
+        let t = 1_000;
+        assert_eq!(s.due_ns(t), t);
         let (a, meta) = s.next_message(5).unwrap();
         assert_eq!(a.len(), 8 * 4 * 3);
         assert_eq!(meta["seq"], feelforce_schemas::MetaValue::Int(0));
-        assert_eq!(s.wait(t), Duration::from_millis(100));
+        assert_eq!(s.due_ns(t + 5), t + 100_000_000);
         s.next_message(6).unwrap();
         s.next_message(7).unwrap();
         assert!(s.done());

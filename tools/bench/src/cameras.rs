@@ -63,88 +63,78 @@ fn cameras(n: usize) -> Vec<(String, &'static str)> {
 type Seen = BTreeMap<String, Vec<(i64, i64)>>;
 
 fn run_graph(inputs: &Path, n: usize, seconds: f64) -> anyhow::Result<Seen> {
+    use feelforce_graph::{Dataflow, InputDecl, NodeDecl};
     let dir = tempfile::tempdir()?;
     let d = dir.path();
     let result = d.join("probe.json");
     let frames = (seconds * FPS).round() as u64;
-    let node = |name: &str| -> anyhow::Result<String> { Ok(bin(name)?.display().to_string()) };
-    let mut y = String::from("nodes:\n");
-    let mut tracker_inputs = String::new();
+    let here = |p: &Path| p.display().to_string();
+    let mut flow = if n >= 2 {
+        // the rest of dataflows/deploy-sim.yml as shipped (every limit and edge of the file),
+        // edited as types: the scene points come from the tracker, the policy steps on each
+        // observation, no recorder
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let registry = feelforce_nodes::Nodes;
+        let specs = |name: &str| feelforce_graph::Registry::spec(&registry, name);
+        let mut f = Dataflow::load(&root.join("dataflows/deploy-sim.yml"))?;
+        f.resolve_paths(&specs);
+        f.strip_build();
+        f.remove_node("recorder")?;
+        f.set_env("sim", "FF_SIM_DURATION_S", (seconds + 1.0).to_string())?;
+        f.set_env("sim", "FF_SIM_OUTCOME_FILE", here(&d.join("outcome.json")))?;
+        f.set_env(
+            "triangulator",
+            "FF_TRIANGULATOR_CALIBRATION",
+            here(&inputs.join(format!("calibration{n}.yml"))),
+        )?;
+        f.set_input(
+            "triangulator",
+            "scene",
+            InputDecl::Long {
+                source: "tracker/points".into(),
+                queue_size: Some(8),
+                queue_policy: Some("drop_oldest".into()),
+                extra: BTreeMap::new(),
+            },
+        )?;
+        f.set_env(
+            "policy",
+            "FF_POLICY_MODEL",
+            here(&inputs.join("policy.onnx")),
+        )?;
+        f.set_env("policy", "FF_POLICY_TRIGGER", "object_points")?;
+        f
+    } else {
+        Dataflow::parse("nodes: []\n", &d.join("flow.yml"))?
+    };
+    let mut tracker = NodeDecl::new("tracker", "ff-point-tracker", &["points"]).with_env(
+        "FF_TRACKER_ANNOTATION",
+        here(&inputs.join(format!("scene{n}.yml"))),
+    );
     for (id, video) in cameras(n) {
-        y += &format!(
-            "  - id: {id}\n    path: {}\n    env: {{ FF_CAMERA_SOURCE: \"{}\", FF_CAMERA_ID: {id}, FF_CAMERA_FPS: \"30\", FF_CAMERA_PACE: realtime, FF_CAMERA_MAX_FRAMES: \"{frames}\" }}\n    outputs: [image]\n",
-            node("ff-camera-source")?,
-            inputs.join(video).display()
+        flow.nodes.push(
+            NodeDecl::new(&id, "ff-camera-source", &["image"])
+                .with_env("FF_CAMERA_SOURCE", here(&inputs.join(video)))
+                .with_env("FF_CAMERA_ID", id.as_str())
+                .with_env("FF_CAMERA_FPS", "30")
+                .with_env("FF_CAMERA_PACE", "realtime")
+                .with_env("FF_CAMERA_MAX_FRAMES", frames.to_string()),
         );
-        tracker_inputs += &format!(
-            "      {id}: {{ source: {id}/image, queue_size: 2, queue_policy: drop_oldest }}\n"
-        );
+        tracker = tracker.with_queued_input(&id, &format!("{id}/image"), 2, "drop_oldest");
     }
-    y += &format!(
-        "  - id: tracker\n    path: {}\n    env: {{ FF_TRACKER_ANNOTATION: \"{}\" }}\n    inputs:\n{tracker_inputs}    outputs: [points]\n",
-        node("ff-point-tracker")?,
-        inputs.join(format!("scene{n}.yml")).display()
-    );
-    let mut probe = String::from(
-        "      tracked: { source: tracker/points, queue_size: 10000, queue_policy: backpressure }\n",
-    );
+    flow.nodes.push(tracker);
+    let mut probe = NodeDecl::new("probe", "ff-bench-probe", &[])
+        .with_env("FF_BENCH_RESULT", here(&result))
+        .with_queued_input("tracked", "tracker/points", 10000, "backpressure");
     if n >= 2 {
-        // the rest of dataflows/deploy-sim.yml, the policy stepped by each observation
-        y += &format!(
-            "  - id: sim
-    path: {sim}
-    inputs:
-      tick: dora/timer/millis/10
-      pose: arm/sim_pose
-      gripper: arm/sim_gripper
-    outputs: [robot_state, force]
-    env: {{ FF_SIM_TASK: bread, FF_SIM_SEED: \"1000\", FF_SIM_DURATION_S: \"{dur}\", FF_SIM_CAMERA_HZ: \"0\" }}
-  - id: triangulator
-    path: {tri}
-    env: {{ FF_TRIANGULATOR_CALIBRATION: \"{cal}\" }}
-    inputs:
-      scene: {{ source: tracker/points, queue_size: 8, queue_policy: drop_oldest }}
-    outputs: [points]
-  - id: policy
-    path: {pol}
-    env: {{ FF_POLICY_MODEL: \"{model}\", FF_POLICY_TRIGGER: object_points }}
-    inputs:
-      robot_state: {{ source: sim/robot_state, queue_size: 1, queue_policy: drop_oldest }}
-      object_points: {{ source: triangulator/points, queue_size: 1, queue_policy: drop_oldest }}
-      force: {{ source: sim/force, queue_size: 1, queue_policy: drop_oldest }}
-    outputs: [ee_pose, gripper_command, chunk]
-  - id: force_controller
-    path: {fc}
-    env: {{ FF_FORCE_SETTLE_SAMPLES: \"4\", FF_FORCE_MAX_STEP: \"0.05\", FF_FORCE_MAX_STIFFNESS: \"1500\" }}
-    inputs:
-      policy: policy/gripper_command
-      force: sim/force
-    outputs: [gripper, events]
-  - id: arm
-    path: {arm}
-    env: {{ FF_SINK_BACKEND: sim, FF_SINK_WORKSPACE_MIN: \"0.2,-0.4,0.01\", FF_SINK_WORKSPACE_MAX: \"0.75,0.4,0.7\", FF_SINK_MAX_STEP_M: \"0.05\", FF_SINK_WATCHDOG_S: \"1\" }}
-    inputs:
-      pose: policy/ee_pose
-      gripper: force_controller/gripper
-      sim_state: sim/robot_state
-    outputs: [sim_pose, sim_gripper, event]
-",
-            sim = node("ff-sim")?,
-            dur = seconds + 1.0,
-            tri = node("ff-triangulator")?,
-            cal = inputs.join(format!("calibration{n}.yml")).display(),
-            pol = node("ff-policy")?,
-            model = inputs.join("policy.onnx").display(),
-            fc = node("ff-force-controller")?,
-            arm = node("ff-franka-sink")?,
-        );
-        probe += "      triangulated: { source: triangulator/points, queue_size: 10000, queue_policy: backpressure }\n      command: { source: policy/ee_pose, queue_size: 10000, queue_policy: backpressure }\n";
+        probe = probe
+            .with_queued_input("triangulated", "triangulator/points", 10000, "backpressure")
+            .with_queued_input("command", "policy/ee_pose", 10000, "backpressure");
     }
-    y += &format!(
-        "  - id: probe\n    path: {}\n    env: {{ FF_BENCH_RESULT: \"{}\" }}\n    inputs:\n{probe}",
-        node("ff-bench-probe")?,
-        result.display()
-    );
+    flow.nodes.push(probe);
+    // node binaries of this build, not whatever PATH has
+    flow.use_binaries(bin("ff-camera-source")?.parent().context("bin dir")?);
+    let y = flow.to_yaml();
     dora_run(d, &y)?;
     let v: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(&result).context("the probe wrote no result")?,

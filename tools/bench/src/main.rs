@@ -172,22 +172,37 @@ fn dora_run(dir: &Path, yaml: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn source_yaml(frames: u64, hz: f64) -> anyhow::Result<String> {
-    Ok(format!(
-        "  - id: source\n    path: {}\n    env: {{ FF_SYNTH_KIND: image, FF_SYNTH_HZ: \"{hz}\", FF_SYNTH_COUNT: \"{frames}\" }}\n    outputs: [out]\n",
-        bin("ff-synthetic-source")?.display()
+/// A dataflow of these nodes (built as types, saved as YAML by [`dora_run`]).
+fn graph(nodes: Vec<feelforce_graph::NodeDecl>) -> anyhow::Result<String> {
+    let mut flow = feelforce_graph::Dataflow::parse("nodes: []\n", Path::new("bench.yml"))?;
+    flow.nodes = nodes;
+    Ok(flow.to_yaml())
+}
+
+fn node(id: &str, binary: &str, outputs: &[&str]) -> anyhow::Result<feelforce_graph::NodeDecl> {
+    Ok(feelforce_graph::NodeDecl::new(
+        id,
+        &bin(binary)?.display().to_string(),
+        outputs,
     ))
+}
+
+fn source_node(frames: u64, hz: f64) -> anyhow::Result<feelforce_graph::NodeDecl> {
+    Ok(node("source", "ff-synthetic-source", &["out"])?
+        .with_env("FF_SYNTH_KIND", "image")
+        .with_env("FF_SYNTH_HZ", hz.to_string())
+        .with_env("FF_SYNTH_COUNT", frames.to_string()))
 }
 
 fn baseline(frames: u64, hz: f64) -> anyhow::Result<Measure> {
     let dir = tempfile::tempdir()?;
     let result = dir.path().join("result.json");
-    let yaml = format!(
-        "nodes:\n{}  - id: sink\n    path: {}\n    env: {{ FF_BENCH_RESULT: \"{}\" }}\n    inputs:\n      frames: {{ source: source/out, queue_size: 64, queue_policy: backpressure }}\n",
-        source_yaml(frames, hz)?,
-        bin("ff-bench-sink")?.display(),
-        result.display()
-    );
+    let yaml = graph(vec![
+        source_node(frames, hz)?,
+        node("sink", "ff-bench-sink", &[])?
+            .with_env("FF_BENCH_RESULT", result.display().to_string())
+            .with_queued_input("frames", "source/out", 64, "backpressure"),
+    ])?;
     dora_run(dir.path(), &yaml)?;
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&result)?)?;
     let n = |k: &str| v[k].as_u64().unwrap_or(0);
@@ -201,12 +216,12 @@ fn baseline(frames: u64, hz: f64) -> anyhow::Result<Measure> {
 fn recorder(frames: u64, hz: f64) -> anyhow::Result<Measure> {
     let dir = tempfile::tempdir()?;
     let file = dir.path().join("bench.mcap");
-    let yaml = format!(
-        "nodes:\n{}  - id: recorder\n    path: {}\n    env: {{ FF_RECORDER_PATH: \"{}\" }}\n    inputs:\n      frames: {{ source: source/out, queue_size: 64, queue_policy: backpressure }}\n",
-        source_yaml(frames, hz)?,
-        bin("ff-recorder")?.display(),
-        file.display()
-    );
+    let yaml = graph(vec![
+        source_node(frames, hz)?,
+        node("recorder", "ff-recorder", &[])?
+            .with_env("FF_RECORDER_PATH", file.display().to_string())
+            .with_queued_input("frames", "source/out", 64, "backpressure"),
+    ])?;
     dora_run(dir.path(), &yaml)?;
     let bytes = std::fs::read(&file)?;
     let (mut messages, mut payload, mut first, mut last) = (0u64, 0u64, None, 0u64);
@@ -278,11 +293,16 @@ fn preprocess_bench(seconds: f64, runs: usize) -> anyhow::Result<Vec<Goal>> {
         Ok(())
     };
     // baseline: the same recording replayed into a recorder (decode + transport + write)
-    let base_yaml = format!(
-        "nodes:\n  - id: replay\n    path: {}\n    env: {{ FF_REPLAY_PATH: demo.mcap, FF_REPLAY_SPEED: \"0\" }}\n    outputs: [camera_1, camera_2, force]\n  - id: recorder\n    path: {}\n    env: {{ FF_RECORDER_PATH: copy.mcap }}\n    inputs:\n      camera_1: {{ source: replay/camera_1, queue_size: 64, queue_policy: backpressure }}\n      camera_2: {{ source: replay/camera_2, queue_size: 64, queue_policy: backpressure }}\n      force: {{ source: replay/force, queue_size: 1000, queue_policy: backpressure }}\n",
-        bin("ff-replay")?.display(),
-        bin("ff-recorder")?.display()
-    );
+    let base_yaml = graph(vec![
+        node("replay", "ff-replay", &["camera_1", "camera_2", "force"])?
+            .with_env("FF_REPLAY_PATH", "demo.mcap")
+            .with_env("FF_REPLAY_SPEED", "0"),
+        node("recorder", "ff-recorder", &[])?
+            .with_env("FF_RECORDER_PATH", "copy.mcap")
+            .with_queued_input("camera_1", "replay/camera_1", 64, "backpressure")
+            .with_queued_input("camera_2", "replay/camera_2", 64, "backpressure")
+            .with_queued_input("force", "replay/force", 1000, "backpressure"),
+    ])?;
     let mut pipelines = vec![(
         "replay -> ff-recorder (baseline: decode, transport, write)".to_string(),
         base_yaml,
@@ -491,12 +511,20 @@ fn transport_run(
 ) -> anyhow::Result<(Vec<i64>, Vec<i64>)> {
     let dir = tempfile::tempdir()?;
     let result = dir.path().join("result.json");
-    let exe = bin("ff-bench-transport")?;
-    let yaml = format!(
-        "nodes:\n  - id: source\n    path: {exe}\n    env: {{ FF_BENCH_ROLE: source, FF_BENCH_CODEC: {codec}, FF_BENCH_PAYLOAD: {payload}, FF_BENCH_COUNT: \"{count}\", FF_BENCH_HZ: \"{hz}\" }}\n    outputs: [out]\n  - id: sink\n    path: {exe}\n    env: {{ FF_BENCH_ROLE: sink, FF_BENCH_CODEC: {codec}, FF_BENCH_PAYLOAD: {payload}, FF_BENCH_RESULT: \"{}\" }}\n    inputs:\n      data: {{ source: source/out, queue_size: 64, queue_policy: backpressure }}\n",
-        result.display(),
-        exe = exe.display()
-    );
+    let yaml = graph(vec![
+        node("source", "ff-bench-transport", &["out"])?
+            .with_env("FF_BENCH_ROLE", "source")
+            .with_env("FF_BENCH_CODEC", codec)
+            .with_env("FF_BENCH_PAYLOAD", payload)
+            .with_env("FF_BENCH_COUNT", count.to_string())
+            .with_env("FF_BENCH_HZ", hz.to_string()),
+        node("sink", "ff-bench-transport", &[])?
+            .with_env("FF_BENCH_ROLE", "sink")
+            .with_env("FF_BENCH_CODEC", codec)
+            .with_env("FF_BENCH_PAYLOAD", payload)
+            .with_env("FF_BENCH_RESULT", result.display().to_string())
+            .with_queued_input("data", "source/out", 64, "backpressure"),
+    ])?;
     dora_run(dir.path(), &yaml)?;
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&result)?)?;
     let list = |k: &str| -> Vec<i64> {

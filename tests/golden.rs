@@ -1,0 +1,539 @@
+//! Golden tests of the nodes through dora's own testing entry point: each node binary runs
+//! with `DORA_TEST_WITH_INPUTS` (dora's integration-testing mode: inputs from a JSON file,
+//! outputs to a JSONL file, no daemon), and
+//! - its outputs match the checked-in golden file `tests/golden/<node>.jsonl` (regenerate with
+//!   `FF_BLESS=1 cargo test -p feelforce-tests --test golden` and review the diff);
+//! - the same node driven in one process by the registry (`feelforce-nodes`, what the
+//!   in-process runner uses) on the same inputs sends the same outputs, in the same order.
+//!
+//! Compared: each output's id and its payload (dora's JSON of the Arrow data; floats within
+//! 1e-7 relative, f32's precision). dora's output file holds no metadata, so headers are not compared here.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use arrow::array::{Array, ArrayRef};
+use arrow::record_batch::RecordBatch;
+use feelforce_graph::Registry;
+use feelforce_node::{Ctx, Env, Message, Next};
+use feelforce_nodes::Nodes;
+use feelforce_schemas::{
+    ArrowMessage, ForceSample, ForceUnit, GripperAction, GripperCommand, Header, Keypoint2d,
+    Keypoints2d, Meta, Point3dObs, Points3d,
+};
+use feelforce_tests::node_bin;
+use nalgebra::Point3;
+use serde_json::{Value, json};
+
+/// One input event: time offset (s), input id, payload.
+struct Event {
+    t_s: f64,
+    input: &'static str,
+    data: ArrayRef,
+    meta: Meta,
+}
+
+fn event<M: ArrowMessage>(t_s: f64, input: &'static str, msg: &M) -> Event {
+    let (data, meta) = msg.to_arrow().expect("a valid test message");
+    Event {
+        t_s,
+        input,
+        data,
+        meta,
+    }
+}
+
+struct Case {
+    node: &'static str,
+    env: Vec<(&'static str, String)>,
+    outputs: Vec<&'static str>,
+    events: Vec<Event>,
+}
+
+/// One output: its id and its payload as dora writes it.
+#[derive(Debug, Clone)]
+struct Out {
+    id: String,
+    data: Value,
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The node binary in dora's testing mode.
+fn through_dora(case: &Case, dir: &Path) -> Vec<Out> {
+    let mut events = Vec::new();
+    for (i, e) in case.events.iter().enumerate() {
+        let file = dir.join(format!("input-{i}.arrow"));
+        let batch = RecordBatch::try_from_iter([("data", e.data.clone())]).unwrap();
+        let mut w = arrow::ipc::writer::FileWriter::try_new(
+            std::fs::File::create(&file).unwrap(),
+            &batch.schema(),
+        )
+        .unwrap();
+        w.write(&batch).unwrap();
+        w.finish().unwrap();
+        events.push(json!({
+            "time_offset_secs": e.t_s,
+            "type": "Input",
+            "id": e.input,
+            "metadata": serde_json::to_value(feelforce_dora::params_from_meta(&e.meta)).unwrap(),
+            "path": file,
+            "batch_index": 0,
+            "column": "data",
+        }));
+    }
+    let input = json!({
+        "id": "golden",
+        "outputs": case.outputs,
+        "events": events,
+    });
+    let input_file = dir.join("inputs.json");
+    std::fs::write(&input_file, serde_json::to_vec_pretty(&input).unwrap()).unwrap();
+    let out_file = dir.join("outputs.jsonl");
+    let mut cmd = Command::new(node_bin(case.node));
+    // the node's configuration is this case's env only
+    for (k, _) in std::env::vars() {
+        if k.starts_with("FF_") && k != "FF_HAND_MODELS" && k != "FF_PANDA_ASSETS" {
+            cmd.env_remove(k);
+        }
+    }
+    let out = cmd
+        .current_dir(dir)
+        .envs(case.env.iter().map(|(k, v)| (*k, v.as_str())))
+        .env("DORA_TEST_WITH_INPUTS", &input_file)
+        .env("DORA_TEST_WRITE_OUTPUTS_TO", &out_file)
+        .env("DORA_TEST_NO_OUTPUT_TIME_OFFSET", "1")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{} in dora's testing mode failed:\n{}",
+        case.node,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::read_to_string(&out_file)
+        .unwrap_or_default()
+        .lines()
+        .map(|l| {
+            let v: Value = serde_json::from_str(l).unwrap();
+            Out {
+                id: v["id"].as_str().unwrap().to_owned(),
+                data: v.get("data").cloned().unwrap_or(Value::Null),
+            }
+        })
+        .collect()
+}
+
+/// dora's JSON of a payload: a column `inner`, one value per row.
+fn json_of(array: &ArrayRef) -> Value {
+    if array.is_empty() {
+        return Value::Array(Vec::new());
+    }
+    let batch = RecordBatch::try_from_iter([("inner", array.clone())]).unwrap();
+    let mut w = arrow_json::ArrayWriter::new(Vec::new());
+    w.write(&batch).unwrap();
+    w.finish().unwrap();
+    let rows: Vec<serde_json::Map<String, Value>> =
+        serde_json::from_slice(&w.into_inner()).unwrap();
+    Value::Array(
+        rows.into_iter()
+            .map(|mut r| r.remove("inner").unwrap_or(Value::Null))
+            .collect(),
+    )
+}
+
+/// The same node built by the registry and driven in this process, its clock the events'.
+fn in_process(case: &Case, dir: &Path) -> Vec<Out> {
+    let env: Env = case
+        .env
+        .iter()
+        .map(|(k, v)| ((*k).to_owned(), v.clone()))
+        .collect();
+    let spec = Nodes.spec(case.node).expect("a registered node");
+    let mut node = Nodes
+        .build(case.node, &env, dir)
+        .unwrap()
+        .unwrap_or_else(|e| panic!("{}: {e}", case.node));
+    node.declared_outputs(
+        &case
+            .outputs
+            .iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>(),
+    );
+    let mut out = Vec::new();
+    let mut keep = |ctx: &mut Ctx| {
+        for (id, msg) in ctx.take() {
+            out.push(Out {
+                id: id.into_owned(),
+                data: json_of(&msg.data),
+            });
+        }
+    };
+    for e in &case.events {
+        let t = (e.t_s * 1e9) as i64;
+        let mut ctx = Ctx::new(t);
+        let msg = Message {
+            data: e.data.clone(),
+            meta: e.meta.clone(),
+            sent_ns: t as u64,
+        };
+        let kind = spec.input(e.input).expect("a declared input");
+        feelforce_node::check_kind(e.input, kind, &msg).unwrap();
+        node.on_input(&mut ctx, e.input, &msg).unwrap();
+        keep(&mut ctx);
+    }
+    if spec.source {
+        let mut now = 0i64;
+        loop {
+            let mut ctx = Ctx::new(now);
+            let next = node.produce(&mut ctx).unwrap();
+            keep(&mut ctx);
+            match next {
+                Next::Done => break,
+                Next::Now => now += 1_000_000,
+                Next::At(t) => now = t.max(now + 1),
+            }
+        }
+    }
+    let mut ctx = Ctx::new(i64::MAX / 2);
+    node.finish(&mut ctx).unwrap();
+    keep(&mut ctx);
+    out
+}
+
+fn same_value(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            // f32 columns: dora writes the widened f64, arrow's JSON the shortest f32
+            x == y || (x - y).abs() <= 1e-7 * x.abs().max(y.abs())
+        }
+        // arrow's JSON writes NaN as null; dora writes it back as "NaN"
+        (Value::Null, Value::String(s)) | (Value::String(s), Value::Null) => {
+            matches!(s.as_str(), "NaN" | "Infinity" | "-Infinity")
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_value(a, b))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len()
+                && x.iter()
+                    .all(|(k, v)| y.get(k).is_some_and(|w| same_value(v, w)))
+        }
+        _ => a == b,
+    }
+}
+
+fn same(what: &str, a: &[Out], b: &[Out]) {
+    assert_eq!(
+        a.iter().map(|o| o.id.as_str()).collect::<Vec<_>>(),
+        b.iter().map(|o| o.id.as_str()).collect::<Vec<_>>(),
+        "{what}: output ids differ"
+    );
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            same_value(&x.data, &y.data),
+            "{what}: output {i} ({}) differs:\n{}\nvs\n{}",
+            x.id,
+            x.data,
+            y.data
+        );
+    }
+}
+
+fn check(case: Case) {
+    let dir = tempfile::tempdir().unwrap();
+    let dora_dir = dir.path().join("dora");
+    let local_dir = dir.path().join("local");
+    std::fs::create_dir_all(&dora_dir).unwrap();
+    std::fs::create_dir_all(&local_dir).unwrap();
+    let dora = through_dora(&case, &dora_dir);
+    assert!(!dora.is_empty(), "{}: no outputs", case.node);
+    let local = in_process(&case, &local_dir);
+    same(
+        &format!("{}: dora's testing mode vs in-process", case.node),
+        &dora,
+        &local,
+    );
+    let golden = repo()
+        .join("tests/golden")
+        .join(format!("{}.jsonl", case.node));
+    let text: String = dora
+        .iter()
+        .map(|o| format!("{}\n", json!({"id": o.id, "data": o.data})))
+        .collect();
+    if std::env::var_os("FF_BLESS").is_some() {
+        std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
+        std::fs::write(&golden, text).unwrap();
+        return;
+    }
+    let expected = std::fs::read_to_string(&golden).unwrap_or_else(|_| {
+        panic!(
+            "{} missing: run FF_BLESS=1 cargo test -p feelforce-tests --test golden and review it",
+            golden.display()
+        )
+    });
+    let expected: Vec<Out> = expected
+        .lines()
+        .map(|l| {
+            let v: Value = serde_json::from_str(l).unwrap();
+            Out {
+                id: v["id"].as_str().unwrap().to_owned(),
+                data: v["data"].clone(),
+            }
+        })
+        .collect();
+    same(
+        &format!("{}: vs {}", case.node, golden.display()),
+        &dora,
+        &expected,
+    );
+}
+
+fn header(t_ns: i64, frame: &str) -> Header {
+    Header::new(t_ns, frame)
+}
+
+#[test]
+fn force_controller() {
+    let grasp = GripperCommand {
+        header: header(10_000_000, "gripper"),
+        action: GripperAction::Grasp,
+        width_m: 0.0,
+        speed_m_s: 0.05,
+        force_n: 0.0,
+        target_force: Some(30.0),
+    };
+    let mut events = vec![event(0.01, "policy", &grasp)];
+    // the fingertip: nothing, then contact, then the target
+    for i in 0..30 {
+        let f = ForceSample {
+            header: header(20_000_000 + i * 10_000_000, "fingertip"),
+            force: if i < 8 { 0.2 } else { (i - 8) as f64 * 4.0 },
+            unit: ForceUnit::RawNorm,
+        };
+        events.push(event(0.02 + i as f64 * 0.01, "force", &f));
+    }
+    let open = GripperCommand {
+        header: header(400_000_000, "gripper"),
+        action: GripperAction::Move,
+        width_m: 0.08,
+        speed_m_s: 0.1,
+        force_n: 0.0,
+        target_force: None,
+    };
+    events.push(event(0.4, "policy", &open));
+    check(Case {
+        node: "ff-force-controller",
+        env: vec![("FF_FORCE_SETTLE_SAMPLES", "2".into())],
+        outputs: vec!["gripper", "events"],
+        events,
+    });
+}
+
+/// Pixels of `p_base` in a camera of `calibration`.
+fn project(cal: &feelforce_geometry::Calibration, camera: &str, p: Point3<f64>) -> (f64, f64) {
+    let cam = &cal.cameras[camera];
+    let uv = cam.project(&p).unwrap();
+    (uv.x, uv.y)
+}
+
+#[test]
+fn triangulator() {
+    let cal_path = repo().join("dataflows/sim-calibration.yml");
+    let cal = feelforce_geometry::Calibration::load(&cal_path).unwrap();
+    let points = [
+        Point3::new(0.5, 0.0, 0.1),
+        Point3::new(0.45, 0.1, 0.05),
+        Point3::new(0.6, -0.1, 0.2),
+    ];
+    let mut events = Vec::new();
+    for f in 0..4i64 {
+        for (c, camera) in ["camera_1", "camera_2"].into_iter().enumerate() {
+            let kps = points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    let (u, v) = project(
+                        &cal,
+                        camera,
+                        *p + nalgebra::Vector3::new(0.0, 0.01 * f as f64, 0.0),
+                    );
+                    Keypoint2d {
+                        u_px: u + 0.3 * ((i + c) as f64).sin(),
+                        v_px: v - 0.2,
+                        confidence: 0.9,
+                        visible: !(f == 2 && i == 1 && c == 0),
+                        interpolated: false,
+                    }
+                })
+                .collect();
+            let msg = Keypoints2d {
+                header: header(1_000_000_000 + f * 33_000_000, camera),
+                point_set: "scene".into(),
+                width: 640,
+                height: 480,
+                points: kps,
+            };
+            events.push(event(
+                0.01 + f as f64 * 0.02 + c as f64 * 0.005,
+                camera,
+                &msg,
+            ));
+        }
+    }
+    check(Case {
+        node: "ff-triangulator",
+        env: vec![(
+            "FF_TRIANGULATOR_CALIBRATION",
+            cal_path.display().to_string(),
+        )],
+        outputs: vec!["points"],
+        events,
+    });
+}
+
+#[test]
+fn gap_filler() {
+    let mut events = Vec::new();
+    for f in 0..12i64 {
+        let kps = (0..3)
+            .map(|i| {
+                let seen = !(3..6).contains(&f) || i != 1;
+                if seen {
+                    Keypoint2d {
+                        u_px: 100.0 + 5.0 * f as f64 + 10.0 * i as f64,
+                        v_px: 200.0 - 2.0 * f as f64,
+                        confidence: 0.95,
+                        visible: true,
+                        interpolated: false,
+                    }
+                } else {
+                    Keypoint2d::MISSING
+                }
+            })
+            .collect();
+        let msg = Keypoints2d {
+            header: header(f * 33_000_000, "camera_1"),
+            point_set: "mediapipe21".into(),
+            width: 640,
+            height: 480,
+            points: kps,
+        };
+        events.push(event(0.01 + f as f64 * 0.005, "camera_1", &msg));
+    }
+    check(Case {
+        node: "ff-gap-filler",
+        env: vec![],
+        outputs: vec!["keypoints"],
+        events,
+    });
+}
+
+#[test]
+fn retargeter() {
+    let mut events = Vec::new();
+    for f in 0..6i64 {
+        let t = 1_000_000_000 + f * 33_000_000;
+        let pinch = 0.06 - 0.01 * f as f64;
+        let wrist = Point3::new(0.4, 0.0, 0.3);
+        // wrist, index MCP, PIP, DIP, tip, thumb CMC, MCP, IP, tip
+        let pts = [
+            wrist,
+            Point3::new(0.48, 0.02, 0.28),
+            Point3::new(0.51, 0.02, 0.25),
+            Point3::new(0.53, 0.02, 0.23),
+            Point3::new(0.55, 0.02, 0.21),
+            Point3::new(0.43, -0.02, 0.28),
+            Point3::new(0.47, -0.03, 0.25),
+            Point3::new(0.51, -0.03, 0.23),
+            Point3::new(0.55, 0.02 - pinch, 0.21),
+        ];
+        let hand = Points3d {
+            header: header(t, "base"),
+            point_set: "ftf9".into(),
+            points: pts
+                .iter()
+                .map(|p| Point3dObs {
+                    position_m: *p,
+                    valid: true,
+                    reprojection_error_px: Some(0.5),
+                })
+                .collect(),
+        };
+        let force = ForceSample {
+            header: header(t - 2_000_000, "glove"),
+            force: 3.0 * f as f64,
+            unit: ForceUnit::RawNorm,
+        };
+        events.push(event(0.01 + f as f64 * 0.01, "force", &force));
+        events.push(event(0.015 + f as f64 * 0.01, "hand", &hand));
+    }
+    check(Case {
+        node: "ff-retargeter",
+        env: vec![],
+        outputs: vec!["robot_state"],
+        events,
+    });
+}
+
+#[test]
+fn synthetic_source() {
+    check(Case {
+        node: "ff-synthetic-source",
+        env: vec![
+            ("FF_SYNTH_KIND", "force".into()),
+            ("FF_SYNTH_COUNT", "5".into()),
+            ("FF_SYNTH_HZ", "200".into()),
+        ],
+        outputs: vec!["out"],
+        events: Vec::new(),
+    });
+}
+
+#[test]
+fn replay() {
+    // a recording with two topics, written by the recorder node itself
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rec.mcap");
+    let env: Env = [("FF_RECORDER_PATH".to_owned(), path.display().to_string())]
+        .into_iter()
+        .collect();
+    let mut rec = Nodes
+        .build("ff-recorder", &env, dir.path())
+        .unwrap()
+        .unwrap();
+    for i in 0..6i64 {
+        let f = ForceSample {
+            header: header(i * 10_000_000, "glove"),
+            force: i as f64,
+            unit: ForceUnit::RawNorm,
+        };
+        let (data, meta) = f.to_arrow().unwrap();
+        let t = 1_000_000_000 + i * 10_000_000;
+        let msg = Message {
+            data,
+            meta,
+            sent_ns: t as u64,
+        };
+        let mut ctx = Ctx::new(t);
+        rec.on_input(&mut ctx, if i % 2 == 0 { "force" } else { "other" }, &msg)
+            .unwrap();
+    }
+    rec.finish(&mut Ctx::new(2_000_000_000)).unwrap();
+    drop(rec);
+    check(Case {
+        node: "ff-replay",
+        env: vec![
+            ("FF_REPLAY_PATH", path.display().to_string()),
+            ("FF_REPLAY_SPEED", "0".into()),
+            // dora's testing mode declares no outputs: the topic filter picks them
+            ("FF_REPLAY_TOPICS", "force".into()),
+        ],
+        outputs: vec!["force"],
+        events: Vec::new(),
+    });
+}
