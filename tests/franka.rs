@@ -4,7 +4,7 @@
 //! the targets end; gripper commands reach the hand clamped; a reflex ends the node with the
 //! robot's reason.
 
-use feelforce_franka_sink::emulator::{Emulator, EmulatorConfig, GripperCall};
+use feelforce_franka_emulator::{Emulator, EmulatorConfig, GripperCall};
 use feelforce_mcap::{LogWriter, WriteOptions};
 use feelforce_schemas::{
     ArrowMessage, ControllerEvent, EePose, GripperAction, GripperCommand, Header, RobotState,

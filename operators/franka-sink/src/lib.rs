@@ -13,7 +13,6 @@
 //! Hand through its own protocol. A reflex or connection loss is a [`SinkError::Robot`].
 #![warn(missing_docs)]
 
-pub mod emulator;
 pub mod fci;
 mod node;
 

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use feelforce_franka_sink::emulator::{
+use feelforce_franka_emulator::{
     CartesianRates, Emulator, EmulatorConfig, GripperCall, HOME_POSE, RobotCall,
 };
 use franka::{

@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use feelforce_franka_sink::emulator::{Emulator, EmulatorConfig};
+use feelforce_franka_emulator::{Emulator, EmulatorConfig};
 use feelforce_franka_sink::fci::FciArm;
 use feelforce_franka_sink::{Arm, Config, SinkError};
 use nalgebra::{Translation3, Vector3};
