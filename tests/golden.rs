@@ -18,8 +18,8 @@ use feelforce_graph::Registry;
 use feelforce_node::{Ctx, Env, Message, Next};
 use feelforce_nodes::Nodes;
 use feelforce_schemas::{
-    ArrowMessage, ForceSample, ForceUnit, GripperAction, GripperCommand, Header, Keypoint2d,
-    Keypoints2d, Meta, Point3dObs, Points3d,
+    ArrowMessage, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header,
+    Keypoint2d, Keypoints2d, Meta, Point3dObs, Points3d, RobotState,
 };
 use feelforce_tests::node_bin;
 use nalgebra::Point3;
@@ -29,7 +29,8 @@ use serde_json::{Value, json};
 struct Event {
     t_s: f64,
     input: &'static str,
-    data: ArrayRef,
+    /// `None`: a timer's tick (no payload).
+    data: Option<ArrayRef>,
     meta: Meta,
 }
 
@@ -38,7 +39,7 @@ fn event<M: ArrowMessage>(t_s: f64, input: &'static str, msg: &M) -> Event {
     Event {
         t_s,
         input,
-        data,
+        data: Some(data),
         meta,
     }
 }
@@ -65,8 +66,12 @@ fn repo() -> PathBuf {
 fn through_dora(case: &Case, dir: &Path) -> Vec<Out> {
     let mut events = Vec::new();
     for (i, e) in case.events.iter().enumerate() {
+        let Some(data) = &e.data else {
+            events.push(json!({"time_offset_secs": e.t_s, "type": "Input", "id": e.input}));
+            continue;
+        };
         let file = dir.join(format!("input-{i}.arrow"));
-        let batch = RecordBatch::try_from_iter([("data", e.data.clone())]).unwrap();
+        let batch = RecordBatch::try_from_iter([("data", data.clone())]).unwrap();
         let mut w = arrow::ipc::writer::FileWriter::try_new(
             std::fs::File::create(&file).unwrap(),
             &batch.schema(),
@@ -175,10 +180,13 @@ fn in_process(case: &Case, dir: &Path) -> Vec<Out> {
     for e in &case.events {
         let t = (e.t_s * 1e9) as i64;
         let mut ctx = Ctx::new(t);
-        let msg = Message {
-            data: e.data.clone(),
-            meta: e.meta.clone(),
-            sent_ns: t as u64,
+        let msg = match &e.data {
+            Some(data) => Message {
+                data: data.clone(),
+                meta: e.meta.clone(),
+                sent_ns: t as u64,
+            },
+            None => Message::tick(t as u64),
         };
         let kind = spec.input(e.input).expect("a declared input");
         feelforce_node::check_kind(e.input, kind, &msg).unwrap();
@@ -245,6 +253,12 @@ fn same(what: &str, a: &[Out], b: &[Out]) {
 }
 
 fn check(case: Case) {
+    check_with(case, true)
+}
+
+/// `golden`: also against `tests/golden/<node>.jsonl` (nodes whose numbers do not depend on
+/// the CPU's floating point kernels).
+fn check_with(case: Case, golden: bool) {
     let dir = tempfile::tempdir().unwrap();
     let dora_dir = dir.path().join("dora");
     let local_dir = dir.path().join("local");
@@ -258,6 +272,9 @@ fn check(case: Case) {
         &dora,
         &local,
     );
+    if !golden {
+        return;
+    }
     let golden = repo()
         .join("tests/golden")
         .join(format!("{}.jsonl", case.node));
@@ -534,6 +551,220 @@ fn replay() {
             ("FF_REPLAY_TOPICS", "force".into()),
         ],
         outputs: vec!["force"],
+        events: Vec::new(),
+    });
+}
+
+fn tick(t_s: f64, input: &'static str) -> Event {
+    Event {
+        t_s,
+        input,
+        data: None,
+        meta: Meta::new(),
+    }
+}
+
+fn down_pose(x: f64, y: f64, z: f64) -> nalgebra::Isometry3<f64> {
+    let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
+    ));
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(x, y, z),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
+
+fn robot_state(t_ns: i64, x: f64, closed: bool) -> RobotState {
+    RobotState {
+        header: header(t_ns, "base"),
+        base_from_ee: down_pose(x, 0.0, 0.3),
+        gripper_closed: closed,
+        gripper_width_m: if closed { 0.03 } else { 0.08 },
+        force: 0.0,
+        force_unit: ForceUnit::RawNorm,
+        keypoints: (0..9)
+            .map(|i| {
+                Point3::new(
+                    x + 0.01 * i as f64,
+                    0.02 * (i % 3) as f64,
+                    0.3 - 0.01 * i as f64,
+                )
+            })
+            .collect(),
+    }
+}
+
+/// The simulator node: timer ticks in, the physics out (MuJoCo, seeded; needs
+/// FF_PANDA_ASSETS from `.env.sh`). Not checked against a golden file: MuJoCo's floating
+/// point may differ between CPUs; the two runners must agree exactly on this machine.
+#[test]
+fn sim() {
+    let mut events = Vec::new();
+    for i in 0..15 {
+        events.push(tick(0.01 + i as f64 * 0.01, "tick"));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    check_with(
+        Case {
+            node: "ff-sim",
+            env: vec![
+                ("FF_SIM_TASK", "bread".into()),
+                ("FF_SIM_SEED", "1001".into()),
+                ("FF_SIM_DURATION_S", "10".into()),
+                ("FF_SIM_CAMERA_HZ", "0".into()),
+                (
+                    "FF_SIM_OUTCOME_FILE",
+                    dir.path().join("outcome.json").display().to_string(),
+                ),
+            ],
+            outputs: vec!["robot_state", "scene_keypoints", "skin", "force"],
+            events,
+        },
+        false,
+    );
+}
+
+/// The policy: a paper-shaped (small) FTF model with seeded weights, exported to ONNX; its
+/// observation history filled by states, object points and force, stepped by the timer.
+/// ONNX Runtime's kernels may differ between CPUs: no golden file, the runners must agree.
+#[test]
+fn policy() {
+    use feelforce_policy::config::{Normalization, PolicyConfig};
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = PolicyConfig {
+        object_points: 2,
+        ..PolicyConfig::default()
+    }
+    .small();
+    let model =
+        feelforce_policy::model::PolicyModel::new(cfg.clone(), Normalization::unit(&cfg), 1)
+            .unwrap();
+    let onnx = dir.path().join("policy.onnx");
+    feelforce_policy::onnx::export(&model, 0, &onnx).unwrap();
+    let mut events = Vec::new();
+    for i in 0..14i64 {
+        let t = 0.01 + i as f64 * 0.02;
+        let stamp = 1_000_000_000 + i * 20_000_000;
+        events.push(event(
+            t,
+            "robot_state",
+            &robot_state(stamp, 0.4 + 0.002 * i as f64, false),
+        ));
+        let objects = Points3d {
+            header: header(stamp, "base"),
+            point_set: "scene".into(),
+            points: [Point3::new(0.5, 0.0, 0.05), Point3::new(0.55, 0.05, 0.05)]
+                .iter()
+                .map(|p| Point3dObs {
+                    position_m: *p,
+                    valid: true,
+                    reprojection_error_px: Some(0.2),
+                })
+                .collect(),
+        };
+        events.push(event(t + 0.002, "object_points", &objects));
+        let f = ForceSample {
+            header: header(stamp, "fingertip"),
+            force: 0.5 * i as f64,
+            unit: ForceUnit::RawNorm,
+        };
+        events.push(event(t + 0.004, "force", &f));
+        events.push(tick(t + 0.006, "tick"));
+    }
+    check_with(
+        Case {
+            node: "ff-policy",
+            env: vec![
+                ("FF_POLICY_MODEL", onnx.display().to_string()),
+                ("FF_POLICY_TRIGGER", "tick".into()),
+            ],
+            outputs: vec!["ee_pose", "gripper_command", "chunk"],
+            events,
+        },
+        false,
+    );
+}
+
+/// The sink's sim backend: targets and gripper commands through the limits (a target out of
+/// the box clamped, a too-long step shortened, the gripper force capped).
+#[test]
+fn franka_sink_sim_backend() {
+    let mut events = vec![event(
+        0.01,
+        "sim_state",
+        &robot_state(1_000_000_000, 0.4, false),
+    )];
+    for i in 0..8i64 {
+        let stamp = 1_010_000_000 + i * 20_000_000;
+        let target = EePose {
+            header: header(stamp, "base"),
+            child_frame_id: "ee".into(),
+            // toward x = 0.9, past the box's 0.75, 4 cm a step
+            base_from_ee: down_pose(0.4 + 0.06 * (i + 1) as f64, 0.0, 0.3),
+        };
+        events.push(event(0.02 + i as f64 * 0.02, "pose", &target));
+        events.push(event(
+            0.03 + i as f64 * 0.02,
+            "sim_state",
+            &robot_state(stamp + 10_000_000, 0.4 + 0.05 * i as f64, false),
+        ));
+    }
+    let squeeze = GripperCommand {
+        header: header(1_200_000_000, "gripper"),
+        action: GripperAction::Grasp,
+        width_m: 0.02,
+        speed_m_s: 0.5,
+        force_n: 500.0,
+        target_force: None,
+    };
+    events.push(event(0.2, "gripper", &squeeze));
+    check(Case {
+        node: "ff-franka-sink",
+        env: vec![
+            ("FF_SINK_BACKEND", "sim".into()),
+            ("FF_SINK_WORKSPACE_MIN", "0.2,-0.4,0.01".into()),
+            ("FF_SINK_WORKSPACE_MAX", "0.75,0.4,0.7".into()),
+            ("FF_SINK_MAX_STEP_M", "0.05".into()),
+            ("FF_SINK_WATCHDOG_S", "5".into()),
+            ("FF_SINK_MAX_FORCE_N", "70".into()),
+        ],
+        outputs: vec!["sim_pose", "sim_gripper", "event"],
+        events,
+    });
+}
+
+/// The camera source on a folder of small images: numbered frames, unpaced.
+#[test]
+fn camera_source() {
+    use feelforce_vision::opencv::{core, imgcodecs, prelude::*};
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    for i in 0..3 {
+        let img = core::Mat::new_rows_cols_with_default(
+            4,
+            6,
+            core::CV_8UC3,
+            core::Scalar::new(10.0 * i as f64, 100.0, 200.0 - i as f64, 0.0),
+        )
+        .unwrap();
+        assert!(
+            imgcodecs::imwrite(
+                frames.join(format!("{i:03}.png")).to_str().unwrap(),
+                &img,
+                &core::Vector::new()
+            )
+            .unwrap()
+        );
+        let _ = img.rows();
+    }
+    check(Case {
+        node: "ff-camera-source",
+        env: vec![
+            ("FF_CAMERA_SOURCE", frames.display().to_string()),
+            ("FF_CAMERA_PACE", "unpaced".into()),
+        ],
+        outputs: vec!["image"],
         events: Vec::new(),
     });
 }

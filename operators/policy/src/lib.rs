@@ -451,7 +451,11 @@ impl Node for PolicyNode {
                 tracing::info!("robot_state closed: the robot's node ended; stopping");
                 return Ok(Flow::Stop);
             }
-            "tick" => self.step(ctx.now_ns()).map_err(|e| obs(input, e))?,
+            "tick" if self.cfg.trigger == "tick" => {
+                self.step(ctx.now_ns()).map_err(|e| obs(input, e))?
+            }
+            // another trigger steps the policy; a timer wired in anyway only ends it above
+            "tick" => None,
             _ => {
                 // reset: any message starts a new episode
                 self.reset();

@@ -230,6 +230,15 @@ fn an_object_points_trigger_steps_on_each_observation_at_its_capture_stamp() {
     assert_eq!(a.pose.header.stamp_ns, 123_456_789);
     assert_eq!(a.gripper.header.stamp_ns, 123_456_789);
     assert_eq!(a.gripper.action, GripperAction::Grasp);
+    // a timer wired in as well (the shipped deploy-sim.yml has one) does not step it too
+    use feelforce_node::{Ctx, Message, Node};
+    let mut ctx = Ctx::new(200_000_000);
+    node.on_input(&mut ctx, "tick", &Message::tick(200_000_000))
+        .unwrap();
+    assert!(
+        ctx.is_empty(),
+        "a tick stepped an object_points-triggered policy"
+    );
     // an unknown trigger names the choices
     let mut bad = config(constant_policy(dir.path(), 0.0, 0.0, ActionSpace::Ftf));
     bad.trigger = "camera".into();
