@@ -50,7 +50,7 @@ pub struct PropagateArgs {
     #[arg(long, default_value = "annotations")]
     pub out_dir: PathBuf,
     /// Feature type of the matches: sift or orb.
-    #[arg(long, default_value = "sift")]
+    #[arg(long, default_value = "sift", value_parser = ["sift", "orb"])]
     pub features: String,
     /// Optional ONNX feature extractor (DIFT-style) instead of SIFT/ORB.
     #[arg(long)]

@@ -55,10 +55,13 @@ enum Command {
         /// Output folder (must not hold a dataset).
         #[arg(long, default_value = "examples/data/dataset")]
         out: PathBuf,
+        /// Number of demonstrations (episodes).
         #[arg(long, default_value_t = 24)]
         episodes: usize,
+        /// Frames per episode (at the dataset's 10 fps).
         #[arg(long, default_value_t = 40)]
         frames: usize,
+        /// Seed of the synthetic demonstrations.
         #[arg(long, default_value_t = 5)]
         seed: u64,
     },
@@ -161,9 +164,10 @@ enum Command {
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => code,
+        // 1: the command failed (clap's usage errors exit 2, before this)
         Err(e) => {
             eprintln!("feelforce: {e:#}");
-            ExitCode::from(2)
+            ExitCode::from(1)
         }
     }
 }

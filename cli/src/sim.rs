@@ -33,7 +33,7 @@ pub enum SimCommand {
 #[derive(Debug, clap::Args)]
 pub struct DemosArgs {
     /// Task: bread, cups, egg, chips or cap.
-    #[arg(long)]
+    #[arg(long, value_parser = ["bread", "cups", "egg", "chips", "cap"])]
     pub task: String,
     /// Number of demos (seeds first-seed, first-seed + 1, ...).
     #[arg(long, default_value_t = 30)]

@@ -25,16 +25,20 @@ pub struct TrainArgs {
     /// sections; flags below override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Action space: ftf, binary_gripper or continuous_gripper.
-    #[arg(long, default_value = "ftf")]
+    /// Action space: ftf (force target), binary_gripper (fixed grasp force) or
+    /// continuous_gripper (the opening); `binary` and `continuous` are short forms.
+    #[arg(long, default_value = "ftf", value_parser = ["ftf", "binary_gripper", "continuous_gripper", "binary", "continuous"])]
     pub action_space: String,
     /// Training steps (paper ~100k).
     #[arg(long)]
     pub steps: Option<u64>,
+    /// Batch size (default: the config's `train.batch`, else 64).
     #[arg(long)]
     pub batch: Option<usize>,
+    /// Learning rate of AdamW (default: the config's, else 1e-4).
     #[arg(long)]
     pub lr: Option<f64>,
+    /// Seed of the weights' initialisation and the batch order (default: the config's, else 0).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Fraction of episodes held out for validation (the last ones).
