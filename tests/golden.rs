@@ -768,3 +768,49 @@ fn camera_source() {
         events: Vec::new(),
     });
 }
+
+/// The point tracker (Lucas-Kanade, OpenCV): the annotated points tracked through moving
+/// synthetic frames of two cameras.
+#[test]
+fn point_tracker() {
+    use feelforce_schemas::{Image, ImageEncoding};
+    use feelforce_synth::stereo;
+    let dir = tempfile::tempdir().unwrap();
+    let frame = |i: u64| -> Image {
+        Image {
+            header: header(stereo::START_NS + i as i64 * 33_333_333, "camera_1"),
+            encoding: ImageEncoding::Bgr8,
+            width: 640,
+            height: 480,
+            data: feelforce_synth::camera_frame(0, i, 640, 480),
+        }
+    };
+    let first = feelforce_vision::convert::mat_from_image(&frame(0)).unwrap();
+    stereo::write_annotation(dir.path(), &first).unwrap();
+    let mut events = Vec::new();
+    for i in 0..5u64 {
+        let one = frame(i);
+        let mat = feelforce_vision::convert::mat_from_image(&one).unwrap();
+        let two = feelforce_vision::convert::image_from_mat(
+            &stereo::shifted(&mat).unwrap(),
+            header(one.header.stamp_ns, "camera_2"),
+            false,
+        )
+        .unwrap();
+        events.push(event(0.02 + i as f64 * 0.04, "camera_1", &one));
+        events.push(event(0.04 + i as f64 * 0.04, "camera_2", &two));
+    }
+    check(Case {
+        node: "ff-point-tracker",
+        env: vec![
+            (
+                "FF_TRACKER_ANNOTATION",
+                dir.path().join("scene.yml").display().to_string(),
+            ),
+            // the stream is the annotated one: the first frames are the annotated frames
+            ("FF_TRACKER_PROPAGATE", "false".into()),
+        ],
+        outputs: vec!["points"],
+        events,
+    });
+}
