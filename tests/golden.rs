@@ -253,12 +253,12 @@ fn same(what: &str, a: &[Out], b: &[Out]) {
 }
 
 fn check(case: Case) {
-    check_with(case, true)
+    check_with(case, true);
 }
 
 /// `golden`: also against `tests/golden/<node>.jsonl` (nodes whose numbers do not depend on
 /// the CPU's floating point kernels).
-fn check_with(case: Case, golden: bool) {
+fn check_with(case: Case, golden: bool) -> Vec<Out> {
     let dir = tempfile::tempdir().unwrap();
     let dora_dir = dir.path().join("dora");
     let local_dir = dir.path().join("local");
@@ -273,7 +273,7 @@ fn check_with(case: Case, golden: bool) {
         &local,
     );
     if !golden {
-        return;
+        return dora;
     }
     let golden = repo()
         .join("tests/golden")
@@ -285,7 +285,7 @@ fn check_with(case: Case, golden: bool) {
     if std::env::var_os("FF_BLESS").is_some() {
         std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
         std::fs::write(&golden, text).unwrap();
-        return;
+        return dora;
     }
     let expected = std::fs::read_to_string(&golden).unwrap_or_else(|_| {
         panic!(
@@ -308,6 +308,7 @@ fn check_with(case: Case, golden: bool) {
         &dora,
         &expected,
     );
+    dora
 }
 
 fn header(t_ns: i64, frame: &str) -> Header {
@@ -813,4 +814,103 @@ fn point_tracker() {
         outputs: vec!["points"],
         events,
     });
+}
+
+/// The hand detector (MediaPipe's models on ONNX Runtime, one worker: inline) on a real hand
+/// photo moving across two cameras' frames. ONNX Runtime's kernels may differ between CPUs:
+/// no golden file; the runners must agree and the hand must be found.
+#[test]
+fn keypoint_detector() {
+    use feelforce_hands::photos;
+    let photo = photos::load_photo(
+        &photos::photo_dir().expect("FF_HAND_PHOTOS from .env.sh"),
+        "Back_Projection_Theory2.jpg",
+    )
+    .unwrap();
+    let frames = photos::moving_sequence(&photo, 4).unwrap();
+    let mut events = Vec::new();
+    for (i, mat) in frames.iter().enumerate() {
+        for (c, camera) in ["camera_1", "camera_2"].into_iter().enumerate() {
+            let img = feelforce_vision::convert::image_from_mat(
+                mat,
+                header(1_000_000_000 + i as i64 * 33_333_333, camera),
+                false,
+            )
+            .unwrap();
+            events.push(event(0.05 + i as f64 * 0.1 + c as f64 * 0.05, camera, &img));
+        }
+    }
+    let out = check_with(
+        Case {
+            node: "ff-keypoint-detector",
+            env: vec![
+                ("FF_DETECTOR_WORKERS", "1".into()),
+                ("FF_DETECTOR_POINT_SET", "ftf9".into()),
+            ],
+            outputs: vec!["keypoints"],
+            events,
+        },
+        false,
+    );
+    assert_eq!(out.len(), 8, "one keypoint set per image");
+    let seen = out
+        .iter()
+        .filter(|o| o.data.to_string().contains("\"visible\":true"))
+        .count();
+    assert!(seen >= 6, "the hand is found in {seen} of 8 images");
+}
+
+/// A node whose output is files: both runners write the same bytes.
+fn check_files(case: Case, files: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let dora_dir = dir.path().join("dora");
+    let local_dir = dir.path().join("local");
+    std::fs::create_dir_all(&dora_dir).unwrap();
+    std::fs::create_dir_all(&local_dir).unwrap();
+    let dora = through_dora(&case, &dora_dir);
+    let local = in_process(&case, &local_dir);
+    same(case.node, &dora, &local);
+    for f in files {
+        let a = std::fs::read(dora_dir.join(f))
+            .unwrap_or_else(|e| panic!("{}: {f} through dora: {e}", case.node));
+        let b = std::fs::read(local_dir.join(f))
+            .unwrap_or_else(|e| panic!("{}: {f} in-process: {e}", case.node));
+        assert!(a == b, "{}: {f} differs between the runners", case.node);
+    }
+}
+
+/// The dataset writer: one demonstration's streams -> the same LeRobot episode, byte for
+/// byte, from both runners.
+#[test]
+fn dataset_writer() {
+    let mut events = Vec::new();
+    for i in 0..30i64 {
+        let stamp = 1_000_000_000 + i * 33_333_333;
+        let mut s = robot_state(stamp, 0.4 + 0.003 * i as f64, i > 15);
+        s.force = 0.4 * i as f64;
+        events.push(event(0.01 + i as f64 * 0.003, "state", &s));
+        let objects = Points3d {
+            header: header(stamp + 1_000_000, "base"),
+            point_set: "scene".into(),
+            points: vec![Point3dObs {
+                position_m: Point3::new(0.5, 0.01 * i as f64, 0.05),
+                valid: i != 7,
+                reprojection_error_px: Some(0.3),
+            }],
+        };
+        events.push(event(0.011 + i as f64 * 0.003, "object_points", &objects));
+    }
+    check_files(
+        Case {
+            node: "ff-dataset-writer",
+            env: vec![("FF_WRITER_OUT", "ds".into())],
+            outputs: vec![],
+            events,
+        },
+        &[
+            "ds/meta/info.json",
+            "ds/meta/stats.json",
+            "ds/data/chunk-000/file-000.parquet",
+        ],
+    );
 }
