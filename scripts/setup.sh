@@ -25,16 +25,37 @@ mkdir -p "$cache"
 
 log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
+# ---------------------------------------------------------------- 0. what setup cannot install
+# Debian/Ubuntu (apt) is assumed; Rust comes from rustup (Debian's rustc is too old for the
+# 2024 edition's let-chains): check both before anything is installed.
+command -v apt-get >/dev/null || { echo "setup: needs a Debian or Ubuntu machine (apt-get not found)" >&2; exit 1; }
+rust_min="1.88"
+if ! command -v cargo >/dev/null || ! command -v rustc >/dev/null; then
+    echo "setup: Rust is not installed: install it with rustup (https://rustup.rs:" >&2
+    echo "  curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh -s -- -y), open a new shell, re-run" >&2
+    exit 1
+fi
+rust_have="$(rustc --version | awk '{print $2}')"
+if [ "$(printf '%s\n%s\n' "$rust_min" "$rust_have" | sort -V | head -n1)" != "$rust_min" ]; then
+    echo "setup: rustc $rust_have is older than $rust_min: run 'rustup update stable'" >&2
+    exit 1
+fi
+for tool in rustfmt clippy; do
+    rustup component list --installed 2>/dev/null | grep -q "^$tool" \
+        || log "note: the rustup component $tool is missing (CI's style gates): rustup component add $tool"
+done
+
 # ---------------------------------------------------------------- 1. Debian packages
 # pkg-config: native library discovery; libopencv-dev + clang + libclang-dev: the `opencv`
 # crate (bindings generated with libclang against Debian's OpenCV 4.6); libudev-dev: serial port
 # enumeration (`serialport`); libhdf5-dev: reading the authors' reskin_sensor_values.h5.
 # protobuf-compiler: candle-onnx compiles the ONNX protobuf schema (policy ONNX export).
 # fonts-dejavu-core: the font of the PNG plots (training curves).
+# python3, python3-venv: the .venv below (Debian ships venv apart from python3).
 # chromium, chromium-driver: the annotator test drives `feelforce annotate` in headless Chromium.
 # libegl1, libegl-mesa0, libgl1-mesa-dri: the simulator renders offscreen through EGL on Mesa's
 # software rasteriser (no display, no GPU).
-debs=(pkg-config libopencv-dev clang libclang-dev libudev-dev libhdf5-dev protobuf-compiler fonts-dejavu-core chromium chromium-driver libegl1 libegl-mesa0 libgl1-mesa-dri)
+debs=(python3 python3-venv pkg-config libopencv-dev clang libclang-dev libudev-dev libhdf5-dev protobuf-compiler fonts-dejavu-core chromium chromium-driver libegl1 libegl-mesa0 libgl1-mesa-dri)
 missing=()
 for p in "${debs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
