@@ -256,22 +256,29 @@ fn check(case: Case) {
     check_with(case, true);
 }
 
-/// `golden`: also against `tests/golden/<node>.jsonl` (nodes whose numbers do not depend on
-/// the CPU's floating point kernels).
-fn check_with(case: Case, golden: bool) -> Vec<Out> {
+/// Runs `case` through dora's testing mode (in `<dir>/dora`) and in-process (in
+/// `<dir>/local`); their outputs must be the same. The folder and dora's outputs.
+fn both_runners(case: &Case) -> (tempfile::TempDir, Vec<Out>) {
     let dir = tempfile::tempdir().unwrap();
     let dora_dir = dir.path().join("dora");
     let local_dir = dir.path().join("local");
     std::fs::create_dir_all(&dora_dir).unwrap();
     std::fs::create_dir_all(&local_dir).unwrap();
-    let dora = through_dora(&case, &dora_dir);
-    assert!(!dora.is_empty(), "{}: no outputs", case.node);
-    let local = in_process(&case, &local_dir);
+    let dora = through_dora(case, &dora_dir);
+    let local = in_process(case, &local_dir);
     same(
         &format!("{}: dora's testing mode vs in-process", case.node),
         &dora,
         &local,
     );
+    (dir, dora)
+}
+
+/// `golden`: also against `tests/golden/<node>.jsonl` (nodes whose numbers do not depend on
+/// the CPU's floating point kernels).
+fn check_with(case: Case, golden: bool) -> Vec<Out> {
+    let (_dir, dora) = both_runners(&case);
+    assert!(!dora.is_empty(), "{}: no outputs", case.node);
     if !golden {
         return dora;
     }
@@ -862,14 +869,8 @@ fn keypoint_detector() {
 
 /// A node whose output is files: both runners write the same bytes.
 fn check_files(case: Case, files: &[&str]) {
-    let dir = tempfile::tempdir().unwrap();
-    let dora_dir = dir.path().join("dora");
-    let local_dir = dir.path().join("local");
-    std::fs::create_dir_all(&dora_dir).unwrap();
-    std::fs::create_dir_all(&local_dir).unwrap();
-    let dora = through_dora(&case, &dora_dir);
-    let local = in_process(&case, &local_dir);
-    same(case.node, &dora, &local);
+    let (dir, _) = both_runners(&case);
+    let (dora_dir, local_dir) = (dir.path().join("dora"), dir.path().join("local"));
     for f in files {
         let a = std::fs::read(dora_dir.join(f))
             .unwrap_or_else(|e| panic!("{}: {f} through dora: {e}", case.node));

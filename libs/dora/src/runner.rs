@@ -3,11 +3,10 @@
 use std::process::ExitCode;
 use std::time::Duration;
 
-use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Event, EventStream, StopCause, TryRecvError};
 use feelforce_node::{Ctx, Flow, Message, Next, Node, NodeDef, NodeError, Spec, check_kind};
 
-use crate::{meta_from_params, monotonic_ns, params_from_meta, report};
+use crate::{meta_from_params, monotonic_ns, report};
 
 /// The `main` of a node binary: logging, the configuration from the process environment
 /// (the YAML's `env:`) and the command line (`args:`, which wins; relative paths against the
@@ -33,14 +32,18 @@ pub fn run<N: NodeDef>() -> ExitCode {
 
 fn flush(dora: &mut DoraNode, ctx: &mut Ctx) -> Result<(), NodeError> {
     for (output, msg) in ctx.take() {
-        dora.send_output(
-            DataId::from(output.clone().into_owned()),
-            params_from_meta(&msg.meta),
-            msg.data,
-        )
-        .map_err(|e| NodeError::Fatal(format!("output `{output}`: dora: {e}")))?;
+        crate::send_array(dora, &output, msg.data, &msg.meta).map_err(NodeError::fatal)?;
     }
     Ok(())
+}
+
+/// Tells the node how many messages of each input dora dropped since the last call.
+fn report_drops<N: Node>(node: &mut N, events: &mut EventStream) {
+    for (input, dropped) in events.drain_drop_counts() {
+        if dropped > 0 {
+            node.on_dropped(input.as_str(), dropped);
+        }
+    }
 }
 
 fn live_ctx() -> Ctx {
@@ -161,11 +164,7 @@ fn serve_inputs<N: Node>(
             },
             None => events.recv(),
         };
-        for (input, dropped) in events.drain_drop_counts() {
-            if dropped > 0 {
-                node.on_dropped(input.as_str(), dropped);
-            }
-        }
+        report_drops(node, events);
         let Some(event) = event else {
             return Ok(());
         };
@@ -204,11 +203,7 @@ fn serve_source<N: Node>(
                     Err(_) => None,
                 }
             };
-            for (input, dropped) in events.drain_drop_counts() {
-                if dropped > 0 {
-                    node.on_dropped(input.as_str(), dropped);
-                }
-            }
+            report_drops(node, events);
             let Some(event) = event else {
                 stream_open = false;
                 break;

@@ -741,30 +741,22 @@ pub fn run(
                 continue;
             }
             let mut ctx = Ctx::new(now as i64);
-            let next = live[i].node.produce(&mut ctx);
-            let flow_ = match next {
+            let flow_ = match live[i].node.produce(&mut ctx) {
                 Ok(Next::Now) => {
                     live[i].next_at = Some(now + 1_000_000);
-                    Flow::Continue
+                    Ok(Flow::Continue)
                 }
                 Ok(Next::At(t)) => {
                     live[i].next_at = Some((t.max(0) as u64).max(now + 1));
-                    Flow::Continue
+                    Ok(Flow::Continue)
                 }
-                Ok(Next::Done) => Flow::Stop,
-                Err(e) if e.is_recoverable() => {
-                    tracing::error!(node = %live[i].id, "{e}; skipped");
-                    *report.skipped.entry(live[i].id.clone()).or_default() += 1;
+                Ok(Next::Done) => Ok(Flow::Stop),
+                Err(e) => {
                     live[i].next_at = Some(now + 1_000_000);
-                    Flow::Continue
-                }
-                Err(source) => {
-                    return Err(GraphError::Node {
-                        node: live[i].id.clone(),
-                        source: Box::new(source),
-                    });
+                    Err(e)
                 }
             };
+            let flow_ = settle(&live[i].id, flow_, &mut report)?;
             emit(
                 &mut live, &subs, &mut queue, i, &mut ctx, now, &mut opts, flow_,
             )?;
@@ -824,6 +816,52 @@ pub fn run(
     Ok(report)
 }
 
+/// A call's result: a recoverable error (a bad message) is reported, counted and skipped;
+/// any other ends the run with the node's id.
+fn settle(
+    id: &str,
+    result: std::result::Result<Flow, NodeError>,
+    report: &mut RunReport,
+) -> Result<Flow> {
+    match result {
+        Ok(f) => Ok(f),
+        Err(e) if e.is_recoverable() => {
+            tracing::error!(node = %id, "{e}; skipped");
+            *report.skipped.entry(id.to_owned()).or_default() += 1;
+            Ok(Flow::Continue)
+        }
+        Err(source) => Err(GraphError::Node {
+            node: id.to_owned(),
+            source: Box::new(source),
+        }),
+    }
+}
+
+/// What node `id` sent in `ctx`: to the tap, then queued for every subscriber.
+fn deliver(
+    id: &str,
+    ctx: &mut Ctx,
+    subs: &BTreeMap<(String, String), Vec<(usize, String)>>,
+    queue: &mut VecDeque<Event>,
+    now: u64,
+    opts: &mut RunOptions<'_>,
+) {
+    for (output, msg) in ctx.take() {
+        if let Some(tap) = opts.tap.as_mut() {
+            tap(id, &output, now, &msg);
+        }
+        if let Some(to) = subs.get(&(id.to_owned(), output.into_owned())) {
+            for (i, input) in to {
+                queue.push_back(Event::Input {
+                    to: *i,
+                    input: input.clone(),
+                    msg: msg.clone(),
+                });
+            }
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn emit(
     live: &mut [Live],
@@ -836,20 +874,7 @@ fn emit(
     flow: Flow,
 ) -> Result<()> {
     let id = live[from].id.clone();
-    for (output, msg) in ctx.take() {
-        if let Some(tap) = opts.tap.as_mut() {
-            tap(&id, &output, now, &msg);
-        }
-        if let Some(to) = subs.get(&(id.clone(), output.into_owned())) {
-            for (i, input) in to {
-                queue.push_back(Event::Input {
-                    to: *i,
-                    input: input.clone(),
-                    msg: msg.clone(),
-                });
-            }
-        }
-    }
+    deliver(&id, ctx, subs, queue, now, opts);
     if flow == Flow::Stop && live[from].running {
         live[from].running = false;
         let mut end = Ctx::new(now as i64);
@@ -861,20 +886,7 @@ fn emit(
                 source: Box::new(source),
             })?;
         // what finish sends still goes out, then its outputs close
-        for (output, msg) in end.take() {
-            if let Some(tap) = opts.tap.as_mut() {
-                tap(&id, &output, now, &msg);
-            }
-            if let Some(to) = subs.get(&(id.clone(), output.into_owned())) {
-                for (i, input) in to {
-                    queue.push_back(Event::Input {
-                        to: *i,
-                        input: input.clone(),
-                        msg: msg.clone(),
-                    });
-                }
-            }
-        }
+        deliver(&id, &mut end, subs, queue, now, opts);
         for ((node, _), to) in subs.iter() {
             if *node == id {
                 for (i, input) in to {
@@ -905,14 +917,14 @@ fn drain(
             continue;
         }
         let mut ctx = Ctx::new(now as i64);
-        let (result, input, timed) = match ev {
+        let (result, timed) = match ev {
             Event::Input { input, msg, .. } => {
                 report.delivered += 1;
                 let kind = live[to].spec.input(&input).expect("checked");
                 let t0 = std::time::Instant::now();
                 let r = check_kind(&input, kind, &msg)
                     .and_then(|()| live[to].node.on_input(&mut ctx, &input, &msg));
-                (r, input, Some(t0.elapsed().as_secs_f64()))
+                (r, Some(t0.elapsed().as_secs_f64()))
             }
             Event::Closed { input, .. } => {
                 live[to].open.insert(input.clone(), false);
@@ -926,24 +938,10 @@ fn drain(
                 if all_closed && !live[to].spec.source && matches!(r, Ok(Flow::Continue)) {
                     r = Ok(Flow::Stop);
                 }
-                (r, input, None)
+                (r, None)
             }
         };
-        let flow = match result {
-            Ok(f) => f,
-            Err(e) if e.is_recoverable() => {
-                tracing::error!(node = %live[to].id, "{e}; skipped");
-                let _ = input;
-                *report.skipped.entry(live[to].id.clone()).or_default() += 1;
-                Flow::Continue
-            }
-            Err(source) => {
-                return Err(GraphError::Node {
-                    node: live[to].id.clone(),
-                    source: Box::new(source),
-                });
-            }
-        };
+        let flow = settle(&live[to].id, result, report)?;
         let sent = !ctx.is_empty();
         if let (Some(t), true) = (timed, sent) {
             report

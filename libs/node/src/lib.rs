@@ -60,6 +60,13 @@ impl NodeError {
     pub fn fatal(e: impl std::fmt::Display) -> Self {
         NodeError::Fatal(e.to_string())
     }
+    /// A configuration `node` (its binary's name) cannot start with.
+    pub fn config(node: &str, e: impl std::fmt::Display) -> Self {
+        NodeError::Config {
+            node: node.to_owned(),
+            reason: e.to_string(),
+        }
+    }
     /// A bad input message.
     pub fn input(input: &str, e: impl std::fmt::Display) -> Self {
         NodeError::Input {

@@ -275,10 +275,7 @@ impl NodeDef for CameraNode {
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let source = CameraSource::open(cfg).map_err(|e| NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })?;
+        let source = CameraSource::open(cfg).map_err(|e| NodeError::config(Self::NAME, e))?;
         tracing::info!(source = %source.spec(), camera = %source.cfg.camera_id, "capturing");
         Ok(CameraNode { source, sent: 0 })
     }

@@ -138,10 +138,7 @@ impl NodeDef for WriterNode {
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
         cfg.validate()
-            .map_err(|e| feelforce_node::NodeError::Config {
-                node: Self::NAME.into(),
-                reason: e.to_string(),
-            })?;
+            .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         Ok(WriterNode {
             cfg,
             episode: Episode::default(),

@@ -319,10 +319,7 @@ impl NodeDef for ForceController {
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        ForceController::new(cfg).map_err(|e| feelforce_node::NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })
+        ForceController::new(cfg).map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))
     }
 }
 

@@ -224,10 +224,7 @@ impl NodeDef for SinkNode {
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let config = |e: SinkError| NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        };
+        let config = |e: SinkError| NodeError::config(Self::NAME, e);
         let (arm_limits, gripper_limits) = cfg.limits().map_err(config)?;
         let backend = match cfg.backend {
             BackendKind::Sim => {

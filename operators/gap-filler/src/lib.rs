@@ -155,12 +155,8 @@ impl NodeDef for GapFillerNode {
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
         // check the parameters before any data arrives
-        feelforce_hands::fill_gaps(&mut [], &cfg.gap_fill()).map_err(|e| {
-            feelforce_node::NodeError::Config {
-                node: Self::NAME.into(),
-                reason: e.to_string(),
-            }
-        })?;
+        feelforce_hands::fill_gaps(&mut [], &cfg.gap_fill())
+            .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         Ok(GapFillerNode {
             cfg,
             filler: Some(GapFiller::default()),

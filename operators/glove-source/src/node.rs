@@ -134,10 +134,7 @@ impl NodeDef for GloveNode {
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let proc = GloveProcessor::new(&cfg).map_err(|e| NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })?;
+        let proc = GloveProcessor::new(&cfg).map_err(|e| NodeError::config(Self::NAME, e))?;
         Ok(GloveNode {
             cfg,
             proc,

@@ -155,10 +155,7 @@ impl NodeDef for DetectorNode {
             .collect()
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let config_err = |e: KeypointDetectorError| NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        };
+        let config_err = |e: KeypointDetectorError| NodeError::config(Self::NAME, e);
         // models open here: a missing model or runtime fails before the graph starts
         let engine = if cfg.workers == 1 {
             Engine::Inline(KeypointDetector::new(&cfg).map_err(config_err)?)

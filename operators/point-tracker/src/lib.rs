@@ -374,11 +374,8 @@ impl NodeDef for TrackerNode {
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let tracker =
-            SceneTracker::new(cfg.clone()).map_err(|e| feelforce_node::NodeError::Config {
-                node: Self::NAME.into(),
-                reason: e.to_string(),
-            })?;
+        let tracker = SceneTracker::new(cfg.clone())
+            .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         tracing::info!(annotation = %cfg.annotation.display(), points = ?tracker.names(), backend = ?cfg.backend, "tracking scene points");
         Ok(TrackerNode { tracker, frames: 0 })
     }

@@ -517,10 +517,8 @@ impl NodeDef for PolicyNode {
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let node = PolicyNode::new(cfg).map_err(|e| feelforce_node::NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })?;
+        let node =
+            PolicyNode::new(cfg).map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         let card = node.card();
         tracing::info!(
             action_space = card.model.action_space.name(),

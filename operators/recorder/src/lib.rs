@@ -245,10 +245,8 @@ impl NodeDef for RecorderNode {
         Vec::new()
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let rec = Recorder::open(&cfg).map_err(|e| feelforce_node::NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })?;
+        let rec =
+            Recorder::open(&cfg).map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         tracing::info!(path = %cfg.path.display(), "recording");
         Ok(RecorderNode {
             rec: Some(rec),

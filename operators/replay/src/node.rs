@@ -133,10 +133,7 @@ impl NodeDef for ReplayNode {
         Some(PortKind::Any)
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let config_err = |e: crate::ReplayError| NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        };
+        let config_err = |e: crate::ReplayError| NodeError::config(Self::NAME, e);
         cfg.validate().map_err(config_err)?;
         let recording = Recording::open(&cfg.path).map_err(config_err)?;
         // a file that is not MCAP fails here, before the graph starts

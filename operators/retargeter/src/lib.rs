@@ -355,10 +355,7 @@ impl NodeDef for RetargetNode {
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        RetargetNode::new(&cfg).map_err(|e| feelforce_node::NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })
+        RetargetNode::new(&cfg).map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))
     }
 }
 

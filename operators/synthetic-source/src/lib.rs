@@ -54,10 +54,10 @@ impl Source {
     /// Prepares a few frames up front so emitting costs no rendering.
     pub fn new(cfg: Config) -> Result<Self, NodeError> {
         if !(cfg.hz >= 0.0 && cfg.hz.is_finite()) {
-            return Err(NodeError::Config {
-                node: SyntheticSource::NAME.into(),
-                reason: format!("FF_SYNTH_HZ must be >= 0, got {}", cfg.hz),
-            });
+            return Err(NodeError::config(
+                SyntheticSource::NAME,
+                format!("FF_SYNTH_HZ must be >= 0, got {}", cfg.hz),
+            ));
         }
         let frames = match cfg.kind {
             Kind::Image => (0..4)

@@ -266,10 +266,7 @@ impl NodeDef for Triangulator {
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        Triangulator::new(&cfg).map_err(|e| feelforce_node::NodeError::Config {
-            node: Self::NAME.into(),
-            reason: e.to_string(),
-        })
+        Triangulator::new(&cfg).map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))
     }
 }
 
