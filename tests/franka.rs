@@ -115,7 +115,9 @@ fn the_sink_clamps_targets_to_the_box_and_the_watchdog_stops_the_arm() {
     let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
     let flow = flow_for(&emu);
     write_targets(&flow.path("targets.mcap"), 40, false);
-    let out = flow.run(5);
+    // 2 s of targets, then the 0.4 s watchdog: 8 s leaves room for the nodes' start on a
+    // loaded 2-core machine (with 5 s the watchdog sometimes came after dora's stop)
+    let out = flow.run(8);
     assert!(out.status.success(), "{}", text(&out));
 
     let poses = emu.commanded_poses();
