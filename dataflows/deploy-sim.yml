@@ -11,27 +11,39 @@
 # ff-point-tracker: to run the tracker on rendered images, set FF_SIM_CAMERA_HZ to 30 and put
 # ff-point-tracker between sim/camera_* and the triangulator, as in deploy.yml).
 #
+# One clock, the simulator's: ff-sim stamps everything with simulated time (FF_SIM_CLOCK=sim)
+# and sends a `clock` tick every 100 ms of it (FF_SIM_CLOCK_HZ), which steps the policy (10 Hz,
+# the rate of the training data); the policy answers each tick on `step`, and the simulator
+# does not step past a clock tick until that answer is back (its `sync` input: lockstep). So a
+# simulator slower than real time (rendering cameras on the CPU) or a slow policy step still
+# gives the trial the paper's timing; the 10 ms timer only keeps the simulation from running
+# faster than real time.
+#
 # `feelforce eval` runs this file once per trial (its task, seed, policy and output files set
 # on top; `--dataflow FILE` runs an edited copy): in one process on a simulated clock by
-# default (deterministic per seed), or with `dora run` (`--runner dora`), where the nodes run
-# concurrently and the timer paces the simulation at real time. The arm holds its pose while
-# the force controller closes (its `closing` event holds the policy), as in the authors' code.
+# default (deterministic per seed), or with `dora run` (`--runner dora`), the nodes as
+# processes, in lockstep as above. The arm holds its pose while the force controller closes
+# (its `closing` event holds the policy), as in the authors' code.
 #
 # sim --scene_keypoints--> triangulator --points--> policy --ee_pose--> arm (limits) --sim_pose--> sim
+#     --clock--> policy --step--> sim (lockstep)
 #     --robot_state-------------------------------> policy --gripper_command--> force_controller
 #     --force------------------------------------> policy, force_controller --gripper--> arm --sim_gripper--> sim
 nodes:
   - id: sim
     path: ff-sim
     inputs:
-      tick: dora/timer/millis/10          # 10 ms of simulation per tick: real time
+      tick: dora/timer/millis/10          # 10 ms of simulation per tick: at most real time
       pose: arm/sim_pose
       gripper: arm/sim_gripper
-    outputs: [robot_state, scene_keypoints, skin, force, camera_1, camera_2]
+      sync: policy/step                   # lockstep: wait for the policy at each clock tick
+    outputs: [robot_state, scene_keypoints, skin, force, camera_1, camera_2, clock]
     env:
       FF_SIM_TASK: bread
       FF_SIM_SEED: "1000"
       FF_SIM_DURATION_S: "15"
+      FF_SIM_CLOCK: sim
+      FF_SIM_CLOCK_HZ: "10"
       FF_SIM_CAMERA_HZ: "0"
       FF_SIM_OUTCOME_FILE: out/outcome.json
 
@@ -53,8 +65,8 @@ nodes:
       force: { source: sim/force, queue_size: 1, queue_policy: drop_oldest }
       # the arm holds while the force controller closes (closing .. converged/timeout/...)
       gripper_events: force_controller/events
-      tick: dora/timer/millis/100         # 10 Hz: the rate of the training data
-    outputs: [ee_pose, gripper_command, chunk]
+      tick: sim/clock                     # 10 Hz of simulated time: the rate of the training data
+    outputs: [ee_pose, gripper_command, chunk, step]
 
   - id: force_controller
     path: ff-force-controller

@@ -5,7 +5,9 @@
 //! disturbance; the table is printed and written, a plot per trial. `feelforce eval` again gives
 //! the same results.csv, byte for byte; an edited copy of deploy-sim.yml (a tighter arm step,
 //! an extra recorder) changes what eval runs, a misspelled variable is an error; the shipped
-//! deploy-sim.yml then runs through dora (`--runner dora`), nodes as separate processes.
+//! deploy-sim.yml then runs in-process and through dora (`--runner dora`, nodes as separate
+//! processes, the simulator in lockstep with the policy): the same outcomes and motion, the
+//! policy on the 10 Hz simulated clock, also with both cameras rendered (slower than real time).
 
 use std::process::Command;
 
@@ -15,7 +17,12 @@ use feelforce_tests::{node_bin, read_recording, text};
 
 #[test]
 fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
-    let dir = tempfile::tempdir().unwrap();
+    // FF_KEEP_TEST_DIR=1 keeps the folder to look at (its path is printed)
+    let dir = tempfile::Builder::new()
+        .disable_cleanup(std::env::var_os("FF_KEEP_TEST_DIR").is_some())
+        .tempdir()
+        .unwrap();
+    eprintln!("test folder {}", dir.path().display());
     let out = dir.path().join("demo");
     let run = Command::new(node_bin("feelforce"))
         .args(["demo", "--out"])
@@ -154,30 +161,142 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
         "{t}"
     );
 
-    // the same shipped file through dora (nodes as processes, real time) until the simulator
-    // ends the trial
+    // The two runners: the shipped file in this process and through dora (nodes as
+    // processes, the simulator in lockstep with the policy) give the same outcomes and the
+    // same motion on the same seeds (until the hand first closes, see below), and the policy
+    // steps every 100 ms of simulated time in both, also when rendering both cameras makes
+    // the simulator slower than real time.
+    let shipped = root.join("dataflows/deploy-sim.yml");
+    let short = ["--trials", "2", "--duration-s", "4"];
+    let run = eval(&shipped, "inproc", &short);
+    assert!(run.status.success(), "{}", text(&run));
     let run = eval(
-        &root.join("dataflows/deploy-sim.yml"),
+        &shipped,
         "dora",
-        &["--runner", "dora", "--duration-s", "4", "--trials", "1"],
+        &[&short[..], &["--runner", "dora"]].concat(),
     );
     assert!(run.status.success(), "{}", text(&run));
-    let trial = dir.path().join("dora/trials/chips_ftf_1000");
-    let outcome = std::fs::read_to_string(trial.join("outcome.json")).unwrap();
-    assert!(outcome.contains("\"task\": \"chips\""), "{outcome}");
-    let (channels, _) = read_recording(&trial.join("deploy-sim.mcap"));
-    // 4 simulated s in real time: ~400 states, ~40 policy steps, gripper commands
-    assert!(
-        channels["robot_state"].len() > 300,
-        "{}",
-        channels["robot_state"].len()
+    let mut cams = Dataflow::load(&shipped).unwrap();
+    cams.resolve_paths(&specs);
+    cams.set_env("sim", "FF_SIM_CAMERA_HZ", "30").unwrap();
+    let cams_yml = dir.path().join("cameras.yml");
+    cams.save(&cams_yml).unwrap();
+    let run = eval(
+        &cams_yml,
+        "dora_cams",
+        &["--trials", "1", "--duration-s", "4", "--runner", "dora"],
     );
-    assert!(
-        channels["ee_pose"].len() > 20,
-        "{}",
-        channels["ee_pose"].len()
-    );
-    assert!(!channels["gripper"].is_empty());
+    assert!(run.status.success(), "{}", text(&run));
+    let outcomes = |name: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.path().join(name).join("results.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            // task, disturbance, method, seed, outcome
+            .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    let inproc = outcomes("inproc");
+    assert_eq!(inproc.len(), 2);
+    assert_eq!(outcomes("dora"), inproc, "dora vs in-process outcomes");
+    assert_eq!(outcomes("dora_cams")[..], inproc[..1], "dora with cameras");
+    // (t_s, opening, TCP height) of every simulator tick
+    let trace = |name: &str, seed: u64| -> Vec<[f64; 3]> {
+        let path = dir
+            .path()
+            .join(format!("{name}/trials/chips_ftf_{seed}/trace.csv"));
+        std::fs::read_to_string(&path)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                [v[0], v[3], v[4]]
+            })
+            .collect()
+    };
+    // the policy's targets: their stamps (simulated ns from the first robot state) are the
+    // clock ticks that stepped it
+    let steps = |name: &str, seed: u64| -> Vec<i64> {
+        let path = dir
+            .path()
+            .join(format!("{name}/trials/chips_ftf_{seed}/deploy-sim.mcap"));
+        let (channels, problems) = read_recording(&path);
+        assert!(problems.is_empty(), "{problems:?}");
+        let t0 = feelforce_tests::decode_all::<feelforce_schemas::RobotState>(
+            &channels["robot_state"][..1],
+        )[0]
+        .header
+        .stamp_ns;
+        feelforce_tests::decode_all::<feelforce_schemas::EePose>(&channels["ee_pose"])
+            .iter()
+            .map(|p| p.header.stamp_ns - t0)
+            .collect()
+    };
+    // when the force controller first starts closing, simulated s (the trace's clock: its
+    // first row, 10 ms, is the first robot state's stamp)
+    let closing = |name: &str, seed: u64| -> f64 {
+        let path = dir
+            .path()
+            .join(format!("{name}/trials/chips_ftf_{seed}/deploy-sim.mcap"));
+        let (channels, _) = read_recording(&path);
+        let t0 = feelforce_tests::decode_all::<feelforce_schemas::RobotState>(
+            &channels["robot_state"][..1],
+        )[0]
+        .header
+        .stamp_ns;
+        feelforce_tests::decode_all::<feelforce_schemas::ControllerEvent>(
+            channels.get("force_events").map_or(&[][..], |v| &v[..]),
+        )
+        .iter()
+        .find(|e| e.event == feelforce_schemas::ControllerEventKind::Closing)
+        .map_or(f64::INFINITY, |e| {
+            (e.header.stamp_ns - t0) as f64 * 1e-9 + 0.01
+        })
+    };
+    for (name, seeds) in [("dora", &[1000u64, 1001][..]), ("dora_cams", &[1000][..])] {
+        for &seed in seeds {
+            let (a, b) = (trace("inproc", seed), trace(name, seed));
+            assert_eq!(a.len(), b.len(), "{name} {seed}: simulated ticks");
+            assert_eq!(a.len(), 400, "4 s of 10 ms ticks");
+            // the same motion until the force controller first closes; from then on a force
+            // sample that
+            // races the next 10 ms tick under dora can flip a discrete event of this briefly
+            // trained policy (a `converged` one sample earlier), and the paths may part
+            let until = ((closing("inproc", seed).min(closing(name, seed)) / 0.01).round()
+                as usize)
+                .min(a.len());
+            let (worst, at) = a[..until]
+                .iter()
+                .zip(&b[..until])
+                .map(|(x, y)| (x[1] - y[1]).abs().max((x[2] - y[2]).abs()))
+                .zip(0..)
+                .fold((0.0, 0), |m, (d, i)| if d > m.0 { (d, i) } else { m });
+            assert!(
+                until > 100 && worst < 0.003,
+                "{name} seed {seed}: opening or TCP height apart by {worst} m at t = {} s \
+                 (compared until the first closing, tick {until}): in-process (opening, \
+                 height) {:?}, {name} {:?}",
+                a[at][0],
+                &a[at][1..],
+                &b[at][1..]
+            );
+            let (sa, sb) = (steps("inproc", seed), steps(name, seed));
+            // every 100 ms of simulated time (the policy holds while the gripper closes)
+            for s in [&sa, &sb] {
+                assert!(s.len() > 20, "{name} {seed}: {} policy steps", s.len());
+                assert!(
+                    s.windows(2)
+                        .all(|w| (w[1] - w[0]) % 100_000_000 == 0 && w[1] > w[0]),
+                    "{name} {seed}: steps not on the 10 Hz simulated clock: {s:?}"
+                );
+            }
+            // and the very same steps until the first closing
+            let first = (closing("inproc", seed).min(closing(name, seed)) * 1e9) as i64;
+            let before = |s: &[i64]| s.iter().copied().filter(|&t| t < first).collect::<Vec<_>>();
+            assert_eq!(before(&sa), before(&sb), "{name} {seed}: policy steps");
+        }
+    }
 }
 
 #[test]

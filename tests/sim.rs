@@ -134,3 +134,95 @@ fn the_simulated_panda_follows_limited_targets_and_streams_its_sensors() {
         "nothing touches the pad, yet the force reached {max}"
     );
 }
+
+/// Lockstep: with `sync` wired, ff-sim sends a `clock` tick every 100 ms of simulated time
+/// and steps past it only once an answer with that stamp is back; timer ticks meanwhile wait
+/// (they simulate nothing). Without `sync` it never waits.
+#[test]
+fn the_simulator_waits_at_each_clock_tick_for_its_answer() {
+    use feelforce_graph::Registry;
+    use feelforce_node::{Ctx, Env, Message, Node};
+    use feelforce_schemas::Tick;
+    let dir = tempfile::tempdir().unwrap();
+    let env: Env = [
+        ("FF_SIM_TASK", "chips"),
+        ("FF_SIM_CAMERA_HZ", "0"),
+        ("FF_SIM_CLOCK", "sim"),
+        ("FF_SIM_CLOCK_HZ", "10"),
+    ]
+    .iter()
+    .map(|(k, v)| (k.to_string(), v.to_string()))
+    .collect();
+    let build = |inputs: &[&str]| {
+        let mut n = feelforce_nodes::Nodes
+            .build("ff-sim", &env, dir.path())
+            .unwrap()
+            .unwrap();
+        n.declared_inputs(&inputs.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+        n
+    };
+    // one timer tick at runner time `ms`: (robot states sent, clock stamps sent)
+    let tick = |n: &mut Box<dyn Node>, ms: i64| {
+        let mut ctx = Ctx::new(ms * 1_000_000);
+        n.on_input(&mut ctx, "tick", &Message::tick(0)).unwrap();
+        let mut states = 0;
+        let mut clocks = Vec::new();
+        for (id, m) in ctx.take() {
+            match id.as_ref() {
+                "robot_state" => states += 1,
+                "clock" => clocks.push(
+                    Tick::from_arrow(m.data.as_ref(), &m.meta)
+                        .unwrap()
+                        .header
+                        .stamp_ns,
+                ),
+                _ => {}
+            }
+        }
+        (states, clocks)
+    };
+    let answer = |n: &mut Box<dyn Node>, stamp_ns: i64| {
+        let m = Message::encode(
+            "step",
+            &Tick {
+                header: Header::new(stamp_ns, "policy"),
+            },
+            0,
+        )
+        .unwrap();
+        n.on_input(&mut Ctx::new(0), "sync", &m).unwrap();
+    };
+    let mut sim = build(&["tick", "pose", "gripper", "sync"]);
+    let mut clocks = Vec::new();
+    for ms in 1..=10 {
+        let (states, c) = tick(&mut sim, ms * 10);
+        assert_eq!(states, 1, "tick {ms} simulates");
+        clocks.extend(c);
+    }
+    // 100 ms of simulated time, stamped on the runner's clock (origin one tick before the first)
+    assert_eq!(clocks, [100_000_000]);
+    // no answer yet: the timer's ticks simulate nothing
+    for ms in 11..=15 {
+        assert_eq!(tick(&mut sim, ms * 10), (0, vec![]), "tick {ms} waits");
+    }
+    // an answer to an older tick does not release it; the right one does
+    answer(&mut sim, 90_000_000);
+    assert_eq!(tick(&mut sim, 160).0, 0);
+    answer(&mut sim, 100_000_000);
+    let mut after = Vec::new();
+    for ms in 17..=26 {
+        let (states, c) = tick(&mut sim, ms * 10);
+        assert_eq!(states, 1, "tick {ms} simulates again");
+        after.extend(c);
+    }
+    // simulated time went on from where it waited: the next clock is at 200 ms simulated
+    assert_eq!(after, [200_000_000]);
+    // the policy ended (sync closed): no more waiting
+    sim.on_input_closed(&mut Ctx::new(0), "sync").unwrap();
+    assert_eq!(tick(&mut sim, 270).0, 1);
+
+    // without sync wired: the clock is sent, nothing waits
+    let mut free = build(&["tick", "pose", "gripper"]);
+    let sent: usize = (1..=25).map(|ms| tick(&mut free, ms * 10).0).sum();
+    assert_eq!(sent, 25);
+}

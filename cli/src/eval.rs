@@ -52,7 +52,8 @@ pub struct EvalArgs {
     #[arg(long)]
     pub dataflow: Option<PathBuf>,
     /// Who runs it: in-process (one process, simulated clock, deterministic) or dora
-    /// (`dora run` per trial; real time, the node binaries next to this one).
+    /// (`dora run` per trial, the node binaries next to this one; at most real time, the
+    /// simulator in lockstep with the policy when the file wires ff-sim's `sync`, as shipped).
     #[arg(long, value_enum, default_value_t = Runner::InProcess)]
     pub runner: Runner,
     /// Keep each trial's folder (its outcome, physics trace and any recordings the dataflow

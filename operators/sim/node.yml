@@ -9,6 +9,7 @@ inputs:
   tick: {type: "dora timer (dora/timer/millis/10)", doc: one physics tick per message}
   pose: {type: feelforce-schemas `ee_pose` (base frame), doc: "franka-sink's sim_pose (limited targets)"}
   gripper: {type: feelforce-schemas `gripper_command`, doc: "franka-sink's sim_gripper: move -> width, grasp -> squeeze with force_n per finger (<= 70 N)"}
+  sync: {type: feelforce-schemas `tick`, optional: true, doc: "lockstep: wired (to ff-policy's step), the simulator steps past a clock tick only once this answer with its stamp is back; timer ticks meanwhile only wait"}
 outputs:
   robot_state: {type: feelforce-schemas `robot_state`, note: "TCP in the base frame, opening, fingertip force (raw norm); route to franka-sink's sim_state"}
   camera_1: {type: feelforce-schemas `image` (bgr8 640x480), keys: frame_id = camera_1}
@@ -17,6 +18,7 @@ outputs:
   force: {type: feelforce-schemas `force` (raw_norm; baseline = mean of the first 5 frames, as ff-glove-source)}
   scene_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the task's object points projected into both cameras with pixel noise (with FF_SIM_TASK)"}
   hand_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the human hand's 9 keypoints in both cameras (FF_SIM_MODE=human)"}
+  clock: {type: feelforce-schemas `tick`, doc: "simulated time at FF_SIM_CLOCK_HZ, sent after the tick's observations: a policy's tick"}
 env:
   FF_PANDA_ASSETS: {type: path, doc: "the Panda model folder (written to .env.sh by scripts/setup.sh)"}
   FF_SIM_TICK_S: {type: float, default: 0.01}
@@ -32,6 +34,7 @@ env:
   FF_SIM_KEYPOINT_HZ: {type: float, default: 30}
   FF_SIM_KEYPOINT_NOISE_PX: {type: float, default: 1}
   FF_SIM_KEYPOINT_DROPOUT: {type: float, default: 0.02, doc: chance per camera and frame that the hand is missed}
+  FF_SIM_CLOCK_HZ: {type: float, default: 10, doc: "rate of the clock output in simulated time (0 = none)"}
   FF_SIM_CLOCK: {type: "host | sim", default: host, doc: "what stamps count: the graph's clock, or the node's start plus simulated time"}
   FF_SIM_OUTCOME_FILE: {type: path, doc: "the task's outcome at the end (JSON)"}
   FF_SIM_DISTURBANCE: {type: "hold | press | reorient", doc: "a person's hand on the object (needs a task, robot mode): hold 3 N down for 1 s once the hand starts closing, press 4 N down for 1 s 0.5 s after the lift, reorient 25 degrees before the start"}

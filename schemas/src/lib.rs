@@ -41,6 +41,7 @@ mod image;
 mod keypoints;
 pub mod meta;
 mod pose;
+mod tick;
 
 pub use action::{ActionChunk, ActionStep};
 pub use anyskin::{AnySkinFrame, Magnetometer};
@@ -52,6 +53,7 @@ pub use image::{Image, ImageEncoding};
 pub use keypoints::{Keypoint2d, Keypoints2d, Point3dObs, Points3d};
 pub use meta::{Meta, MetaValue};
 pub use pose::{EePose, RobotState};
+pub use tick::Tick;
 
 /// The header every message carries in its metadata.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -185,6 +185,8 @@ fn every_kind_roundtrips_exactly() {
     assert_eq!(roundtrip(&gripper_command()), gripper_command());
     assert_eq!(roundtrip(&controller_event()), controller_event());
     assert_eq!(roundtrip(&chunk()), chunk());
+    let tick = Tick { header: header() };
+    assert_eq!(roundtrip(&tick), tick);
     let s = roundtrip(&robot_state());
     assert_eq!(s.keypoints, robot_state().keypoints);
     assert!(
@@ -458,4 +460,19 @@ fn an_image_moved_into_arrow_is_the_same_message_and_still_checked() {
         bad.into_arrow(),
         Err(SchemaError::WrongShape { .. })
     ));
+}
+
+#[test]
+fn a_tick_refuses_another_payload_and_needs_its_stamp() {
+    let (_, meta) = Tick { header: header() }.to_arrow().unwrap();
+    let bytes: ArrayRef = Arc::new(UInt8Array::from(vec![1u8]));
+    let err = Tick::from_arrow(bytes.as_ref(), &meta).unwrap_err();
+    assert!(
+        err.to_string().contains("tick: expected Arrow type Null"),
+        "{err}"
+    );
+    let (arr, mut meta) = Tick { header: header() }.to_arrow().unwrap();
+    meta.remove(keys::STAMP_NS);
+    let err = Tick::from_arrow(arr.as_ref(), &meta).unwrap_err();
+    assert!(err.to_string().contains("stamp_ns"), "{err}");
 }

@@ -127,6 +127,15 @@ pub fn serve<N: Node>(
     if !declared.is_empty() {
         node.declared_outputs(&declared);
     }
+    let inputs: Vec<String> = dora
+        .node_config()
+        .inputs
+        .keys()
+        .map(|i| i.to_string())
+        .collect();
+    if !inputs.is_empty() {
+        node.declared_inputs(&inputs);
+    }
     let mut result = Ok(());
     if spec.source {
         serve_source(&mut node, spec, &mut dora, &mut events, &mut result)?;

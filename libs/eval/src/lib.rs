@@ -7,7 +7,9 @@
 //! nodes, their wiring and every other setting are what the user wrote.
 //!
 //! [`run_trial`] runs it in this process (feelforce-graph's runner: the simulated clock,
-//! deterministic per seed); [`run_trial_dora`] runs the same overlaid file with `dora run`.
+//! deterministic per seed); [`run_trial_dora`] runs the same overlaid file with `dora run`
+//! (the shipped file keeps the simulator in lockstep with the policy, so a trial is valid at
+//! any speed).
 //! The task's success rule (feelforce-sim's `Monitor`, inside ff-sim) decides the outcome.
 
 use std::path::{Path, PathBuf};
@@ -280,7 +282,9 @@ pub fn run_trial_dora(
         .arg("run")
         .arg(&yml)
         .arg("--stop-after")
-        .arg(format!("{}s", (spec.duration_s * 4.0 + 60.0).ceil()))
+        // a simulator in lockstep may run far slower than real time (cameras rendered on
+        // the CPU: ~5x here); this only ends a run that hangs
+        .arg(format!("{}s", (spec.duration_s * 20.0 + 60.0).ceil()))
         .current_dir(dir)
         .output()
         .map_err(|e| {

@@ -506,7 +506,10 @@ impl Dataflow {
                 };
                 let fits = match (kind, from_kind) {
                     (_, None) | (PortKind::Any, _) => true,
-                    (PortKind::Timer, Some(k)) => k == PortKind::Timer,
+                    // a timer port takes a timer or a clock's `tick` messages (ff-sim's `clock`)
+                    (PortKind::Timer, Some(k)) => {
+                        k == PortKind::Timer || k == PortKind::Message("tick")
+                    }
                     (PortKind::Message(_), Some(PortKind::Timer)) => false,
                     (PortKind::Message(want), Some(PortKind::Message(got))) => want == got,
                     (PortKind::Message(_), Some(PortKind::Any)) => true,
@@ -693,6 +696,7 @@ pub fn run(
             .collect();
         let mut node = node;
         node.declared_outputs(&n.outputs);
+        node.declared_inputs(&n.inputs.keys().cloned().collect::<Vec<_>>());
         live.push(Live {
             next_at: spec.source.then_some(0),
             id: n.id.clone(),

@@ -141,7 +141,8 @@ pub enum PortKind {
     Message(&'static str),
     /// Any message (the recorder, an e-stop or reset trigger).
     Any,
-    /// A timer (`dora/timer/...`).
+    /// A timer (`dora/timer/...`) or a clock's `tick` messages (ff-sim's `clock`: the
+    /// simulated time in their stamps).
     Timer,
 }
 
@@ -451,6 +452,10 @@ pub trait Node {
     /// The outputs the dataflow declares for this node, before the first call (the replay
     /// sends only the recorded topics the graph wants).
     fn declared_outputs(&mut self, _outputs: &[String]) {}
+
+    /// The inputs the dataflow connects for this node, before the first call (ff-sim keeps
+    /// lockstep only when its `sync` is wired).
+    fn declared_inputs(&mut self, _inputs: &[String]) {}
 
     /// How often [`Node::on_idle`] is wanted when inputs are quiet, milliseconds.
     fn idle_ms(&self) -> Option<u64> {

@@ -5,7 +5,9 @@
 //! when inputs are quiet), `sim_state` (robot_state from the simulator, sim backend). Outputs:
 //! `sim_pose`, `sim_gripper` (to the simulator, stamped with the command they come from),
 //! `robot_state` (fci backend), `event` (controller_event: clamped, refused, watchdog, estop,
-//! fault). Time is the graph's clock from the node's first input.
+//! fault). Time is the graph's clock from the node's first input; with the sim backend it is
+//! the simulator's (the stamps of its `sim_state`, once one has come), so a simulator slower
+//! than real time (lockstep under dora) does not trip the watchdog or the speed limits.
 
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, NodeError, Port};
 use feelforce_schemas::{ControllerEvent, EePose, GripperCommand, Header, RobotState};
@@ -60,6 +62,10 @@ enum Backend {
 pub struct SinkNode {
     backend: Backend,
     t0_ns: Option<i64>,
+    /// The newest `sim_state` stamp (sim backend): the simulator's clock.
+    sim_clock_ns: Option<i64>,
+    /// The latest time handed out, ns (the clock never runs back).
+    last_ns: i64,
     /// Stamp of the latest command: what the commands sent on carry.
     stamp_ns: i64,
     sim_gone: bool,
@@ -106,8 +112,13 @@ fn step<A: Outbox>(
 
 impl SinkNode {
     fn t_s(&mut self, ctx: &Ctx) -> f64 {
-        let t0 = *self.t0_ns.get_or_insert(ctx.now_ns());
-        (ctx.now_ns() - t0) as f64 * 1e-9
+        let now = match (&self.backend, self.sim_clock_ns) {
+            (Backend::Sim(_), Some(t)) => t,
+            _ => ctx.now_ns(),
+        };
+        let t0 = *self.t0_ns.get_or_insert(now);
+        self.last_ns = self.last_ns.max(now - t0);
+        self.last_ns as f64 * 1e-9
     }
 
     fn watchdog(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
@@ -152,6 +163,12 @@ impl Node for SinkNode {
         if input == "sim_state" && !matches!(self.backend, Backend::Sim(_)) {
             tracing::warn!("sim_state ignored: the fci backend reads the robot itself");
             return Ok(Flow::Continue);
+        }
+        if input == "sim_state"
+            && let Some(feelforce_schemas::MetaValue::Int(t)) =
+                msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS)
+        {
+            self.sim_clock_ns = Some(self.sim_clock_ns.map_or(*t, |c| c.max(*t)));
         }
         let t = self.t_s(ctx);
         let r = match &mut self.backend {
@@ -249,6 +266,8 @@ impl NodeDef for SinkNode {
         Ok(SinkNode {
             backend,
             t0_ns: None,
+            sim_clock_ns: None,
+            last_ns: 0,
             stamp_ns: 0,
             sim_gone: false,
             failed: false,

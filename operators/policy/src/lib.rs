@@ -14,9 +14,10 @@ use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_policy::aggregate::{GripperHysteresis, TemporalAggregator};
 use feelforce_policy::runtime::{ObservationHistory, OrtPolicy};
 use feelforce_policy::{ActionSpace, PolicyCard};
+use feelforce_schemas::ArrowMessage as _;
 use feelforce_schemas::{
     ActionChunk, ActionStep, ControllerEvent, ControllerEventKind, EePose, ForceSample, ForceUnit,
-    GripperAction, GripperCommand, Header, Points3d, RobotState,
+    GripperAction, GripperCommand, Header, Points3d, RobotState, Tick,
 };
 use nalgebra::{Point3, Vector3};
 
@@ -451,11 +452,32 @@ impl Node for PolicyNode {
                 tracing::info!("robot_state closed: the robot's node ended; stopping");
                 return Ok(Flow::Stop);
             }
-            "tick" if self.cfg.trigger == "tick" => {
-                self.step(ctx.now_ns()).map_err(|e| obs(input, e))?
+            "tick" => {
+                // a clock's tick (ff-sim's `clock`) carries the graph's time; a timer does not
+                let stamp_ns = match msg.kind() {
+                    Some(k) if k == Tick::KIND => msg.decode::<Tick>(input)?.header.stamp_ns,
+                    _ => ctx.now_ns(),
+                };
+                // another trigger steps the policy; a tick wired in anyway is only answered
+                let stepped = if self.cfg.trigger == "tick" {
+                    match self.step(stamp_ns) {
+                        Ok(a) => Self::send(ctx, a),
+                        Err(e) => Err(obs(input, e)),
+                    }
+                } else {
+                    Ok(())
+                };
+                // every tick is answered, an action or not, once what came before it is
+                // handled (the simulator's lockstep waits on it)
+                ctx.send(
+                    "step",
+                    &Tick {
+                        header: Header::new(stamp_ns, "policy"),
+                    },
+                )?;
+                stepped?;
+                return Ok(Flow::Continue);
             }
-            // another trigger steps the policy; a timer wired in anyway only ends it above
-            "tick" => None,
             _ => {
                 // reset: any message starts a new episode
                 self.reset();
@@ -473,6 +495,11 @@ impl Node for PolicyNode {
         // before the last queued states, which are still handled until then).
         if input == "robot_state" {
             self.robot_gone = true;
+        }
+        // a clock that ended (the simulator's) will step it no more
+        if input == "tick" && self.cfg.trigger == "tick" {
+            tracing::info!("tick closed: nothing steps the policy any more; stopping");
+            return Ok(Flow::Stop);
         }
         Ok(Flow::Continue)
     }
@@ -498,7 +525,10 @@ impl NodeDef for PolicyNode {
                 "gripper_events",
                 "the force controller's events: closing holds the policy until the episode ends",
             ),
-            Port::timer("tick", "a timer (steps it with FF_POLICY_TRIGGER=tick)"),
+            Port::timer(
+                "tick",
+                "a timer or a clock (ff-sim's `clock`; steps it with FF_POLICY_TRIGGER=tick)",
+            ),
             Port {
                 id: "reset",
                 kind: PortKind::Any,
@@ -514,6 +544,10 @@ impl NodeDef for PolicyNode {
                 "FTF: grasp with target_force; baselines: their own commands",
             ),
             Port::of::<ActionChunk>("chunk", "the raw prediction"),
+            Port::of::<Tick>(
+                "step",
+                "after every tick, an action or not (its stamp): ff-sim's `sync` for the lockstep",
+            ),
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {

@@ -230,13 +230,19 @@ fn an_object_points_trigger_steps_on_each_observation_at_its_capture_stamp() {
     assert_eq!(a.pose.header.stamp_ns, 123_456_789);
     assert_eq!(a.gripper.header.stamp_ns, 123_456_789);
     assert_eq!(a.gripper.action, GripperAction::Grasp);
-    // a timer wired in as well (the shipped deploy-sim.yml has one) does not step it too
+    // a tick wired in as well does not step it too: it is only answered on `step`
     use feelforce_node::{Ctx, Message, Node};
     let mut ctx = Ctx::new(200_000_000);
     node.on_input(&mut ctx, "tick", &Message::tick(200_000_000))
         .unwrap();
-    assert!(
-        ctx.is_empty(),
+    let sent: Vec<String> = ctx
+        .take()
+        .into_iter()
+        .map(|(id, _)| id.into_owned())
+        .collect();
+    assert_eq!(
+        sent,
+        ["step"],
         "a tick stepped an object_points-triggered policy"
     );
     // an unknown trigger names the choices
@@ -309,4 +315,63 @@ fn the_policy_holds_while_the_force_controller_closes() {
     assert!(node.holding());
     node.on_controller_event(&event(ControllerEventKind::Converged));
     assert!(node.on_robot_state(&state(3)).unwrap().is_some());
+}
+
+/// Ticked by the simulator's clock: the step is at the clock's time (not the runner's), and
+/// every tick is answered on `step` (the simulator's lockstep), an action or not.
+#[test]
+fn a_clock_tick_steps_at_its_stamp_and_is_always_answered() {
+    use feelforce_node::{Ctx, Message, Node};
+    use feelforce_schemas::{ArrowMessage, EePose, Header, Tick};
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config(constant_policy(dir.path(), 0.9, 30.0, ActionSpace::Ftf));
+    c.trigger = "tick".into();
+    let mut node = PolicyNode::new(c).unwrap();
+    let tick = |ns: i64| {
+        Message::encode(
+            "clock",
+            &Tick {
+                header: Header::new(ns, "sim"),
+            },
+            0,
+        )
+        .unwrap()
+    };
+    let sent = |ctx: &mut Ctx| -> Vec<(String, Message)> {
+        ctx.take()
+            .into_iter()
+            .map(|(id, m)| (id.into_owned(), m))
+            .collect()
+    };
+    // nothing observed yet: no action, but the tick is answered with its own stamp
+    let mut ctx = Ctx::new(5);
+    node.on_input(&mut ctx, "tick", &tick(100_000_000)).unwrap();
+    let out = sent(&mut ctx);
+    assert_eq!(
+        out.len(),
+        1,
+        "{:?}",
+        out.iter().map(|o| &o.0).collect::<Vec<_>>()
+    );
+    let step = Tick::from_arrow(out[0].1.data.as_ref(), &out[0].1.meta).unwrap();
+    assert_eq!(
+        (out[0].0.as_str(), step.header.stamp_ns),
+        ("step", 100_000_000)
+    );
+    // observed: the action carries the clock's time, and `step` comes after it
+    node.on_object_points(&objects()).unwrap();
+    node.on_robot_state(&state(2)).unwrap();
+    let mut ctx = Ctx::new(5);
+    node.on_input(&mut ctx, "tick", &tick(200_000_000)).unwrap();
+    let out = sent(&mut ctx);
+    let ids: Vec<&str> = out.iter().map(|o| o.0.as_str()).collect();
+    assert_eq!(ids, ["ee_pose", "gripper_command", "chunk", "step"]);
+    let pose = EePose::from_arrow(out[0].1.data.as_ref(), &out[0].1.meta).unwrap();
+    assert_eq!(pose.header.stamp_ns, 200_000_000);
+    // the clock's end ends a tick-triggered policy
+    let mut ctx = Ctx::new(5);
+    assert_eq!(
+        node.on_input_closed(&mut ctx, "tick").unwrap(),
+        feelforce_node::Flow::Stop
+    );
 }

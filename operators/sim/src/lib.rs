@@ -29,7 +29,7 @@ use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
 use feelforce_schemas::Keypoints2d;
 use feelforce_schemas::{
     AnySkinFrame, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header, Image,
-    ImageEncoding, Magnetometer, RobotState,
+    ImageEncoding, Magnetometer, RobotState, Tick,
 };
 use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from_base};
 use feelforce_sim::scene::HUMAN_MAX_WIDTH_M;
@@ -101,6 +101,9 @@ pub struct Config {
     /// Chance per camera and frame that the hand is missed (as a detector misses).
     #[arg(long, env = "FF_SIM_KEYPOINT_DROPOUT", default_value_t = 0.02)]
     pub keypoint_dropout: f64,
+    /// Rate of the `clock` output in simulated time, Hz: the policy's ticks (0: none).
+    #[arg(long, env = "FF_SIM_CLOCK_HZ", default_value_t = 10.0)]
+    pub clock_hz: f64,
     /// What the stamps count: host (monotonic clock) or sim (start + simulated time).
     #[arg(long, env = "FF_SIM_CLOCK", value_enum, default_value_t = Clock::Host)]
     pub clock: Clock,
@@ -189,6 +192,13 @@ pub struct SimNode {
     /// Stamp of the first tick (the sim clock's origin) and ticks so far.
     t0_ns: Option<i64>,
     seq: i64,
+    /// When the next `clock` tick is due, simulated s.
+    next_clock_s: f64,
+    /// Lockstep (`sync` wired): the stamp of the `clock` tick not answered yet, if any.
+    lockstep: bool,
+    awaiting_ns: Option<i64>,
+    /// Timer ticks that found the simulator waiting for `sync` (not simulated).
+    held_ticks: u64,
 }
 
 const BASELINE: [[f64; 3]; 5] = [
@@ -213,6 +223,11 @@ impl SimNode {
             (0.0..=120.0).contains(&cfg.camera_hz),
             "FF_SIM_CAMERA_HZ = {}: use 0 to 120",
             cfg.camera_hz
+        );
+        anyhow::ensure!(
+            (0.0..=1000.0).contains(&cfg.clock_hz),
+            "FF_SIM_CLOCK_HZ = {}: use 0 (no clock) to 1000",
+            cfg.clock_hz
         );
         anyhow::ensure!(
             cfg.keypoint_hz > 0.0 && cfg.keypoint_hz <= 120.0,
@@ -297,6 +312,15 @@ impl SimNode {
             trace: Vec::new(),
             t0_ns: None,
             seq: 0,
+            // the first after one period, as a timer's
+            next_clock_s: if cfg.clock_hz > 0.0 {
+                1.0 / cfg.clock_hz
+            } else {
+                0.0
+            },
+            lockstep: false,
+            awaiting_ns: None,
+            held_ticks: 0,
             task,
             script,
             sim,
@@ -607,8 +631,15 @@ impl Node for SimNode {
         msg: &Message,
     ) -> feelforce_node::Result<Flow> {
         match input {
+            "tick" if self.awaiting_ns.is_some() => {
+                // lockstep: the policy has not answered the last clock tick yet
+                self.held_ticks += 1;
+            }
             "tick" => {
-                let t0 = *self.t0_ns.get_or_insert(ctx.now_ns());
+                // the simulated clock's origin: one tick before the first, so that in a
+                // simulated run the stamps are the runner's clock
+                let tick_ns = (self.cfg.tick_s * 1e9).round() as i64;
+                let t0 = *self.t0_ns.get_or_insert(ctx.now_ns() - tick_ns);
                 let stamp = match self.cfg.clock {
                     Clock::Host => ctx.now_ns(),
                     Clock::Sim => t0 + ((self.time_s() + self.cfg.tick_s) * 1e9).round() as i64,
@@ -638,6 +669,18 @@ impl Node for SimNode {
                 for k in &out.hand_keypoints {
                     ctx.send("hand_keypoints", k)?;
                 }
+                if self.cfg.clock_hz > 0.0 && self.time_s() + 1e-9 >= self.next_clock_s {
+                    self.next_clock_s += 1.0 / self.cfg.clock_hz;
+                    ctx.send(
+                        "clock",
+                        &Tick {
+                            header: Header::new(stamp, "sim").with_seq(self.seq - 1),
+                        },
+                    )?;
+                    if self.lockstep {
+                        self.awaiting_ns = Some(stamp);
+                    }
+                }
                 if self.finished() {
                     tracing::info!(simulated_s = self.time_s(), "the trial is over");
                     return Ok(Flow::Stop);
@@ -647,6 +690,12 @@ impl Node for SimNode {
                 let p: EePose = msg.decode(input)?;
                 self.on_pose(&p);
             }
+            "sync" => {
+                let t: Tick = msg.decode(input)?;
+                if self.awaiting_ns.is_some_and(|a| t.header.stamp_ns >= a) {
+                    self.awaiting_ns = None;
+                }
+            }
             _ => {
                 let g: GripperCommand = msg.decode(input)?;
                 self.on_gripper(&g);
@@ -655,7 +704,26 @@ impl Node for SimNode {
         Ok(Flow::Continue)
     }
 
+    fn declared_inputs(&mut self, inputs: &[String]) {
+        self.lockstep = inputs.iter().any(|i| i == "sync");
+    }
+
+    fn on_input_closed(&mut self, _ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        if input == "sync" && self.lockstep {
+            tracing::warn!("sync closed: the policy ended; the simulator runs on without lockstep");
+            self.lockstep = false;
+            self.awaiting_ns = None;
+        }
+        Ok(Flow::Continue)
+    }
+
     fn finish(&mut self, _ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        if self.held_ticks > 0 {
+            tracing::info!(
+                held_ticks = self.held_ticks,
+                "timer ticks that waited for the policy (lockstep)"
+            );
+        }
         self.write_files().map_err(fatal)
     }
 }
@@ -675,6 +743,10 @@ impl NodeDef for SimNode {
             Port::of::<GripperCommand>(
                 "gripper",
                 "gripper commands (ff-franka-sink's sim_gripper)",
+            ),
+            Port::of::<Tick>(
+                "sync",
+                "lockstep: after each `clock` tick the simulator waits for this answer (ff-policy's step)",
             ),
         ]
     }
@@ -696,6 +768,10 @@ impl NodeDef for SimNode {
             Port::of::<ForceSample>("force", "its force"),
             Port::of::<Image>("camera_1", "bgr8 images at FF_SIM_CAMERA_HZ"),
             Port::of::<Image>("camera_2", "bgr8 images at FF_SIM_CAMERA_HZ"),
+            Port::of::<Tick>(
+                "clock",
+                "simulated time at FF_SIM_CLOCK_HZ (a policy's tick), after the tick's observations",
+            ),
         ]
     }
     fn extra_env() -> Vec<feelforce_node::EnvVar> {
