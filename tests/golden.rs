@@ -279,9 +279,14 @@ fn both_runners(case: &Case) -> (tempfile::TempDir, Vec<Out>) {
 fn check_with(case: Case, golden: bool) -> Vec<Out> {
     let (_dir, dora) = both_runners(&case);
     assert!(!dora.is_empty(), "{}: no outputs", case.node);
-    if !golden {
-        return dora;
+    if golden {
+        against_golden(&case, &dora);
     }
+    dora
+}
+
+/// `dora`'s outputs against `tests/golden/<node>.jsonl` (`FF_BLESS=1` writes it).
+fn against_golden(case: &Case, dora: &[Out]) {
     let golden = repo()
         .join("tests/golden")
         .join(format!("{}.jsonl", case.node));
@@ -292,7 +297,7 @@ fn check_with(case: Case, golden: bool) -> Vec<Out> {
     if std::env::var_os("FF_BLESS").is_some() {
         std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
         std::fs::write(&golden, text).unwrap();
-        return dora;
+        return;
     }
     let expected = std::fs::read_to_string(&golden).unwrap_or_else(|_| {
         panic!(
@@ -312,10 +317,9 @@ fn check_with(case: Case, golden: bool) -> Vec<Out> {
         .collect();
     same(
         &format!("{}: vs {}", case.node, golden.display()),
-        &dora,
+        dora,
         &expected,
     );
-    dora
 }
 
 fn header(t_ns: i64, frame: &str) -> Header {
@@ -914,4 +918,137 @@ fn dataset_writer() {
             "ds/data/chunk-000/file-000.parquet",
         ],
     );
+}
+
+/// The recorder: whatever arrives goes into an MCAP file. It sends nothing, so the files are
+/// compared: the same channels and, per channel, the same messages (payload and metadata, byte
+/// for byte) from both runners. Log times are when the message arrived (dora's clock or the
+/// runner's), so they are not compared.
+#[test]
+fn recorder() {
+    let mut events = Vec::new();
+    for i in 0..6i64 {
+        let stamp = 1_000_000_000 + i * 10_000_000;
+        events.push(event(
+            0.01 + i as f64 * 0.01,
+            "robot_state",
+            &robot_state(stamp, 0.4 + 0.01 * i as f64, i % 2 == 0),
+        ));
+        let f = ForceSample {
+            header: header(stamp, "robot_finger"),
+            force: 1.5 * i as f64,
+            unit: ForceUnit::RawNorm,
+        };
+        events.push(event(0.015 + i as f64 * 0.01, "force", &f));
+    }
+    let case = Case {
+        node: "ff-recorder",
+        env: vec![
+            ("FF_RECORDER_PATH", "out.mcap".into()),
+            ("FF_RECORDER_OVERWRITE", "true".into()),
+        ],
+        outputs: vec![],
+        events,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (dora_dir, local_dir) = (dir.path().join("dora"), dir.path().join("local"));
+    std::fs::create_dir_all(&dora_dir).unwrap();
+    std::fs::create_dir_all(&local_dir).unwrap();
+    assert!(through_dora(&case, &dora_dir).is_empty());
+    assert!(in_process(&case, &local_dir).is_empty());
+    let messages = |d: &Path| {
+        let (channels, problems) = feelforce_tests::read_recording(&d.join("out.mcap"));
+        assert!(problems.is_empty(), "{}: {problems:?}", d.display());
+        channels
+            .into_iter()
+            .map(|(topic, ms)| (topic, ms.into_iter().map(|m| m.data).collect::<Vec<_>>()))
+            .collect::<std::collections::BTreeMap<_, _>>()
+    };
+    let (a, b) = (messages(&dora_dir), messages(&local_dir));
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        ["force", "robot_state"],
+        "recorded channels"
+    );
+    assert_eq!(a["robot_state"].len(), 6);
+    assert_eq!(a["force"].len(), 6);
+    assert!(
+        a == b,
+        "ff-recorder: the runners recorded different messages"
+    );
+    // and they are the messages sent: the robot states decode back to what went in
+    let (channels, _) = feelforce_tests::read_recording(&local_dir.join("out.mcap"));
+    let states: Vec<RobotState> = feelforce_tests::decode_all(&channels["robot_state"]);
+    assert_eq!(
+        states.iter().map(|s| s.header.stamp_ns).collect::<Vec<_>>(),
+        (0..6)
+            .map(|i| 1_000_000_000 + i * 10_000_000)
+            .collect::<Vec<_>>()
+    );
+}
+
+/// The glove source on the emulated AnySkin board (real frames through a pseudo-terminal,
+/// with garbage, a truncated frame, a NaN and an overheated chip among them): the same
+/// frames and forces from both runners, pinned to the golden file (each output in order; how
+/// they interleave follows the reads). Stamps are the host's arrival times (a device), so only
+/// the payloads are compared (as for every node here).
+#[test]
+fn glove_source() {
+    use feelforce_anyskin::emulator::{Fault, Script};
+    use feelforce_anyskin::parser::WireFormat;
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("anyskin");
+    let script = Script {
+        frames: 40,
+        hz: 0.0,
+        format: WireFormat::Binary,
+        magnetometers: 5,
+        faults: vec![
+            (8, Fault::Garbage(b"\x00\xffnoise\r\n".to_vec())),
+            (15, Fault::Truncated),
+            (20, Fault::NonFinite),
+            (25, Fault::Overheated),
+            (30, Fault::CrlfInFloats),
+        ],
+        reader_timeout: std::time::Duration::from_secs(20),
+    };
+    let case = Case {
+        node: "ff-glove-source",
+        env: vec![
+            ("FF_GLOVE_PORT", link.display().to_string()),
+            ("FF_GLOVE_END_AFTER_DISCONNECT_S", "0.2".into()),
+        ],
+        outputs: vec!["raw", "force"],
+        events: vec![],
+    };
+    let run = |f: &dyn Fn() -> Vec<Out>| {
+        let (s, l) = (script.clone(), link.clone());
+        let board = std::thread::spawn(move || feelforce_anyskin::emulator::run(&s, &l));
+        let out = f();
+        board.join().unwrap().expect("the emulated board streamed");
+        out
+    };
+    let (dora_dir, local_dir) = (dir.path().join("dora"), dir.path().join("local"));
+    std::fs::create_dir_all(&dora_dir).unwrap();
+    std::fs::create_dir_all(&local_dir).unwrap();
+    // how the bytes arrive in reads (the pty's timing) decides how frames and forces
+    // interleave, not what each output carries: each output is compared as its own sequence
+    let by_output = |mut v: Vec<Out>| {
+        v.sort_by(|a, b| a.id.cmp(&b.id));
+        v
+    };
+    let dora = by_output(run(&|| through_dora(&case, &dora_dir)));
+    let local = by_output(run(&|| in_process(&case, &local_dir)));
+    same(
+        "ff-glove-source: dora's testing mode vs in-process",
+        &dora,
+        &local,
+    );
+    let frames = dora.iter().filter(|o| o.id == "raw").count();
+    assert_eq!(
+        frames as usize,
+        script.expected_frames().len(),
+        "frames through"
+    );
+    against_golden(&case, &dora);
 }
