@@ -1045,10 +1045,6 @@ fn glove_source() {
         &local,
     );
     let frames = dora.iter().filter(|o| o.id == "raw").count();
-    assert_eq!(
-        frames as usize,
-        script.expected_frames().len(),
-        "frames through"
-    );
+    assert_eq!(frames, script.expected_frames().len(), "frames through");
     against_golden(&case, &dora);
 }
