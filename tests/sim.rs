@@ -226,3 +226,21 @@ fn the_simulator_waits_at_each_clock_tick_for_its_answer() {
     let sent: usize = (1..=25).map(|ms| tick(&mut free, ms * 10).0).sum();
     assert_eq!(sent, 25);
 }
+
+/// The Panda model folder set in a YAML's env is the one the simulator opens, in-process too
+/// (where the nodes share one process environment): a wrong folder is an error naming it.
+#[test]
+fn the_yaml_panda_assets_is_the_one_used_in_process() {
+    use feelforce_graph::Registry;
+    let env: feelforce_node::Env = [("FF_PANDA_ASSETS", "/nowhere/panda")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    let e = feelforce_nodes::Nodes
+        .build("ff-sim", &env, std::path::Path::new("."))
+        .unwrap()
+        .err()
+        .expect("a missing model folder is an error")
+        .to_string();
+    assert!(e.contains("/nowhere/panda/panda.xml not found"), "{e}");
+}

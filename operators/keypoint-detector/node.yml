@@ -23,7 +23,7 @@ env:
   FF_DETECTOR_IMAGE_SIZE: {type: WIDTHxHEIGHT, default: "", doc: "refuse frames of another size (empty: any)"}
   FF_DETECTOR_THREADS: {type: int, default: 1, doc: ONNX Runtime threads per model}
   FF_DETECTOR_WORKERS: {type: int, default: 2, doc: "detector threads, cameras spread over them; 1 = on the node's own thread (deterministic)"}
-  FF_HAND_MODELS: {type: path, doc: "process environment (.env.sh): the models' folder when FF_DETECTOR_MODELS is not set"}
+  FF_HAND_MODELS: {type: path, doc: "the set-up's models folder (.env.sh; a YAML value wins over the process's): used when FF_DETECTOR_MODELS is not set"}
 example: |
   - id: keypoint-detector
     path: ff-keypoint-detector

@@ -377,10 +377,13 @@ impl Dataflow {
                 continue;
             };
             for (k, v) in n.env.iter_mut() {
-                let is_path = spec.env.iter().any(|e| e.name == *k && e.path);
-                if let (true, Some(s)) = (is_path, scalar(v))
+                let Some(var) = spec.env.iter().find(|e| e.name == *k) else {
+                    continue;
+                };
+                if let Some(s) = scalar(v)
                     && !s.is_empty()
                     && Path::new(&s).is_relative()
+                    && (var.path || (var.maybe_path && base.join(&s).exists()))
                 {
                     *v = serde_yaml::Value::String(base.join(&s).display().to_string());
                 }
@@ -682,8 +685,24 @@ pub fn run(
                 format!("{name} is not one of feelforce's nodes: run this file with dora (--runner dora)"),
             )
         })?;
+        // a variable the node reads from the process environment is one for every node here
+        let env = n.env_strings();
+        for var in spec.env.iter().filter(|v| v.process) {
+            if let Some(v) = env.get(&var.name)
+                && std::env::var(&var.name).ok().as_deref() != Some(v.as_str())
+            {
+                return Err(flow.check_err(
+                    &n.id,
+                    format!("env.{}", var.name),
+                    format!(
+                        "{name} reads {} from the process environment, which the nodes of an in-process run share: export {}={v} before the run (or run this file with dora, --runner dora)",
+                        var.name, var.name
+                    ),
+                ));
+            }
+        }
         let node = registry
-            .build(name, &n.env_strings(), &base)
+            .build(name, &env, &base)
             .expect("the registry knows the spec, so the node")
             .map_err(|source| GraphError::Node {
                 node: n.id.clone(),

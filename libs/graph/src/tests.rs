@@ -90,7 +90,7 @@ impl Registry for Reg {
                 outputs: vec![],
                 any_outputs: None,
                 source: false,
-                env: vec![],
+                env: vec![feelforce_node::EnvVar::process("FF_LOG_PROCESS_ONLY", "")],
             }),
             _ => None,
         }
@@ -264,4 +264,25 @@ fn timers_parse() {
     );
     assert!(Source::parse("dora/timer/millis/0").is_err());
     assert!(Source::parse("nodeonly").is_err());
+}
+
+/// A variable a node reads from the process environment cannot differ per node in one
+/// process: a YAML value other than the process's is an error naming the file, the node and
+/// the key, and what to do.
+#[test]
+fn a_process_variable_in_the_yaml_must_match_the_process() {
+    let text = format!("{FLOW}    env:\n      FF_LOG_PROCESS_ONLY: /elsewhere/lib.so\n");
+    let flow = Dataflow::parse(&text, Path::new("/flows/edited.yml")).unwrap();
+    let options = RunOptions {
+        max_time_ns: 1_000_000_000,
+        tap: None,
+    };
+    let e = run(&flow, &reg(), options).err().unwrap().to_string();
+    assert!(
+        e.contains("edited.yml")
+            && e.contains("`log`")
+            && e.contains("env.FF_LOG_PROCESS_ONLY")
+            && e.contains("export FF_LOG_PROCESS_ONLY=/elsewhere/lib.so"),
+        "{e}"
+    );
 }

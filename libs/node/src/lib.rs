@@ -229,6 +229,35 @@ pub struct EnvVar {
     pub help: String,
     /// Whether it names a file or folder (relative values are against the dataflow's folder).
     pub path: bool,
+    /// Whether it may name a file or folder, or something else (`FF_CAMERA_SOURCE`: a video,
+    /// a folder of images, or a camera index): a relative value is against the dataflow's
+    /// folder when a file or folder of that name is there (the argument's `value_hint` is
+    /// `AnyPath`).
+    pub maybe_path: bool,
+    /// Whether the node reads it from the process environment, which every node of an
+    /// in-process run shares (`ORT_DYLIB_PATH`): that runner refuses a YAML value that
+    /// differs from the process's.
+    pub process: bool,
+}
+
+impl EnvVar {
+    /// A variable the node reads from the process environment (see [`EnvVar::process`]).
+    pub fn process(name: &str, help: &str) -> Self {
+        EnvVar {
+            name: name.into(),
+            default: None,
+            help: help.into(),
+            path: true,
+            maybe_path: false,
+            process: true,
+        }
+    }
+}
+
+/// Whether `a` takes a path or something else (`value_hint = AnyPath` on a `String`).
+fn maybe_path(a: &clap::Arg) -> bool {
+    a.get_value_hint() == clap::ValueHint::AnyPath
+        && a.get_value_parser().type_id() != std::any::TypeId::of::<PathBuf>()
 }
 
 impl Spec {
@@ -551,6 +580,8 @@ pub fn env_vars<C: clap::CommandFactory>() -> Vec<EnvVar> {
                 }),
                 help: a.get_help().map(|h| h.to_string()).unwrap_or_default(),
                 path: a.get_value_parser().type_id() == std::any::TypeId::of::<PathBuf>(),
+                maybe_path: maybe_path(a),
+                process: false,
             })
         })
         .collect()
@@ -558,7 +589,8 @@ pub fn env_vars<C: clap::CommandFactory>() -> Vec<EnvVar> {
 
 /// Parses configuration `C` of node `node` from `env` only (not the process environment):
 /// each argument's environment variable, when present, is its value; relative paths (the
-/// arguments of type `PathBuf`) are resolved against `base`.
+/// arguments of type `PathBuf`, and those with `value_hint = AnyPath` when `base` holds a file
+/// or folder of that name) are resolved against `base`.
 pub fn config_from_env<C: clap::Parser>(node: &str, env: &Env, base: &Path) -> Result<C> {
     config_from::<C>(node, env, &[], base)
 }
@@ -605,7 +637,8 @@ pub fn config_from<C: clap::Parser>(
             continue;
         }
         let is_path = a.get_value_parser().type_id() == std::any::TypeId::of::<PathBuf>();
-        let v = if is_path && !value.is_empty() && Path::new(value).is_relative() {
+        let relative = !value.is_empty() && Path::new(value).is_relative();
+        let v = if relative && (is_path || (maybe_path(a) && base.join(value).exists())) {
             base.join(value).into_os_string()
         } else {
             value.into()
@@ -694,6 +727,8 @@ mod tests {
         on: bool,
         #[arg(long, env = "FF_T_FLAG")]
         flag: bool,
+        #[arg(long, env = "FF_T_SOURCE", value_hint = clap::ValueHint::AnyPath, default_value = "")]
+        source: String,
     }
 
     fn env(pairs: &[(&str, &str)]) -> Env {
@@ -719,6 +754,28 @@ mod tests {
         assert_eq!(c.gain, -3.5);
         assert_eq!(c.model.unwrap(), Path::new("/flows/policy/p.onnx"));
         assert!(c.on && c.flag);
+    }
+
+    /// A value that may be a path (a video) or not (a camera index) is against the dataflow's
+    /// folder only when that folder holds a file of that name.
+    #[test]
+    fn a_maybe_path_is_resolved_only_when_the_file_is_there() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("clip.mp4"), b"").unwrap();
+        let source = |v: &str| {
+            config_from_env::<Cfg>("ff-t", &env(&[("FF_T_SOURCE", v)]), dir.path())
+                .unwrap()
+                .source
+        };
+        assert_eq!(
+            source("clip.mp4"),
+            dir.path().join("clip.mp4").display().to_string()
+        );
+        assert_eq!(source("0"), "0");
+        assert_eq!(source("/dev/video2"), "/dev/video2");
+        let vars = env_vars::<Cfg>();
+        let var = vars.iter().find(|v| v.name == "FF_T_SOURCE").unwrap();
+        assert!(var.maybe_path && !var.path && !var.process);
     }
 
     #[test]
@@ -757,7 +814,16 @@ mod tests {
     fn env_vars_lists_the_configuration() {
         let v = env_vars::<Cfg>();
         let names: Vec<_> = v.iter().map(|e| e.name.as_str()).collect();
-        assert_eq!(names, ["FF_T_GAIN", "FF_T_MODEL", "FF_T_ON", "FF_T_FLAG"]);
+        assert_eq!(
+            names,
+            [
+                "FF_T_GAIN",
+                "FF_T_MODEL",
+                "FF_T_ON",
+                "FF_T_FLAG",
+                "FF_T_SOURCE"
+            ]
+        );
         assert_eq!(v[0].default.as_deref(), Some("2"));
     }
 

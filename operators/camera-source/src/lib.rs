@@ -22,8 +22,9 @@ use feelforce_vision::{Result, VisionError};
 #[derive(Debug, Clone, Parser)]
 #[command(name = "ff-camera-source")]
 pub struct Config {
-    /// `0` (camera index), `/dev/video2`, a video file, or a folder of images.
-    #[arg(long, env = "FF_CAMERA_SOURCE")]
+    /// `0` (camera index), `/dev/video2`, a video file, or a folder of images (a relative
+    /// file or folder is in the dataflow's folder).
+    #[arg(long, env = "FF_CAMERA_SOURCE", value_hint = clap::ValueHint::AnyPath)]
     pub source: String,
     /// Camera id: the images' `frame_id` (the calibration's camera name).
     #[arg(long, env = "FF_CAMERA_ID", default_value = "camera_1")]

@@ -39,9 +39,12 @@ pub struct Config {
     /// Hand presence threshold (MediaPipe's `min_tracking_confidence`).
     #[arg(long, env = "FF_DETECTOR_MIN_PRESENCE", default_value_t = 0.5)]
     pub min_presence: f32,
-    /// Folder of the converted models (default: `$FF_HAND_MODELS`, written by the set-up).
+    /// Folder of the converted models (default: FF_HAND_MODELS).
     #[arg(long, env = "FF_DETECTOR_MODELS")]
     pub models: Option<PathBuf>,
+    /// The set-up's folder of converted models (.env.sh sets it); FF_DETECTOR_MODELS wins.
+    #[arg(long, env = "FF_HAND_MODELS")]
+    pub hand_models: Option<PathBuf>,
     /// Cameras this node accepts (comma separated; empty: any).
     #[arg(
         long,
@@ -188,8 +191,9 @@ impl KeypointDetector {
             min_presence: cfg.min_presence,
             threads: cfg.threads,
         };
-        let files = match &cfg.models {
+        let files = match cfg.models.as_ref().or(cfg.hand_models.as_ref()) {
             Some(dir) => ModelFiles::in_dir(dir, complexity),
+            // in-process runs see the YAML's env only: the process's (.env.sh) then
             None => ModelFiles::from_env(complexity)?,
         };
         let detector = HandDetector::open(&files, dcfg)?;

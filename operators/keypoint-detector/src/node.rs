@@ -144,15 +144,10 @@ impl NodeDef for DetectorNode {
         )]
     }
     fn extra_env() -> Vec<feelforce_node::EnvVar> {
-        ["FF_HAND_MODELS", "ORT_DYLIB_PATH"]
-            .into_iter()
-            .map(|name| feelforce_node::EnvVar {
-                name: name.into(),
-                default: None,
-                help: "read from the process environment (.env.sh)".into(),
-                path: true,
-            })
-            .collect()
+        vec![feelforce_node::EnvVar::process(
+            "ORT_DYLIB_PATH",
+            "ONNX Runtime's library, loaded once per process (.env.sh sets it)",
+        )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
         let config_err = |e: KeypointDetectorError| NodeError::config(Self::NAME, e);

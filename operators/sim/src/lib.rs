@@ -107,6 +107,9 @@ pub struct Config {
     /// What the stamps count: host (monotonic clock) or sim (start + simulated time).
     #[arg(long, env = "FF_SIM_CLOCK", value_enum, default_value_t = Clock::Host)]
     pub clock: Clock,
+    /// The Panda model folder (.env.sh sets it; a YAML value wins).
+    #[arg(long, env = "FF_PANDA_ASSETS")]
+    pub panda_assets: Option<std::path::PathBuf>,
     /// Where to write the task's outcome at the end (JSON), if set.
     #[arg(long, env = "FF_SIM_OUTCOME_FILE")]
     pub outcome_file: Option<std::path::PathBuf>,
@@ -259,7 +262,12 @@ impl SimNode {
             cfg.disturbance.is_none() || (setup.is_some() && !human),
             "FF_SIM_DISTURBANCE needs a task (FF_SIM_TASK) and the robot (FF_SIM_MODE=robot)"
         );
-        let mut sim = Sim::new(&PandaAssets::from_env()?, &spec)?;
+        let assets = match &cfg.panda_assets {
+            Some(dir) => PandaAssets::new(dir)?,
+            // in-process runs see the YAML's env only: the process's (.env.sh) then
+            None => PandaAssets::from_env()?,
+        };
+        let mut sim = Sim::new(&assets, &spec)?;
         let mut z0 = 0.0;
         if let Some(s) = &setup {
             let body = s.task.grasped_body();
@@ -773,15 +781,6 @@ impl NodeDef for SimNode {
                 "simulated time at FF_SIM_CLOCK_HZ (a policy's tick), after the tick's observations",
             ),
         ]
-    }
-    fn extra_env() -> Vec<feelforce_node::EnvVar> {
-        vec![feelforce_node::EnvVar {
-            name: "FF_PANDA_ASSETS".into(),
-            default: None,
-            help: "the Panda model folder (read from the process environment; .env.sh sets it)"
-                .into(),
-            path: true,
-        }]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
         SimNode::new(cfg).map_err(|e| feelforce_node::NodeError::Config {
