@@ -13,8 +13,9 @@
 #
 # One clock, the simulator's: ff-sim stamps everything with simulated time (FF_SIM_CLOCK=sim)
 # and sends a `clock` tick every 100 ms of it (FF_SIM_CLOCK_HZ), which steps the policy (10 Hz,
-# the rate of the training data); the policy answers each tick on `step`, and the simulator
-# does not step past a clock tick until that answer is back (its `sync` input: lockstep). So a
+# the rate of the training data); the policy answers each tick on `step`, which reaches the
+# simulator through the arm (after the target it sent before), and the simulator does not
+# step past a clock tick until that answer is back (its `sync` input: lockstep). So a
 # simulator slower than real time (rendering cameras on the CPU) or a slow policy step still
 # gives the trial the paper's timing; the 10 ms timer only keeps the simulation from running
 # faster than real time.
@@ -26,7 +27,7 @@
 # (its `closing` event holds the policy), as in the authors' code.
 #
 # sim --scene_keypoints--> triangulator --points--> policy --ee_pose--> arm (limits) --sim_pose--> sim
-#     --clock--> policy --step--> sim (lockstep)
+#     --clock--> policy --step--> arm --sync--> sim (lockstep)
 #     --robot_state-------------------------------> policy --gripper_command--> force_controller
 #     --force------------------------------------> policy, force_controller --gripper--> arm --sim_gripper--> sim
 nodes:
@@ -36,7 +37,7 @@ nodes:
       tick: dora/timer/millis/10          # 10 ms of simulation per tick: at most real time
       pose: arm/sim_pose
       gripper: arm/sim_gripper
-      sync: policy/step                   # lockstep: wait for the policy at each clock tick
+      sync: arm/sync                      # lockstep: the policy's answer, after its target
     outputs: [robot_state, scene_keypoints, skin, force, camera_1, camera_2, clock]
     env:
       FF_SIM_TASK: bread
@@ -85,6 +86,7 @@ nodes:
     path: ff-franka-sink
     env:
       FF_SINK_BACKEND: sim
+      FF_SINK_CLOCK: sim                      # the simulator's time (its stamps), as every node here
       FF_SINK_WORKSPACE_MIN: "0.2,-0.4,0.01"   # down to 1 cm above the table in the simulator
       FF_SINK_WORKSPACE_MAX: "0.75,0.4,0.7"
       FF_SINK_MAX_STEP_M: "0.05"
@@ -94,7 +96,8 @@ nodes:
       pose: policy/ee_pose
       gripper: force_controller/gripper
       sim_state: sim/robot_state
-    outputs: [sim_pose, sim_gripper, event]
+      sync: policy/step                   # passed on to the simulator after the target
+    outputs: [sim_pose, sim_gripper, event, sync]
 
   - id: recorder
     path: ff-recorder

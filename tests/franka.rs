@@ -292,3 +292,170 @@ nodes:
     assert_eq!(grips.len(), 1);
     assert_eq!((grips[0].force_n, grips[0].speed_m_s), (70.0, 0.1));
 }
+
+const POLICY_FLOW: &str = r#"
+nodes:
+  - id: replay
+    path: ff-replay
+    env: { FF_REPLAY_PATH: "{dir}/inputs.mcap", FF_REPLAY_SPEED: "1" }
+    outputs: [object_points, force]
+  - id: policy
+    path: ff-policy
+    env: { FF_POLICY_MODEL: "{dir}/policy.onnx", FF_POLICY_TRIGGER: tick }
+    inputs:
+      robot_state: { source: arm/robot_state, queue_size: 1, queue_policy: drop_oldest }
+      object_points: { source: replay/object_points, queue_size: 1, queue_policy: drop_oldest }
+      force: { source: replay/force, queue_size: 1, queue_policy: drop_oldest }
+      gripper_events: force_controller/events
+      tick: dora/timer/millis/100
+    outputs: [ee_pose, gripper_command, chunk]
+  - id: force_controller
+    path: ff-force-controller
+    env: { FF_FORCE_SETTLE_SAMPLES: "4" }
+    inputs:
+      policy: policy/gripper_command
+      force: replay/force
+    outputs: [gripper, events]
+  - id: arm
+    path: ff-franka-sink
+    env:
+      FF_SINK_BACKEND: fci
+      FF_SINK_ROBOT_IP: "set by the test"
+      FF_SINK_GRIPPER_IP: "set by the test"
+      FF_SINK_REALTIME: "false"
+      FF_SINK_WATCHDOG_S: "1"
+    inputs:
+      pose: policy/ee_pose
+      gripper: force_controller/gripper
+      tick: dora/timer/millis/20
+    outputs: [robot_state, event]
+  - id: recorder
+    path: ff-recorder
+    env: { FF_RECORDER_PATH: "{dir}/out.mcap" }
+    inputs:
+      chunk: { source: policy/chunk, queue_size: 1000, queue_policy: backpressure }
+      robot_state: { source: arm/robot_state, queue_size: 1000, queue_policy: backpressure }
+      force_events: { source: force_controller/events, queue_size: 1000, queue_policy: backpressure }
+"#;
+
+/// The gripper-state bug on the Franka backend (issue #20): the force controller squeezes with
+/// `move` commands, so the robot reports `is_grasped = false` while the fingers hold the
+/// object. In a real graph (FTF policy, force controller, the sink on the emulated Panda), the
+/// policy's gripper observation after its grasp is "closed" (its own command, as in its
+/// training data), not the robot's "open"; the chunks carry what it saw.
+#[test]
+fn the_policy_sees_its_grasp_while_the_franka_reports_open() {
+    use feelforce_geometry::retarget::{default_keypoint_offsets, keypoints_from_pose};
+    use feelforce_policy::config::{Normalization, PolicyConfig, Range};
+    use feelforce_schemas::{ForceSample, ForceUnit, Point3dObs, Points3d};
+    let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
+    let dir = tempfile::tempdir().unwrap();
+    let mut flow =
+        feelforce_graph::Dataflow::parse(POLICY_FLOW, &dir.path().join("flow.yml")).unwrap();
+    flow.set_env("arm", "FF_SINK_ROBOT_IP", emu.robot_address())
+        .unwrap();
+    flow.set_env("arm", "FF_SINK_GRIPPER_IP", emu.gripper_address())
+        .unwrap();
+    let flow = Flow::from_dataflow(dir, flow);
+    // an FTF policy that always grasps with a target of 30 units, 5 cm from home
+    let target = Isometry3::from_parts(Translation3::new(0.33, 0.0, 0.45), down());
+    let offsets = default_keypoint_offsets();
+    let kp: Vec<f64> = keypoints_from_pose(&target, &offsets)
+        .iter()
+        .flat_map(|p| [p.x, p.y, p.z])
+        .collect();
+    let cfg = PolicyConfig {
+        history: 2,
+        chunk: 3,
+        robot_points: offsets.len(),
+        object_points: 1,
+        width: 16,
+        layers: 1,
+        heads: 2,
+        projector_hidden: 16,
+        head_hidden: 8,
+        ..PolicyConfig::default()
+    };
+    let norm = Normalization {
+        robot_points: Range::new(kp.clone(), kp.iter().map(|v| v + 1.0).collect()),
+        object_points: Range::new(vec![0.0; 3], vec![1.0; 3]),
+        gripper: Range::new(vec![-1.0], vec![1.0]),
+        force: Range::new(vec![0.0], vec![50.0]),
+    };
+    let model =
+        feelforce_policy::model::PolicyModel::with_constant_heads(cfg, norm, 0.95, 30.0 / 50.0)
+            .unwrap();
+    feelforce_policy::onnx::export(&model, 0, &flow.path("policy.onnx")).unwrap();
+    // 4 s: the object's point at 10 Hz, the fingertip's force rising 0 -> 40 units at 100 Hz
+    let mut w = LogWriter::create(flow.path("inputs.mcap"), WriteOptions::default()).unwrap();
+    for i in 0..400i64 {
+        let stamp = 1_000_000_000 + i * 10_000_000;
+        if i % 10 == 0 {
+            let p = Points3d {
+                header: Header::new(stamp, "base"),
+                point_set: "scene".into(),
+                points: vec![Point3dObs {
+                    position_m: nalgebra::Point3::new(0.4, 0.0, 0.05),
+                    valid: true,
+                    reprojection_error_px: Some(0.3),
+                }],
+            };
+            let (a, m) = p.to_arrow().unwrap();
+            w.write("object_points", &a, &m, stamp as u64, stamp as u64)
+                .unwrap();
+        }
+        let f = ForceSample {
+            header: Header::new(stamp, "robot_finger"),
+            force: 40.0 * i as f64 / 400.0,
+            unit: ForceUnit::RawNorm,
+        };
+        let (a, m) = f.to_arrow().unwrap();
+        w.write("force", &a, &m, stamp as u64, stamp as u64)
+            .unwrap();
+    }
+    w.finish().unwrap();
+
+    let out = flow.run(8);
+    assert!(out.status.success(), "{}", text(&out));
+    let (rec, problems) = read_recording(&flow.path("out.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    let events: Vec<ControllerEvent> = decode_all(&rec["force_events"]);
+    assert!(
+        events
+            .iter()
+            .any(|e| e.event == feelforce_schemas::ControllerEventKind::Closing),
+        "the force controller never closed: {events:?}"
+    );
+    // the gripper observation of every step, in order: the policy grasps from its first step
+    let seen: Vec<f64> = rec["chunk"]
+        .iter()
+        .map(|m| {
+            let (_, meta) = feelforce_mcap::codec::decode("chunk", &m.data).unwrap();
+            match meta.get(feelforce_policy_node::GRIPPER_OBSERVED) {
+                Some(feelforce_schemas::MetaValue::Float(g)) => *g,
+                other => panic!(
+                    "chunk without {}: {other:?}",
+                    feelforce_policy_node::GRIPPER_OBSERVED
+                ),
+            }
+        })
+        .collect();
+    assert!(seen.len() >= 4, "policy steps: {seen:?}");
+    assert_eq!(
+        seen[0], -1.0,
+        "before its first decision the policy sees the robot's report"
+    );
+    assert!(
+        seen[1..].iter().all(|&g| g == 1.0),
+        "the policy saw its gripper open while the force controller squeezed: {seen:?}"
+    );
+    // while the robot, squeezed by move commands only, reported open throughout
+    let states: Vec<RobotState> = decode_all(&rec["robot_state"]);
+    assert!(states.iter().all(|s| !s.gripper_closed));
+    let calls = emu.gripper_commands();
+    assert!(
+        calls.iter().any(|c| matches!(c, GripperCall::Move { .. }))
+            && !calls.iter().any(|c| matches!(c, GripperCall::Grasp { .. })),
+        "{calls:?}"
+    );
+}

@@ -181,7 +181,18 @@ fn the_simulator_waits_at_each_clock_tick_for_its_answer() {
         }
         (states, clocks)
     };
-    let answer = |n: &mut Box<dyn Node>, stamp_ns: i64| {
+    let mut sim = build(&["tick", "pose", "gripper", "sync"]);
+    for ms in 1..=10 {
+        assert_eq!(tick(&mut sim, ms * 10), (1, vec![]), "tick {ms} simulates");
+    }
+    // 100 ms simulated: the next timer tick sends the clock tick (the last step's stamp, on
+    // the runner's clock: the origin is one tick before the first) and waits
+    assert_eq!(tick(&mut sim, 110), (0, vec![100_000_000]));
+    for ms in 12..=15 {
+        assert_eq!(tick(&mut sim, ms * 10), (0, vec![]), "tick {ms} waits");
+    }
+    // an answer to an older tick does not release it; the right one simulates the held tick
+    let answer_sends = |sim: &mut Box<dyn Node>, stamp_ns: i64| {
         let m = Message::encode(
             "step",
             &Tick {
@@ -190,36 +201,31 @@ fn the_simulator_waits_at_each_clock_tick_for_its_answer() {
             0,
         )
         .unwrap();
-        n.on_input(&mut Ctx::new(0), "sync", &m).unwrap();
+        let mut ctx = Ctx::new(160_000_000);
+        sim.on_input(&mut ctx, "sync", &m).unwrap();
+        ctx.take()
+            .into_iter()
+            .filter(|(id, _)| id.as_ref() == "robot_state")
+            .count()
     };
-    let mut sim = build(&["tick", "pose", "gripper", "sync"]);
-    let mut clocks = Vec::new();
-    for ms in 1..=10 {
-        let (states, c) = tick(&mut sim, ms * 10);
-        assert_eq!(states, 1, "tick {ms} simulates");
-        clocks.extend(c);
-    }
-    // 100 ms of simulated time, stamped on the runner's clock (origin one tick before the first)
-    assert_eq!(clocks, [100_000_000]);
-    // no answer yet: the timer's ticks simulate nothing
-    for ms in 11..=15 {
-        assert_eq!(tick(&mut sim, ms * 10), (0, vec![]), "tick {ms} waits");
-    }
-    // an answer to an older tick does not release it; the right one does
-    answer(&mut sim, 90_000_000);
+    assert_eq!(answer_sends(&mut sim, 90_000_000), 0);
     assert_eq!(tick(&mut sim, 160).0, 0);
-    answer(&mut sim, 100_000_000);
-    let mut after = Vec::new();
-    for ms in 17..=26 {
-        let (states, c) = tick(&mut sim, ms * 10);
-        assert_eq!(states, 1, "tick {ms} simulates again");
-        after.extend(c);
+    assert_eq!(answer_sends(&mut sim, 100_000_000), 1);
+    for ms in 17..=25 {
+        assert_eq!(
+            tick(&mut sim, ms * 10),
+            (1, vec![]),
+            "tick {ms} simulates again"
+        );
     }
-    // simulated time went on from where it waited: the next clock is at 200 ms simulated
-    assert_eq!(after, [200_000_000]);
+    // simulated time went on from where it waited: the next clock tick is at 200 ms
+    assert_eq!(tick(&mut sim, 260), (0, vec![200_000_000]));
+    assert_eq!(answer_sends(&mut sim, 200_000_000), 1);
     // the policy ended (sync closed): no more waiting
     sim.on_input_closed(&mut Ctx::new(0), "sync").unwrap();
-    assert_eq!(tick(&mut sim, 270).0, 1);
+    for ms in 27..=40 {
+        assert_eq!(tick(&mut sim, ms * 10).0, 1, "tick {ms}");
+    }
 
     // without sync wired: the clock is sent, nothing waits
     let mut free = build(&["tick", "pose", "gripper"]);
@@ -243,4 +249,24 @@ fn the_yaml_panda_assets_is_the_one_used_in_process() {
         .expect("a missing model folder is an error")
         .to_string();
     assert!(e.contains("/nowhere/panda/panda.xml not found"), "{e}");
+}
+
+/// The simulator's clock is for the simulator: a real arm keeps the host's.
+#[test]
+fn the_sinks_sim_clock_needs_the_sim_backend() {
+    use feelforce_graph::Registry;
+    let env: feelforce_node::Env = [("FF_SINK_BACKEND", "fci"), ("FF_SINK_CLOCK", "sim")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    let e = feelforce_nodes::Nodes
+        .build("ff-franka-sink", &env, std::path::Path::new("."))
+        .unwrap()
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("FF_SINK_CLOCK=sim needs FF_SINK_BACKEND=sim"),
+        "{e}"
+    );
 }

@@ -18,13 +18,16 @@ inputs:
   tick: {type: any, doc: "a timer for the watchdog, e.g. dora/timer/millis/20"}
   estop: {type: any, optional: true, doc: any message latches the e-stop}
   sim_state: {type: feelforce-schemas `robot_state`, optional: true, doc: backend sim - the simulator's state}
+  sync: {type: feelforce-schemas `tick`, optional: true, doc: "ff-policy's step, passed on to the simulator after the target that came before it: as sim_pose (the target again, stamped with the step's time), or on the sync output before any target (ff-sim's lockstep)"}
 outputs:
   robot_state: {type: feelforce-schemas `robot_state`, doc: "backend fci: pose, gripper width/closed at <= 30 Hz (no keypoints: ff-policy adds them from the pose)"}
   sim_pose: {type: feelforce-schemas `ee_pose`, doc: backend sim - the filtered target}
   sim_gripper: {type: feelforce-schemas `gripper_command`, doc: backend sim - the filtered gripper command}
   event: {type: feelforce-schemas `controller_event`, doc: "clamped, refused, watchdog, estop, fault (with the reason in detail)"}
+  sync: {type: feelforce-schemas `tick`, doc: "the sync input passed on while there is no target yet"}
 env:
   FF_SINK_BACKEND: {type: "sim | fci", default: sim}
+  FF_SINK_CLOCK: {type: "host | sim", default: host, doc: "what time the watchdog and the speed limits count: the host's, or the simulator's (sim_state's stamps; sim backend, for a simulator in lockstep that may run slower than real time)"}
   FF_SINK_ROBOT_IP: {type: "host or host:port", default: 172.16.0.2}
   FF_SINK_GRIPPER_IP: {type: "host, host:port or none", default: the robot's host, port 1338}
   FF_SINK_CONNECT_TIMEOUT_S: {type: float, default: 3}

@@ -19,13 +19,13 @@ inputs:
   object_points: {type: feelforce-schemas `points_3d`, doc: "scene points (triangulated tracks), required when the model has object points; invalid points keep their last valid position"}
   force: {type: feelforce-schemas `force`, optional: true, doc: the fingertip AnySkin; replaces robot_state.force}
   gripper_events: {type: feelforce-schemas `controller_event`, optional: true, doc: "ff-force-controller's events: closing holds the policy until converged, timeout, iteration_cap, ceiling, saturated or opened"}
-  tick: {type: timer, optional: true, doc: "a dora timer (dora/timer/millis/100 = 10 Hz) or a clock's `tick` messages (ff-sim's clock: the step at the clock's stamp); steps the policy when FF_POLICY_TRIGGER=tick, is answered on step in any case"}
+  tick: {type: timer, optional: true, doc: "a dora timer (dora/timer/millis/100 = 10 Hz) or a clock's `tick` messages (ff-sim's clock: the step at the clock's stamp); steps the policy when FF_POLICY_TRIGGER=tick; each tick is answered once, by the action or on step"}
   reset: {type: any, optional: true, doc: new episode - clears history, votes and hysteresis}
 outputs:
   ee_pose: {type: feelforce-schemas `ee_pose`, doc: target pose base_from_ee (to franka-sink, which applies the safety limits)}
   gripper_command: {type: feelforce-schemas `gripper_command`, doc: "ftf: grasp with target_force (sensor units, for ff-force-controller); baselines: grasp with force_n in N, or move to an opening"}
-  chunk: {type: feelforce-schemas `action_chunk`, doc: the raw prediction of this step (step, then point, then xyz)}
-  step: {type: feelforce-schemas `tick`, doc: "after every tick, an action or not, with the tick's stamp (ff-sim's sync: the lockstep)"}
+  chunk: {type: feelforce-schemas `action_chunk`, doc: "the raw prediction of this step (step, then point, then xyz); metadata ff.gripper_observed: the gripper observation the step used (+1 closed, -1 open; the opening for the continuous baseline)"}
+  step: {type: feelforce-schemas `tick`, doc: "a tick answered without an action (no observation yet, holding), with the tick's stamp; an action's ee_pose answers it otherwise (ff-sim's lockstep, through ff-franka-sink)"}
 env:
   FF_POLICY_MODEL: {type: path, required: true}
   FF_POLICY_THREADS: {type: int, default: 1}

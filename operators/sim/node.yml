@@ -7,9 +7,9 @@ description: >
   ff-franka-sink's sim backend (FF_SINK_BACKEND=sim): the sink's limits stay in the loop.
 inputs:
   tick: {type: "dora timer (dora/timer/millis/10)", doc: one physics tick per message}
-  pose: {type: feelforce-schemas `ee_pose` (base frame), doc: "franka-sink's sim_pose (limited targets)"}
+  pose: {type: feelforce-schemas `ee_pose` (base frame), doc: "franka-sink's sim_pose (limited targets); in lockstep, a target stamped at or after the awaited clock tick is the policy's answer too"}
   gripper: {type: feelforce-schemas `gripper_command`, doc: "franka-sink's sim_gripper: move -> width, grasp -> squeeze with force_n per finger (<= 70 N)"}
-  sync: {type: feelforce-schemas `tick`, optional: true, doc: "lockstep: wired (to ff-policy's step), the simulator steps past a clock tick only once this answer with its stamp is back; timer ticks meanwhile only wait"}
+  sync: {type: feelforce-schemas `tick`, optional: true, doc: "lockstep: wired (to ff-policy's step), the timer tick that sent a clock tick is simulated only once this answer with its stamp is back (on its arrival); timer ticks meanwhile only wait"}
 outputs:
   robot_state: {type: feelforce-schemas `robot_state`, note: "TCP in the base frame, opening, fingertip force (raw norm); route to franka-sink's sim_state"}
   camera_1: {type: feelforce-schemas `image` (bgr8 640x480), keys: frame_id = camera_1}
@@ -18,7 +18,7 @@ outputs:
   force: {type: feelforce-schemas `force` (raw_norm; baseline = mean of the first 5 frames, as ff-glove-source)}
   scene_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the task's object points projected into both cameras with pixel noise (with FF_SIM_TASK)"}
   hand_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the human hand's 9 keypoints in both cameras (FF_SIM_MODE=human)"}
-  clock: {type: feelforce-schemas `tick`, doc: "simulated time at FF_SIM_CLOCK_HZ, sent after the tick's observations: a policy's tick"}
+  clock: {type: feelforce-schemas `tick`, doc: "simulated time at FF_SIM_CLOCK_HZ (the stamp of the last simulated tick), sent at the next timer tick before it is simulated, so what the last tick sent has been handled: a policy's tick"}
 env:
   FF_PANDA_ASSETS: {type: path, doc: "the Panda model folder (written to .env.sh by scripts/setup.sh)"}
   FF_SIM_TICK_S: {type: float, default: 0.01}

@@ -241,6 +241,30 @@ impl PolicyModel {
     }
 
     /// Parameters by name, in a fixed order.
+    /// A model whose output heads are constant (their last layers' weights zero, their biases
+    /// the values, normalised to [0, 1]): it always predicts the low end of the robot points'
+    /// range, gripper `gripper_01` and force `force_01`. For tests and smoke runs of a
+    /// deployment graph, where what comes out must be known.
+    pub fn with_constant_heads(
+        cfg: PolicyConfig,
+        norm: Normalization,
+        gripper_01: f64,
+        force_01: f64,
+    ) -> Result<Self> {
+        let model = Self::new(cfg, norm, 1)?;
+        for (name, value) in [
+            ("head.points.1", 0.0),
+            ("head.gripper.1", gripper_01),
+            ("head.force.1", force_01),
+        ] {
+            let w = &model.params[&format!("{name}.w")];
+            w.set(&w.as_tensor().zeros_like()?)?;
+            let b = &model.params[&format!("{name}.b")];
+            b.set(&(b.as_tensor().ones_like()? * value)?)?;
+        }
+        Ok(model)
+    }
+
     pub fn params(&self) -> &BTreeMap<String, Var> {
         &self.params
     }

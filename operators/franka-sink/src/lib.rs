@@ -35,6 +35,16 @@ pub enum BackendKind {
     Fci,
 }
 
+/// What the sink's time (watchdog, speed over time) counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SinkClock {
+    /// The runner's clock (the host's, live).
+    Host,
+    /// The simulator's: the stamps of its `sim_state` (sim backend; a simulator in lockstep
+    /// with simulated-time stamps, which may run slower than real time).
+    Sim,
+}
+
 /// Configuration (env `FF_SINK_*`).
 #[derive(Debug, Clone, Parser)]
 #[command(name = "ff-franka-sink")]
@@ -42,6 +52,10 @@ pub struct Config {
     /// Backend.
     #[arg(long, env = "FF_SINK_BACKEND", value_enum, default_value_t = BackendKind::Sim)]
     pub backend: BackendKind,
+    /// What time counts for the watchdog and the speed limits: host, or sim (the stamps of
+    /// `sim_state`, sim backend only).
+    #[arg(long, env = "FF_SINK_CLOCK", value_enum, default_value_t = SinkClock::Host)]
+    pub clock: SinkClock,
     /// Robot address (FCI), `host` or `host:port`.
     #[arg(long, env = "FF_SINK_ROBOT_IP", default_value = "172.16.0.2")]
     pub robot_ip: String,
@@ -247,12 +261,24 @@ pub struct SimArm {
     /// Hold requests (each re-sends the last target).
     pub holds: u64,
     last_sent: Option<Isometry3<f64>>,
+    /// Targets sent so far.
+    sent: u64,
 }
 
 impl SimArm {
     /// Feeds the simulator's state.
     pub fn observe(&mut self, state: RobotState) {
         self.last = Some(state);
+    }
+
+    /// The last target sent on (already limited), if any.
+    pub fn last_sent(&self) -> Option<Isometry3<f64>> {
+        self.last_sent
+    }
+
+    /// How many targets have been sent on.
+    pub fn sent(&self) -> u64 {
+        self.sent
     }
 }
 
@@ -263,6 +289,7 @@ impl Arm for SimArm {
     fn send_pose(&mut self, p: &Isometry3<f64>) -> Result<(), SinkError> {
         self.poses.push(*p);
         self.last_sent = Some(*p);
+        self.sent += 1;
         Ok(())
     }
     fn hold(&mut self) -> Result<(), SinkError> {
@@ -313,6 +340,11 @@ impl<A: Arm> Sink<A> {
             measured: current.is_some(),
             events: Vec::new(),
         })
+    }
+
+    /// The arm, to look at.
+    pub fn arm_ref(&self) -> &A {
+        &self.arm
     }
 
     /// The backend.

@@ -5,15 +5,16 @@
 //! when inputs are quiet), `sim_state` (robot_state from the simulator, sim backend). Outputs:
 //! `sim_pose`, `sim_gripper` (to the simulator, stamped with the command they come from),
 //! `robot_state` (fci backend), `event` (controller_event: clamped, refused, watchdog, estop,
-//! fault). Time is the graph's clock from the node's first input; with the sim backend it is
-//! the simulator's (the stamps of its `sim_state`, once one has come), so a simulator slower
-//! than real time (lockstep under dora) does not trip the watchdog or the speed limits.
+//! fault). Time is the graph's clock from the node's first input; with `FF_SINK_CLOCK=sim` (sim
+//! backend) it is the simulator's (the stamps of its `sim_state`, once one has come), so a
+//! simulator slower than real time (lockstep under dora) trips neither the watchdog nor the
+//! speed limits.
 
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, NodeError, Port};
-use feelforce_schemas::{ControllerEvent, EePose, GripperCommand, Header, RobotState};
+use feelforce_schemas::{ControllerEvent, EePose, GripperCommand, Header, RobotState, Tick};
 
 use crate::fci::FciArm;
-use crate::{Arm, BackendKind, Config, SimArm, Sink, SinkError};
+use crate::{Arm, BackendKind, Config, SimArm, Sink, SinkClock, SinkError};
 
 /// How long the sim backend waits for queued commands after the simulator ended, ms.
 const SIM_GONE_DRAIN_MS: u64 = 200;
@@ -62,6 +63,10 @@ enum Backend {
 pub struct SinkNode {
     backend: Backend,
     t0_ns: Option<i64>,
+    /// What time counts (FF_SINK_CLOCK).
+    clock: SinkClock,
+    /// Whether `sync` is wired (the simulator's lockstep).
+    lockstep: bool,
     /// The newest `sim_state` stamp (sim backend): the simulator's clock.
     sim_clock_ns: Option<i64>,
     /// The latest time handed out, ns (the clock never runs back).
@@ -111,9 +116,32 @@ fn step<A: Outbox>(
 }
 
 impl SinkNode {
+    /// The simulator's lockstep: the policy's answer to the clock tick at `stamp_ns` goes on
+    /// with the target, on sim_pose (the target again, stamped with the answer's time), so
+    /// that it cannot overtake the policy's new target (dora keeps the order within one input,
+    /// not across inputs); before any target, on `sync`.
+    fn answer(&mut self, ctx: &mut Ctx, stamp_ns: i64) -> feelforce_node::Result<()> {
+        match &self.backend {
+            Backend::Sim(s) if s.arm_ref().last_sent().is_some() => ctx.send(
+                "sim_pose",
+                &EePose {
+                    header: Header::new(stamp_ns, "base"),
+                    child_frame_id: "ee".into(),
+                    base_from_ee: s.arm_ref().last_sent().expect("checked"),
+                },
+            ),
+            _ => ctx.send(
+                "sync",
+                &Tick {
+                    header: Header::new(stamp_ns, "arm"),
+                },
+            ),
+        }
+    }
+
     fn t_s(&mut self, ctx: &Ctx) -> f64 {
-        let now = match (&self.backend, self.sim_clock_ns) {
-            (Backend::Sim(_), Some(t)) => t,
+        let now = match (self.clock, self.sim_clock_ns) {
+            (SinkClock::Sim, Some(t)) => t,
             _ => ctx.now_ns(),
         };
         let t0 = *self.t0_ns.get_or_insert(now);
@@ -164,6 +192,15 @@ impl Node for SinkNode {
             tracing::warn!("sim_state ignored: the fci backend reads the robot itself");
             return Ok(Flow::Continue);
         }
+        if input == "sync" {
+            let t: Tick = msg.decode(input)?;
+            self.answer(ctx, t.header.stamp_ns)?;
+            return Ok(Flow::Continue);
+        }
+        let sent_before = match &self.backend {
+            Backend::Sim(s) => s.arm_ref().sent(),
+            Backend::Fci(_) => 0,
+        };
         if input == "sim_state"
             && let Some(feelforce_schemas::MetaValue::Int(t)) =
                 msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS)
@@ -175,6 +212,15 @@ impl Node for SinkNode {
             Backend::Sim(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns)?,
             Backend::Fci(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns)?,
         };
+        // lockstep: a target is the policy's answer to the simulator's clock tick; one the
+        // limits refused still owes the simulator that answer
+        if input == "pose"
+            && self.lockstep
+            && let Backend::Sim(s) = &self.backend
+            && s.arm_ref().sent() == sent_before
+        {
+            self.answer(ctx, self.stamp_ns)?;
+        }
         match r {
             Ok(()) => Ok(Flow::Continue),
             // a robot fault ends the node (the arm is stopped in finish)
@@ -183,6 +229,10 @@ impl Node for SinkNode {
                 Err(NodeError::fatal(e))
             }
         }
+    }
+
+    fn declared_inputs(&mut self, inputs: &[String]) {
+        self.lockstep = inputs.iter().any(|i| i == "sync");
     }
 
     fn on_input_closed(&mut self, _ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
@@ -230,6 +280,10 @@ impl NodeDef for SinkNode {
             Port::any("estop", "any message latches the e-stop"),
             Port::timer("tick", "a timer for the watchdog (optional)"),
             Port::of::<RobotState>("sim_state", "the simulator's robot state (sim backend)"),
+            Port::of::<Tick>(
+                "sync",
+                "ff-policy's step: passed on to the simulator after the target before it (on sim_pose, or on sync before any target)",
+            ),
         ]
     }
     fn outputs() -> Vec<Port> {
@@ -238,11 +292,21 @@ impl NodeDef for SinkNode {
             Port::of::<GripperCommand>("sim_gripper", "limited gripper commands to the simulator"),
             Port::of::<RobotState>("robot_state", "the robot (fci backend)"),
             Port::of::<ControllerEvent>("event", "clamped, refused, watchdog, estop, fault"),
+            Port::of::<Tick>(
+                "sync",
+                "the `sync` input passed on while there is no target yet: ff-sim's lockstep",
+            ),
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
         let config = |e: SinkError| NodeError::config(Self::NAME, e);
         let (arm_limits, gripper_limits) = cfg.limits().map_err(config)?;
+        if cfg.clock == SinkClock::Sim && cfg.backend != BackendKind::Sim {
+            return Err(NodeError::config(
+                Self::NAME,
+                "FF_SINK_CLOCK=sim needs FF_SINK_BACKEND=sim: a real arm runs on the host's clock",
+            ));
+        }
         let backend = match cfg.backend {
             BackendKind::Sim => {
                 let sink = Sink::new(SimArm::default(), arm_limits, gripper_limits, 0.0)
@@ -266,6 +330,8 @@ impl NodeDef for SinkNode {
         Ok(SinkNode {
             backend,
             t0_ns: None,
+            clock: cfg.clock,
+            lockstep: false,
             sim_clock_ns: None,
             last_ns: 0,
             stamp_ns: 0,

@@ -79,7 +79,14 @@ pub struct Action {
     pub pose: EePose,
     pub gripper: GripperCommand,
     pub chunk: ActionChunk,
+    /// The gripper observation this step used (+1 closed, -1 open; the opening for the
+    /// continuous baseline): sent with the chunk as metadata [`GRIPPER_OBSERVED`].
+    pub gripper_observed: f32,
 }
+
+/// Metadata key of `chunk` messages: the gripper observation the step used (see
+/// [`Action::gripper_observed`]), so a recording shows what the policy saw.
+pub const GRIPPER_OBSERVED: &str = "ff.gripper_observed";
 
 fn parse_offsets(s: &str) -> Result<Vec<Vector3<f64>>, NodeError> {
     s.split(';')
@@ -111,6 +118,8 @@ pub struct PolicyNode {
     hysteresis: GripperHysteresis,
     state: Option<RobotState>,
     objects: Vec<Option<[f32; 3]>>,
+    /// Object points not used yet (tick trigger), oldest first.
+    pending_points: std::collections::VecDeque<Points3d>,
     fingertip: Option<ForceSample>,
     step: u64,
     /// The gripper state the policy last commanded (its gripper observation, as in training:
@@ -157,6 +166,7 @@ impl PolicyNode {
             aggregator: TemporalAggregator::new(cfg.temporal_k),
             hysteresis: GripperHysteresis::new(cfg.close_above, cfg.open_below),
             objects: vec![None; card.model.object_points],
+            pending_points: Default::default(),
             card,
             offsets,
             policy,
@@ -189,16 +199,40 @@ impl PolicyNode {
                 self.objects.len()
             )));
         }
+        if self.cfg.trigger == "tick" {
+            // used by the first tick after their capture (see `take_points_before`)
+            self.pending_points.push_back(p.clone());
+            return Ok(None);
+        }
+        self.use_points(p);
+        if self.cfg.trigger == "object_points" {
+            self.step(p.header.stamp_ns)
+        } else {
+            Ok(None)
+        }
+    }
+
+    fn use_points(&mut self, p: &Points3d) {
         for (slot, o) in self.objects.iter_mut().zip(&p.points) {
             let q = o.position_m;
             if o.valid && q.coords.iter().all(|c| c.is_finite()) {
                 *slot = Some([q.x as f32, q.y as f32, q.z as f32]);
             }
         }
-        if self.cfg.trigger == "object_points" {
-            self.step(p.header.stamp_ns)
-        } else {
-            Ok(None)
+    }
+
+    /// Ticked (`FF_POLICY_TRIGGER=tick`): the object points that have come, captured before
+    /// `before_ns` (a clock's tick: its time), or all of them (a timer, whose ticks carry no
+    /// time). Points captured at the tick's own instant wait for the next tick: in a simulated
+    /// lockstep they may or may not have been triangulated by then, and a step must not
+    /// depend on which.
+    pub fn take_points_before(&mut self, before_ns: Option<i64>) {
+        while let Some(p) = self.pending_points.front() {
+            if before_ns.is_some_and(|t| p.header.stamp_ns >= t) {
+                break;
+            }
+            let p = self.pending_points.pop_front().expect("a front");
+            self.use_points(&p);
         }
     }
 
@@ -353,6 +387,7 @@ impl PolicyNode {
             },
             gripper,
             chunk,
+            gripper_observed: self.gripper_obs.unwrap_or(f32::NAN),
         }))
     }
 
@@ -390,6 +425,7 @@ impl PolicyNode {
     pub fn reset(&mut self) {
         self.commanded_closed = None;
         self.holding = false;
+        self.pending_points.clear();
         self.history.clear();
         self.aggregator.reset();
         self.hysteresis = GripperHysteresis::new(self.cfg.close_above, self.cfg.open_below);
@@ -408,7 +444,18 @@ impl PolicyNode {
         if let Some(a) = a {
             ctx.send("ee_pose", &a.pose)?;
             ctx.send("gripper_command", &a.gripper)?;
-            ctx.send("chunk", &a.chunk)?;
+            let (data, mut meta) =
+                a.chunk
+                    .to_arrow()
+                    .map_err(|source| feelforce_node::NodeError::Encode {
+                        output: "chunk".into(),
+                        source,
+                    })?;
+            meta.insert(
+                GRIPPER_OBSERVED.into(),
+                feelforce_schemas::MetaValue::Float(a.gripper_observed as f64),
+            );
+            ctx.send_raw("chunk", data, meta);
         }
         Ok(())
     }
@@ -454,28 +501,36 @@ impl Node for PolicyNode {
             }
             "tick" => {
                 // a clock's tick (ff-sim's `clock`) carries the graph's time; a timer does not
-                let stamp_ns = match msg.kind() {
-                    Some(k) if k == Tick::KIND => msg.decode::<Tick>(input)?.header.stamp_ns,
-                    _ => ctx.now_ns(),
+                let clock_ns = match msg.kind() {
+                    Some(k) if k == Tick::KIND => Some(msg.decode::<Tick>(input)?.header.stamp_ns),
+                    _ => None,
                 };
+                let stamp_ns = clock_ns.unwrap_or_else(|| ctx.now_ns());
                 // another trigger steps the policy; a tick wired in anyway is only answered
                 let stepped = if self.cfg.trigger == "tick" {
-                    match self.step(stamp_ns) {
-                        Ok(a) => Self::send(ctx, a),
-                        Err(e) => Err(obs(input, e)),
-                    }
+                    self.take_points_before(clock_ns);
+                    self.step(stamp_ns).map_err(|e| obs(input, e))
                 } else {
-                    Ok(())
+                    Ok(None)
                 };
-                // every tick is answered, an action or not, once what came before it is
-                // handled (the simulator's lockstep waits on it)
-                ctx.send(
-                    "step",
-                    &Tick {
-                        header: Header::new(stamp_ns, "policy"),
-                    },
-                )?;
-                stepped?;
+                // Every tick is answered (the simulator's lockstep waits on it): by the action's
+                // target, or by `step` when there is none. One answer on one path: dora keeps
+                // the order within an input, not across inputs, so a second answer on another
+                // input could overtake the target.
+                let acted = matches!(stepped, Ok(Some(_)));
+                let result = match stepped {
+                    Ok(a) => Self::send(ctx, a),
+                    Err(e) => Err(e),
+                };
+                if !acted {
+                    ctx.send(
+                        "step",
+                        &Tick {
+                            header: Header::new(stamp_ns, "policy"),
+                        },
+                    )?;
+                }
+                result?;
                 return Ok(Flow::Continue);
             }
             _ => {
@@ -543,10 +598,13 @@ impl NodeDef for PolicyNode {
                 "gripper_command",
                 "FTF: grasp with target_force; baselines: their own commands",
             ),
-            Port::of::<ActionChunk>("chunk", "the raw prediction"),
+            Port::of::<ActionChunk>(
+                "chunk",
+                "the raw prediction; metadata ff.gripper_observed: the gripper state it saw",
+            ),
             Port::of::<Tick>(
                 "step",
-                "after every tick, an action or not (its stamp): ff-sim's `sync` for the lockstep",
+                "a tick answered without an action (its stamp; an action's target answers otherwise): ff-sim's lockstep",
             ),
         ]
     }

@@ -38,18 +38,8 @@ fn constant_policy(dir: &std::path::Path, gripper: f64, force: f64, space: Actio
         gripper: Range::new(vec![-1.0], vec![1.0]),
         force: Range::new(vec![0.0], vec![50.0]),
     };
-    let model = PolicyModel::new(cfg, norm, 1).unwrap();
-    for (name, value) in [
-        ("head.points.1", 0.0),
-        ("head.gripper.1", (gripper + 1.0) / 2.0),
-        ("head.force.1", force / 50.0),
-    ] {
-        let w = &model.params()[&format!("{name}.w")];
-        w.set(&w.as_tensor().zeros_like().unwrap()).unwrap();
-        let b = &model.params()[&format!("{name}.b")];
-        b.set(&(b.as_tensor().ones_like().unwrap() * value).unwrap())
-            .unwrap();
-    }
+    let model =
+        PolicyModel::with_constant_heads(cfg, norm, (gripper + 1.0) / 2.0, force / 50.0).unwrap();
     let path = dir.join(format!("policy-{gripper}-{}.onnx", space.name()));
     feelforce_policy::onnx::export(&model, 0, &path).unwrap();
     path
@@ -318,7 +308,7 @@ fn the_policy_holds_while_the_force_controller_closes() {
 }
 
 /// Ticked by the simulator's clock: the step is at the clock's time (not the runner's), and
-/// every tick is answered on `step` (the simulator's lockstep), an action or not.
+/// every tick is answered once (the simulator's lockstep): by the action, or on `step`.
 #[test]
 fn a_clock_tick_steps_at_its_stamp_and_is_always_answered() {
     use feelforce_node::{Ctx, Message, Node};
@@ -358,14 +348,27 @@ fn a_clock_tick_steps_at_its_stamp_and_is_always_answered() {
         (out[0].0.as_str(), step.header.stamp_ns),
         ("step", 100_000_000)
     );
-    // observed: the action carries the clock's time, and `step` comes after it
-    node.on_object_points(&objects()).unwrap();
+    // points captured at the tick's own instant wait for the next tick (in a simulated
+    // lockstep they may or may not have been triangulated by then)
     node.on_robot_state(&state(2)).unwrap();
+    let mut late = objects();
+    late.header.stamp_ns = 150_000_000;
+    node.on_object_points(&late).unwrap();
+    let mut ctx = Ctx::new(5);
+    node.on_input(&mut ctx, "tick", &tick(150_000_000)).unwrap();
+    let ids: Vec<String> = sent(&mut ctx).into_iter().map(|o| o.0).collect();
+    assert_eq!(
+        ids,
+        ["step"],
+        "no points captured before the tick yet: no action"
+    );
+    // observed: the action carries the clock's time, and `step` comes after it
     let mut ctx = Ctx::new(5);
     node.on_input(&mut ctx, "tick", &tick(200_000_000)).unwrap();
     let out = sent(&mut ctx);
     let ids: Vec<&str> = out.iter().map(|o| o.0.as_str()).collect();
-    assert_eq!(ids, ["ee_pose", "gripper_command", "chunk", "step"]);
+    // the target answers the tick: no second answer on `step`
+    assert_eq!(ids, ["ee_pose", "gripper_command", "chunk"]);
     let pose = EePose::from_arrow(out[0].1.data.as_ref(), &out[0].1.meta).unwrap();
     assert_eq!(pose.header.stamp_ns, 200_000_000);
     // the clock's end ends a tick-triggered policy

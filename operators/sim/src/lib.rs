@@ -202,6 +202,8 @@ pub struct SimNode {
     awaiting_ns: Option<i64>,
     /// Timer ticks that found the simulator waiting for `sync` (not simulated).
     held_ticks: u64,
+    /// The stamp of the last simulated tick.
+    last_stamp_ns: i64,
 }
 
 const BASELINE: [[f64; 3]; 5] = [
@@ -329,6 +331,7 @@ impl SimNode {
             lockstep: false,
             awaiting_ns: None,
             held_ticks: 0,
+            last_stamp_ns: 0,
             task,
             script,
             sim,
@@ -631,6 +634,51 @@ impl SimNode {
     }
 }
 
+impl SimNode {
+    /// One tick of the simulation: step, send what it observed.
+    fn advance(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
+        // the simulated clock's origin: one tick before the first, so that in a simulated run
+        // the stamps are the runner's clock
+        let tick_ns = (self.cfg.tick_s * 1e9).round() as i64;
+        let t0 = *self.t0_ns.get_or_insert(ctx.now_ns() - tick_ns);
+        let stamp = match self.cfg.clock {
+            Clock::Host => ctx.now_ns(),
+            Clock::Sim => t0 + ((self.time_s() + self.cfg.tick_s) * 1e9).round() as i64,
+        };
+        let out = self.tick(stamp, self.seq).map_err(fatal)?;
+        self.seq += 1;
+        self.last_stamp_ns = stamp;
+        if let Some(s) = &out.state {
+            ctx.send("robot_state", s)?;
+        }
+        for img in out.images {
+            let output = if img.header.frame_id == "camera_2" {
+                "camera_2"
+            } else {
+                "camera_1"
+            };
+            ctx.send_owned(output, img)?;
+        }
+        if let Some(s) = &out.skin {
+            ctx.send("skin", s)?;
+        }
+        if let Some(f) = &out.force {
+            ctx.send("force", f)?;
+        }
+        for k in &out.scene_keypoints {
+            ctx.send("scene_keypoints", k)?;
+        }
+        for k in &out.hand_keypoints {
+            ctx.send("hand_keypoints", k)?;
+        }
+        if self.finished() {
+            tracing::info!(simulated_s = self.time_s(), "the trial is over");
+            return Ok(Flow::Stop);
+        }
+        Ok(Flow::Continue)
+    }
+}
+
 impl Node for SimNode {
     fn on_input(
         &mut self,
@@ -644,64 +692,45 @@ impl Node for SimNode {
                 self.held_ticks += 1;
             }
             "tick" => {
-                // the simulated clock's origin: one tick before the first, so that in a
-                // simulated run the stamps are the runner's clock
-                let tick_ns = (self.cfg.tick_s * 1e9).round() as i64;
-                let t0 = *self.t0_ns.get_or_insert(ctx.now_ns() - tick_ns);
-                let stamp = match self.cfg.clock {
-                    Clock::Host => ctx.now_ns(),
-                    Clock::Sim => t0 + ((self.time_s() + self.cfg.tick_s) * 1e9).round() as i64,
-                };
-                let out = self.tick(stamp, self.seq).map_err(fatal)?;
-                self.seq += 1;
-                if let Some(s) = &out.state {
-                    ctx.send("robot_state", s)?;
-                }
-                for img in out.images {
-                    let output = if img.header.frame_id == "camera_2" {
-                        "camera_2"
-                    } else {
-                        "camera_1"
-                    };
-                    ctx.send_owned(output, img)?;
-                }
-                if let Some(s) = &out.skin {
-                    ctx.send("skin", s)?;
-                }
-                if let Some(f) = &out.force {
-                    ctx.send("force", f)?;
-                }
-                for k in &out.scene_keypoints {
-                    ctx.send("scene_keypoints", k)?;
-                }
-                for k in &out.hand_keypoints {
-                    ctx.send("hand_keypoints", k)?;
-                }
-                if self.cfg.clock_hz > 0.0 && self.time_s() + 1e-9 >= self.next_clock_s {
+                // the clock tick for the time simulated so far goes out before the next step,
+                // once everything the last step sent has been handled (in-process: its whole
+                // cascade; under dora: a timer period later), so the policy sees that step's
+                // observations, the triangulated points included
+                if self.cfg.clock_hz > 0.0
+                    && self.seq > 0
+                    && self.time_s() + 1e-9 >= self.next_clock_s
+                {
                     self.next_clock_s += 1.0 / self.cfg.clock_hz;
                     ctx.send(
                         "clock",
                         &Tick {
-                            header: Header::new(stamp, "sim").with_seq(self.seq - 1),
+                            header: Header::new(self.last_stamp_ns, "sim").with_seq(self.seq - 1),
                         },
                     )?;
                     if self.lockstep {
-                        self.awaiting_ns = Some(stamp);
+                        // this tick is simulated when the answer comes
+                        self.awaiting_ns = Some(self.last_stamp_ns);
+                        return Ok(Flow::Continue);
                     }
                 }
-                if self.finished() {
-                    tracing::info!(simulated_s = self.time_s(), "the trial is over");
-                    return Ok(Flow::Stop);
-                }
+                return self.advance(ctx);
             }
             "pose" => {
                 let p: EePose = msg.decode(input)?;
                 self.on_pose(&p);
+                // lockstep: the arm passes the policy's answer on with the target, on this
+                // input (so that the answer cannot overtake it)
+                if self.awaiting_ns.is_some_and(|a| p.header.stamp_ns >= a) {
+                    self.awaiting_ns = None;
+                    return self.advance(ctx);
+                }
             }
             "sync" => {
                 let t: Tick = msg.decode(input)?;
                 if self.awaiting_ns.is_some_and(|a| t.header.stamp_ns >= a) {
                     self.awaiting_ns = None;
+                    // the tick that sent the clock, held until now
+                    return self.advance(ctx);
                 }
             }
             _ => {
@@ -754,7 +783,7 @@ impl NodeDef for SimNode {
             ),
             Port::of::<Tick>(
                 "sync",
-                "lockstep: after each `clock` tick the simulator waits for this answer (ff-policy's step)",
+                "lockstep: the tick that sent a `clock` tick is simulated when this answer (ff-policy's step) comes",
             ),
         ]
     }
@@ -778,7 +807,7 @@ impl NodeDef for SimNode {
             Port::of::<Image>("camera_2", "bgr8 images at FF_SIM_CAMERA_HZ"),
             Port::of::<Tick>(
                 "clock",
-                "simulated time at FF_SIM_CLOCK_HZ (a policy's tick), after the tick's observations",
+                "simulated time at FF_SIM_CLOCK_HZ (a policy's tick), before the next tick's step",
             ),
         ]
     }
