@@ -109,4 +109,6 @@ nodes:
       force_events: { source: force_controller/events, queue_size: 1000, queue_policy: backpressure }
       force: { source: sim/force, queue_size: 1000, queue_policy: backpressure }
       object_points: { source: triangulator/points, queue_size: 1000, queue_policy: backpressure }
+      decision: { source: policy/gripper_command, queue_size: 1000, queue_policy: backpressure }
+      chunk: { source: policy/chunk, queue_size: 1000, queue_policy: backpressure }   # ff.gripper_observed: what it saw
       arm_events: { source: arm/event, queue_size: 1000, queue_policy: backpressure }

@@ -13,6 +13,7 @@ use std::process::Command;
 
 use feelforce_graph::{Dataflow, Registry};
 use feelforce_lerobot::Dataset;
+use feelforce_schemas::ArrowMessage;
 use feelforce_tests::{node_bin, read_recording, text};
 
 #[test]
@@ -87,7 +88,15 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     let again = Command::new(node_bin("feelforce"))
         .arg("eval")
         .arg(out.join("policies"))
-        .args(["--trials", "2", "--disturb", "hold", "--no-plots", "--out"])
+        .args([
+            "--trials",
+            "2",
+            "--disturb",
+            "hold",
+            "--no-plots",
+            "--keep-trials",
+            "--out",
+        ])
         .arg(dir.path().join("again"))
         .output()
         .unwrap();
@@ -215,6 +224,52 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
             })
             .collect()
     };
+    // The gripper-state bug on the simulator's backend (issue #20): after each grasp decision
+    // of the policy the force controller squeezes with move commands, the simulator reports
+    // the hand open, and the policy's next steps see it closed (its own command). In recording
+    // order (in-process: deterministic), in the 15 s trials of the shipped file (the 4 s ones
+    // end while the first grasp holds the policy).
+    let (mut seen_closed, mut robot_said_open) = (0, 0);
+    for seed in [1000, 1001] {
+        let path = dir
+            .path()
+            .join(format!("again/trials/chips_ftf_{seed}/deploy-sim.mcap"));
+        let bytes = std::fs::read(&path).unwrap();
+        // the policy's decisions so far; a step's chunk (recorded after its decision) carries
+        // what it saw, the decision of the step before
+        let mut decisions: Vec<bool> = Vec::new();
+        for item in feelforce_mcap::LogReader::new(&bytes).unwrap() {
+            let feelforce_mcap::ReadItem::Message(m) = item else {
+                panic!("{}: damaged", path.display())
+            };
+            let (data, meta) = feelforce_mcap::codec::decode(&m.channel.topic, &m.data).unwrap();
+            match m.channel.topic.as_str() {
+                "decision" => {
+                    let g = feelforce_schemas::GripperCommand::from_arrow(data.as_ref(), &meta)
+                        .unwrap();
+                    decisions.push(g.action == feelforce_schemas::GripperAction::Grasp);
+                }
+                "chunk" if decisions.len() >= 2 && decisions[decisions.len() - 2] => {
+                    let observed = match meta.get("ff.gripper_observed") {
+                        Some(feelforce_schemas::MetaValue::Float(g)) => *g,
+                        other => panic!("a chunk without ff.gripper_observed: {other:?}"),
+                    };
+                    assert_eq!(observed, 1.0, "the policy saw its grasp as open");
+                    seen_closed += 1;
+                }
+                "robot_state" if decisions.last() == Some(&true) => {
+                    let s =
+                        feelforce_schemas::RobotState::from_arrow(data.as_ref(), &meta).unwrap();
+                    robot_said_open += usize::from(!s.gripper_closed);
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(
+        seen_closed > 0 && robot_said_open > 0,
+        "no grasp to look at: {seen_closed} steps, {robot_said_open} states"
+    );
     // the policy's targets: their stamps (simulated ns from the first robot state) are the
     // clock ticks that stepped it
     let steps = |name: &str, seed: u64| -> Vec<i64> {

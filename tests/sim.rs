@@ -58,10 +58,13 @@ fn the_simulated_panda_follows_limited_targets_and_streams_its_sensors() {
         Vector3::new(0.45, 0.1, 0.35),
     );
     let mut w = LogWriter::create(flow.path("targets.mcap"), WriteOptions::default()).unwrap();
+    // then the last target held for half a second: under load the replay's targets can come
+    // in bursts, which the sink's speed limit rightly shortens, and the arm then reaches the
+    // last target from where the shortened ones left it
     let steps = 20;
-    for i in 0..=steps {
+    for i in 0..=steps + 10 {
         let stamp = 1_000_000_000 + i as i64 * 50_000_000;
-        let p = from + (to - from) * (i as f64 / steps as f64);
+        let p = from + (to - from) * (i.min(steps) as f64 / steps as f64);
         let msg = EePose {
             header: Header::new(stamp, "base"),
             child_frame_id: "ee".into(),
