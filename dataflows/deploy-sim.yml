@@ -13,9 +13,10 @@
 #
 # One clock, the simulator's: ff-sim stamps everything with simulated time (FF_SIM_CLOCK=sim)
 # and sends a `clock` tick every 100 ms of it (FF_SIM_CLOCK_HZ), which steps the policy (10 Hz,
-# the rate of the training data); the policy answers each tick on `step`, which reaches the
-# simulator through the arm (after the target it sent before), and the simulator does not
-# step past a clock tick until that answer is back (its `sync` input: lockstep). So a
+# the rate of the training data); the policy answers each tick once, by its target or on
+# `step` when it has none; the arm passes the answer on with the target (on sim_pose, or on
+# `sync` before any target), and the simulator does not step past a clock tick until that
+# answer is back (lockstep). So a
 # simulator slower than real time (rendering cameras on the CPU) or a slow policy step still
 # gives the trial the paper's timing; the 10 ms timer only keeps the simulation from running
 # faster than real time.
