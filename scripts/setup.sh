@@ -50,7 +50,7 @@ done
 # crate (bindings generated with libclang against Debian's OpenCV 4.6); libudev-dev: serial port
 # enumeration (`serialport`); libhdf5-dev: reading the authors' reskin_sensor_values.h5.
 # protobuf-compiler: candle-onnx compiles the ONNX protobuf schema (policy ONNX export).
-# fonts-dejavu-core: the font of the PNG plots (training curves).
+# fonts-dejavu-core: a font for the pages headless Chromium renders (the plots embed their own).
 # python3, python3-venv: the .venv below (Debian ships venv apart from python3).
 # chromium, chromium-driver: the annotator test drives `feelforce annotate` in headless Chromium.
 # libegl1, libegl-mesa0, libgl1-mesa-dri: the simulator renders offscreen through EGL on Mesa's

@@ -1,5 +1,5 @@
-//! PNG plots (plotters, bitmap backend). Text uses DejaVu Sans (Debian `fonts-dejavu-core`,
-//! installed by set-up); without it the plot is drawn without labels and says so once.
+//! PNG plots (plotters, bitmap backend). Text uses DejaVu Sans, embedded in the binary (the
+//! `dejavu` crate), so plots have labels on any machine.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -7,27 +7,20 @@ use std::sync::OnceLock;
 use anyhow::Context;
 use plotters::prelude::*;
 
-const FONT_PATHS: [&str; 2] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-];
-
-/// Registers the font once; false when none is available.
+/// Registers the embedded font once; false only if plotters refuses it.
 fn font_ready() -> bool {
     static READY: OnceLock<bool> = OnceLock::new();
     *READY.get_or_init(|| {
-        for p in FONT_PATHS {
-            if let Ok(bytes) = std::fs::read(p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    return true;
-                }
-            }
+        let ok = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        )
+        .is_ok();
+        if !ok {
+            eprintln!("feelforce: the embedded DejaVu Sans font was refused: plots have no labels");
         }
-        eprintln!(
-            "feelforce: no DejaVu Sans font (Debian fonts-dejavu-core): plots have no labels"
-        );
-        false
+        ok
     })
 }
 
@@ -211,4 +204,13 @@ pub fn panels(path: &Path, title: &str, x_label: &str, panels: &[Panel<'_>]) -> 
     draw()
         .map_err(|e| anyhow::anyhow!("{e}"))
         .with_context(|| format!("drawing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The plots' font is in the binary: labels on a machine without system fonts.
+    #[test]
+    fn the_embedded_font_is_registered() {
+        assert!(super::font_ready());
+    }
 }
