@@ -121,16 +121,20 @@ impl SinkNode {
     /// that it cannot overtake the policy's new target (dora keeps the order within one input,
     /// not across inputs); before any target, on `sync`.
     fn answer(&mut self, ctx: &mut Ctx, stamp_ns: i64) -> feelforce_node::Result<()> {
-        match &self.backend {
-            Backend::Sim(s) if s.arm_ref().last_sent().is_some() => ctx.send(
+        let target = match &self.backend {
+            Backend::Sim(s) => s.arm_ref().last_sent(),
+            Backend::Fci(_) => None,
+        };
+        match target {
+            Some(base_from_ee) => ctx.send(
                 "sim_pose",
                 &EePose {
                     header: Header::new(stamp_ns, "base"),
                     child_frame_id: "ee".into(),
-                    base_from_ee: s.arm_ref().last_sent().expect("checked"),
+                    base_from_ee,
                 },
             ),
-            _ => ctx.send(
+            None => ctx.send(
                 "sync",
                 &Tick {
                     header: Header::new(stamp_ns, "arm"),

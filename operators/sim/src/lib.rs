@@ -635,6 +635,16 @@ impl SimNode {
 }
 
 impl SimNode {
+    /// An answer stamped `stamp_ns` came (lockstep): if it answers the clock tick awaited,
+    /// the tick that sent that clock tick, held until now, is simulated.
+    fn answered(&mut self, ctx: &mut Ctx, stamp_ns: i64) -> feelforce_node::Result<Flow> {
+        if self.awaiting_ns.is_some_and(|a| stamp_ns >= a) {
+            self.awaiting_ns = None;
+            return self.advance(ctx);
+        }
+        Ok(Flow::Continue)
+    }
+
     /// One tick of the simulation: step, send what it observed.
     fn advance(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
         // the simulated clock's origin: one tick before the first, so that in a simulated run
@@ -720,18 +730,11 @@ impl Node for SimNode {
                 self.on_pose(&p);
                 // lockstep: the arm passes the policy's answer on with the target, on this
                 // input (so that the answer cannot overtake it)
-                if self.awaiting_ns.is_some_and(|a| p.header.stamp_ns >= a) {
-                    self.awaiting_ns = None;
-                    return self.advance(ctx);
-                }
+                return self.answered(ctx, p.header.stamp_ns);
             }
             "sync" => {
                 let t: Tick = msg.decode(input)?;
-                if self.awaiting_ns.is_some_and(|a| t.header.stamp_ns >= a) {
-                    self.awaiting_ns = None;
-                    // the tick that sent the clock, held until now
-                    return self.advance(ctx);
-                }
+                return self.answered(ctx, t.header.stamp_ns);
             }
             _ => {
                 let g: GripperCommand = msg.decode(input)?;
