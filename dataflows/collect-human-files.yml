@@ -1,17 +1,41 @@
 # Human data collection without hardware: the same graph as collect-human.yml, with the two
-# cameras read from video files and the glove replaced by an emulated AnySkin board that writes
-# real byte frames into a pseudo-terminal (glove-source reads it through the serial API). Runs
-# in CI. From the repository root after `. ./.env.sh` (and `feelforce example-data` once):
+# cameras read from video files (looped) and the glove replaced by an emulated AnySkin board
+# that writes real byte frames into a pseudo-terminal (glove-source reads it through the serial
+# API). Runs in CI. From the repository root after `. ./.env.sh` (and `feelforce example-data`
+# once):
 #
-#   dora run dataflows/collect-human-files.yml
-#   feelforce inspect dataflows/out/human-files.mcap
+#   dora run dataflows/collect-human-files.yml      # one 4 s episode, no countdown
+#   feelforce inspect dataflows/out/human-files/demo_0000.mcap
+#
+#   feelforce collect --dataflow dataflows/collect-human-files.yml --episodes 3 --episode-s 5 \
+#     --reset-s 3 --task pick --out /tmp/session   # a session with keys, as on the rig
 nodes:
+  - id: session
+    build: cargo build --workspace --bins
+    path: ff-session
+    env:
+      FF_SESSION_OUT: out/human-files
+      FF_SESSION_TASK: demo
+      FF_SESSION_EPISODES: "1"
+      FF_SESSION_EPISODE_S: "4"
+      FF_SESSION_RESET_S: "0"
+      FF_SESSION_COUNTDOWN_S: "0"
+      FF_SESSION_SPEAK: "off"
+    inputs:
+      report: { source: recorder/report, queue_size: 100, queue_policy: backpressure }
+      force: { source: glove/force, queue_size: 1000 }
+      glove: { source: glove/raw, queue_size: 100 }
+    outputs: [control, rezero, stop]
+
   - id: camera_1
     build: cargo build --workspace --bins
     path: ff-camera-source
     env:
       FF_CAMERA_SOURCE: ../examples/data/cam_1.avi
       FF_CAMERA_ID: camera_1
+      FF_CAMERA_LOOP: "true"
+    inputs:
+      stop: session/stop
     outputs: [image]
 
   - id: camera_2
@@ -20,6 +44,9 @@ nodes:
     env:
       FF_CAMERA_SOURCE: ../examples/data/cam_2.avi
       FF_CAMERA_ID: camera_2
+      FF_CAMERA_LOOP: "true"
+    inputs:
+      stop: session/stop
     outputs: [image]
 
   - id: board
@@ -27,7 +54,8 @@ nodes:
     path: ff-anyskin-emulator
     env:
       FF_EMULATOR_LINK: out/anyskin-emulated
-      FF_EMULATOR_FRAMES: "800"
+      # 0: until the glove closes the port (the session's stop)
+      FF_EMULATOR_FRAMES: "0"
       FF_EMULATOR_HZ: "200"
 
   - id: glove
@@ -38,16 +66,18 @@ nodes:
       FF_GLOVE_SENSOR: glove
       FF_GLOVE_OPEN_TIMEOUT_S: "30"
       FF_GLOVE_END_AFTER_DISCONNECT_S: "2"
+    inputs:
+      rezero: session/rezero
+      stop: session/stop
     outputs: [raw, force]
 
   - id: recorder
     build: cargo build --workspace --bins
     path: ff-recorder
-    env:
-      FF_RECORDER_PATH: out/human-files.mcap
-      FF_RECORDER_OVERWRITE: "true"
     inputs:
+      control: { source: session/control, queue_size: 100, queue_policy: backpressure }
       camera_1: { source: camera_1/image, queue_size: 64, queue_policy: backpressure }
       camera_2: { source: camera_2/image, queue_size: 64, queue_policy: backpressure }
       glove: { source: glove/raw, queue_size: 1000, queue_policy: backpressure }
       force: { source: glove/force, queue_size: 1000, queue_policy: backpressure }
+    outputs: [report]

@@ -101,6 +101,13 @@ impl Flow {
 /// environment would rebuild (and invalidate the outer build) every run.
 pub fn dora() -> Command {
     let mut cmd = Command::new("dora");
+    strip_cargo_env(&mut cmd);
+    cmd
+}
+
+/// Removes the `CARGO_*` variables `cargo test` sets from `cmd`'s environment (see [`dora`]):
+/// for programs that run dora themselves (`feelforce collect`).
+pub fn strip_cargo_env(cmd: &mut Command) {
     for (key, _) in std::env::vars_os() {
         let k = key.to_string_lossy();
         if (k.starts_with("CARGO_") && k != "CARGO_TARGET_DIR" && k != "CARGO_HOME")
@@ -111,7 +118,6 @@ pub fn dora() -> Command {
             cmd.env_remove(&key);
         }
     }
-    cmd
 }
 
 /// Stdout and stderr of a finished command as one string, for assertion messages.

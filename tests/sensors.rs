@@ -163,8 +163,9 @@ nodes:
     );
 }
 
-/// `dataflows/collect-human-files.yml` as shipped: two video files and the emulated glove into
-/// one recording, which then replays through the recorder intact.
+/// `dataflows/collect-human-files.yml` as shipped: two (looped) video files and the emulated
+/// glove into a one-episode session (4 s from the streams' start), which then replays through
+/// the recorder intact; the session's stop ends the sources and the dataflow.
 #[test]
 fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -181,6 +182,7 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
         assert!(out.status.success(), "{}", text(&out));
     }
     std::fs::create_dir_all(root.join("dataflows/out")).unwrap();
+    let _ = std::fs::remove_dir_all(root.join("dataflows/out/human-files"));
     let out = feelforce_tests::dora()
         .args([
             "run",
@@ -192,13 +194,21 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out));
-    let file = root.join("dataflows/out/human-files.mcap");
+    let file = root.join("dataflows/out/human-files/demo_0000.mcap");
     let (rec, problems) = read_recording(&file);
     assert!(problems.is_empty(), "{problems:?}");
-    // Every frame of both videos, numbered, stamped at capture, decoded exactly as OpenCV does.
+    let md = feelforce_tests::metadata_records(&file);
+    assert_eq!(md["feelforce.episode"]["from_start"], "true");
+    // Every frame of the episode's 4 s from the first (the episode begins with the streams),
+    // numbered, stamped at capture, decoded exactly as OpenCV does.
     for cam in ["camera_1", "camera_2"] {
         let images: Vec<feelforce_schemas::Image> = decode_all(&rec[cam]);
-        assert_eq!(images.len(), 120, "{cam}");
+        assert!(
+            (110..=121).contains(&images.len()),
+            "{cam}: {}",
+            images.len()
+        );
+        let images = &images[..110];
         assert!(
             images
                 .iter()
@@ -223,18 +233,23 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
             first.data_bytes().unwrap(),
             "{cam}: frame 0 bytes"
         );
-        // Paced at the file's 30 fps: 120 frames take about 4 s.
-        let span = (images[119].header.stamp_ns - images[0].header.stamp_ns) as f64 / 1e9;
-        assert!((3.5..5.0).contains(&span), "{cam}: {span} s");
+        // Paced at the file's 30 fps: 110 frames take about 3.6 s.
+        let span = (images[109].header.stamp_ns - images[0].header.stamp_ns) as f64 / 1e9;
+        assert!((3.2..4.5).contains(&span), "{cam}: {span} s");
     }
     let raw: Vec<AnySkinFrame> = decode_all(&rec["glove"]);
-    assert_eq!(raw.len(), 800);
+    assert!(
+        (700..=810).contains(&raw.len()),
+        "{} glove frames in 4 s at 200 Hz",
+        raw.len()
+    );
     assert!(
         raw.iter()
             .enumerate()
             .all(|(i, f)| f.magnetometers == emulated_frame(i as u64, 5))
     );
-    assert_eq!(rec["force"].len(), 795);
+    // the first five frames are the baseline
+    assert_eq!(rec["force"].len(), raw.len() - 5);
 
     // The recording replays: replay -> recorder keeps every message.
     let flow = Flow::new(&format!(

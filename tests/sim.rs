@@ -161,7 +161,8 @@ fn the_simulator_waits_at_each_clock_tick_for_its_answer() {
             .build("ff-sim", &env, dir.path())
             .unwrap()
             .unwrap();
-        n.declared_inputs(&inputs.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+        n.declared_inputs(&inputs.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+            .unwrap();
         n
     };
     // one timer tick at runner time `ms`: (robot states sent, clock stamps sent)

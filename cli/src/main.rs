@@ -15,6 +15,7 @@ use feelforce_mcap::{LogReader, ReadItem, WriteOptions, codec};
 
 mod annotate;
 mod calibrate;
+mod collect;
 mod dataset;
 mod demo;
 mod eval;
@@ -129,6 +130,11 @@ enum Command {
     /// Move an annotation to the first frame of other recordings (SIFT/ORB + RANSAC + patch
     /// refinement); lists the points that need a person's review (exit 1 if any).
     PropagatePoints(annotate::PropagateArgs),
+    /// Record a session of human demonstrations: one dataflow start (the cameras and the glove
+    /// stay open), episodes with a countdown and a reset, keys in this terminal (space = next,
+    /// r = re-record, f = failed, p = pause, q = quit), one MCAP file per episode and
+    /// session.yml in --out.
+    Collect(collect::CollectArgs),
     /// Preprocess human demonstrations into one LeRobot v3 dataset: hand keypoints, gap
     /// filling, triangulation, retargeting, scene points, force (dataflows/preprocess.yml per
     /// demo, several at once, finished demos skipped on a re-run). Exit 1 if any demo failed.
@@ -234,6 +240,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }),
         Command::Demo(args) => {
             demo::run(&args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Collect(args) => {
+            collect::run(&args)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Eval(args) => {

@@ -38,7 +38,9 @@ const DONE: &str = "done";
 #[derive(Debug, clap::Args)]
 pub struct PreprocessArgs {
     /// Recordings (MCAP) of human demonstrations (collect-human.yml's topics: camera_1,
-    /// camera_2, force), or folders of them (every `*.mcap` inside, in name order).
+    /// camera_2, force), or folders of them: a session folder of `feelforce collect` (its
+    /// session.yml: the kept episodes, not those marked failed or discarded, each with its
+    /// session's task), else every `*.mcap` inside, in name order.
     #[arg(required = true)]
     pub recordings: Vec<PathBuf>,
     /// Camera calibration YAML.
@@ -58,9 +60,13 @@ pub struct PreprocessArgs {
     /// Demos preprocessed at once (each is a dataflow of its own).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
-    /// Task description stored in the dataset.
-    #[arg(long, default_value = "demonstration")]
-    pub task: String,
+    /// Task description stored in the dataset (default: a session's task, else
+    /// "demonstration").
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Tasks of recordings from session folders (filled from their session.yml).
+    #[arg(skip)]
+    pub session_tasks: std::collections::BTreeMap<PathBuf, String>,
     /// Work folder (default: `<out>.work`); finished demos in it are not run again.
     #[arg(long)]
     pub work: Option<PathBuf>,
@@ -94,6 +100,16 @@ pub(crate) fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
 
 /// The folder holding `feelforce` itself and PATH: where the node binaries are looked for.
 pub(crate) fn node_path() -> anyhow::Result<std::ffi::OsString> {
+    node_path_with(&NODES)
+}
+
+/// [`node_path`] for the binaries `flow` runs.
+pub(crate) fn node_path_for(flow: &Dataflow) -> anyhow::Result<std::ffi::OsString> {
+    let names: Vec<&str> = flow.nodes.iter().filter_map(|n| n.binary()).collect();
+    node_path_with(&names)
+}
+
+fn node_path_with(names: &[&str]) -> anyhow::Result<std::ffi::OsString> {
     let mut dirs: Vec<PathBuf> = Vec::new();
     if let Some(d) = std::env::current_exe()
         .ok()
@@ -104,7 +120,7 @@ pub(crate) fn node_path() -> anyhow::Result<std::ffi::OsString> {
     if let Some(p) = std::env::var_os("PATH") {
         dirs.extend(std::env::split_paths(&p));
     }
-    let missing: Vec<&str> = NODES
+    let missing: Vec<&str> = names
         .iter()
         .copied()
         .filter(|n| !dirs.iter().any(|d| d.join(n).is_file()))
@@ -181,7 +197,12 @@ fn prepare(
     };
     let mut flow = Dataflow::parse(graph, Path::new(name))?;
     for writer in flow.nodes_running("ff-dataset-writer") {
-        flow.set_env(&writer, "FF_WRITER_TASK", args.task.clone())?;
+        let task = args
+            .task
+            .clone()
+            .or_else(|| args.session_tasks.get(rec).cloned())
+            .unwrap_or_else(|| "demonstration".into());
+        flow.set_env(&writer, "FF_WRITER_TASK", task)?;
     }
     if let Some(m) = machine {
         for_machine(&mut flow, &absolute(work)?, m)?;
@@ -374,11 +395,40 @@ pub(crate) fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
     Ok(total)
 }
 
-/// The recordings named: files as given, folders expanded to their `*.mcap` files.
-fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+/// The recordings named: files as given, session folders to their kept episodes (with their
+/// tasks), other folders to their `*.mcap` files.
+fn expand(
+    paths: &[PathBuf],
+    tasks: &mut std::collections::BTreeMap<PathBuf, String>,
+) -> anyhow::Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in paths {
-        if p.is_dir() {
+        if p.join(feelforce_session::SESSION_FILE).is_file() {
+            let file = feelforce_session::SessionFile::load(p)?;
+            let mut found = Vec::new();
+            for s in &file.sessions {
+                for e in s.episodes.iter().filter(|e| e.status == "kept") {
+                    let f = p.join(&e.file);
+                    if !f.is_file() {
+                        bail!(
+                            "{}: episode {} is kept but {} is missing",
+                            p.join(feelforce_session::SESSION_FILE).display(),
+                            e.index,
+                            f.display()
+                        );
+                    }
+                    tasks.insert(f.clone(), s.task.clone());
+                    found.push(f);
+                }
+            }
+            if found.is_empty() {
+                bail!(
+                    "{}: no kept episodes (failed and discarded ones are not preprocessed)",
+                    p.join(feelforce_session::SESSION_FILE).display()
+                );
+            }
+            out.extend(found);
+        } else if p.is_dir() {
             let mut found: Vec<PathBuf> = std::fs::read_dir(p)
                 .with_context(|| format!("reading {}", p.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
@@ -398,7 +448,7 @@ fn expand(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
 
 /// Runs the command; returns the number of demos that failed.
 pub fn run(mut args: PreprocessArgs) -> anyhow::Result<usize> {
-    args.recordings = expand(&args.recordings)?;
+    args.recordings = expand(&args.recordings, &mut args.session_tasks)?;
     if args.jobs == 0 {
         bail!("--jobs must be at least 1");
     }
@@ -556,4 +606,75 @@ pub fn run(mut args: PreprocessArgs) -> anyhow::Result<usize> {
         Duration::from_secs_f64(t0.elapsed().as_secs_f64()).as_secs_f64()
     );
     Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use feelforce_session::{EpisodeRow, SessionFile, SessionRow};
+
+    use super::*;
+
+    fn row(index: u32, status: &str) -> EpisodeRow {
+        EpisodeRow {
+            index,
+            file: format!("pick_{index:04}.mcap"),
+            status: status.into(),
+            marks: Vec::new(),
+            ended_by: None,
+            duration_s: 1.0,
+            received: Default::default(),
+            missing: Default::default(),
+            dropped: Default::default(),
+            glove_rejected: None,
+            peak_force: None,
+            force_unit: None,
+        }
+    }
+
+    /// A session folder gives its kept episodes with their sessions' tasks; failed and
+    /// discarded ones stay out; a kept episode whose file is gone is an error naming it.
+    #[test]
+    fn a_session_folder_is_its_kept_episodes() {
+        let dir = tempfile::tempdir().unwrap();
+        let session = |task: &str, episodes| SessionRow {
+            task: task.into(),
+            started_unix_s: 0.0,
+            finished_unix_s: Some(1.0),
+            episodes_wanted: 2,
+            calibration: None,
+            calibration_sha256: None,
+            episodes,
+        };
+        let file = SessionFile {
+            sessions: vec![
+                session(
+                    "pick",
+                    vec![row(0, "discarded"), row(0, "kept"), row(1, "failed")],
+                ),
+                session("place", vec![row(2, "kept")]),
+            ],
+        };
+        file.save(dir.path()).unwrap();
+        for i in 0..3 {
+            std::fs::write(dir.path().join(format!("pick_{i:04}.mcap")), b"x").unwrap();
+        }
+        let mut tasks = Default::default();
+        let found = expand(&[dir.path().to_owned()], &mut tasks).unwrap();
+        assert_eq!(
+            found,
+            [
+                dir.path().join("pick_0000.mcap"),
+                dir.path().join("pick_0002.mcap")
+            ]
+        );
+        assert_eq!(tasks[&found[1]], "place");
+        std::fs::remove_file(dir.path().join("pick_0002.mcap")).unwrap();
+        let e = expand(&[dir.path().to_owned()], &mut tasks)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("episode 2 is kept") && e.contains("pick_0002.mcap"),
+            "{e}"
+        );
+    }
 }

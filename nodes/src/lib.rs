@@ -20,6 +20,7 @@ use feelforce_policy_node::PolicyNode;
 use feelforce_recorder::RecorderNode;
 use feelforce_replay::ReplayNode;
 use feelforce_retargeter::RetargetNode;
+use feelforce_session::node::SessionNode;
 use feelforce_sim_node::SimNode;
 use feelforce_synthetic_source::SyntheticSource;
 use feelforce_triangulator::Triangulator;
@@ -34,7 +35,7 @@ fn boxed<N: NodeDef>(env: &Env, base: &Path) -> Result<Box<dyn Node>> {
 
 type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
 
-fn entries() -> [(&'static str, Entry); 15] {
+fn entries() -> [(&'static str, Entry); 16] {
     [
         (
             SimNode::NAME,
@@ -75,6 +76,7 @@ fn entries() -> [(&'static str, Entry); 15] {
             SyntheticSource::NAME,
             (SyntheticSource::spec, boxed::<SyntheticSource>),
         ),
+        (SessionNode::NAME, (SessionNode::spec, boxed::<SessionNode>)),
     ]
 }
 

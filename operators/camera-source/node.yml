@@ -5,7 +5,8 @@ description: >
   the host monotonic clock right after capture and numbered. A live camera's dropped frames
   (gaps in the capture stamps) are counted; files are paced at their frame rate and can loop.
   Two cameras are two nodes; downstream operators match frames by stamp.
-inputs: {}
+inputs:
+  stop: {type: any, doc: "a message, or its sender ending (ff-session's stop): close the camera and end"}
 outputs:
   image:
     type: feelforce-schemas `image` (bgr8 by default)

@@ -7,6 +7,7 @@ description: >
   backoff after an unplug. Every frame is stamped on arrival with the host monotonic clock.
 inputs:
   rezero: {type: any, doc: re-take the force baseline from the next FF_GLOVE_BASELINE_FRAMES frames}
+  stop: {type: any, doc: "a message, or its sender ending (ff-session's stop): close the port and end"}
 outputs:
   raw:
     type: feelforce-schemas `anyskin_frame` (one row per magnetometer, board order)
@@ -37,7 +38,7 @@ emulator:
   description: An AnySkin board in software; publishes a pty at FF_EMULATOR_LINK and streams real frames once a reader opens it.
   env:
     FF_EMULATOR_LINK: {type: path, required: true}
-    FF_EMULATOR_FRAMES: {type: int, default: 1000}
+    FF_EMULATOR_FRAMES: {type: int, default: 1000, doc: "0 = until the reader closes the port"}
     FF_EMULATOR_HZ: {type: float, default: 200}
     FF_EMULATOR_FORMAT: {type: "binary | ascii", default: binary}
     FF_EMULATOR_MAGNETOMETERS: {type: int, default: 5}

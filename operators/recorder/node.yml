@@ -1,7 +1,20 @@
 # Contract of the ff-recorder node.
 id: ff-recorder
-description: Writes every input it is wired to into one MCAP file (one channel per input).
+description: >
+  Writes every input it is wired to into one MCAP file (one channel per input); wired to a
+  collection session (`control` from ff-session, FF_RECORDER_PATH unset), one file per episode.
 inputs:
+  control:
+    type: feelforce-schemas `episode_control` (ff-session)
+    note: >
+      start / stop / mark / discard / end of an episode. An episode holds the messages captured
+      (stamp_ns) from its start to its stop, whatever order they arrive in: messages wait in a
+      pre-roll (FF_RECORDER_PREROLL_S) for a start; after a stop the file takes stragglers until
+      every input sent one captured after it (or FF_RECORDER_SETTLE_S), then the episode is
+      reported `recorded`; the file stays open for marks and closes (metadata record
+      `feelforce.episode`: task, episode, marks, start_ns, end_ns, the session's entries) at the
+      next start or the end (`kept`). `end`, or the session ending, ends the recorder; so does
+      every recorded input closing.
   "*":
     type: any Arrow array (usually a feelforce-schemas message)
     note: >
@@ -9,7 +22,10 @@ inputs:
       (64 for 30 fps images, 1000 for 100-200 Hz sensors). Gaps in a sender's `seq` and
       drops dora reports are counted and logged; the counts are written to the file as the
       MCAP metadata record `feelforce.recorder` (`<input>.received`, `<input>.missing`, `<input>.dropped`).
-outputs: {}
+outputs:
+  report:
+    type: feelforce-schemas `episode_report` (sessions)
+    note: one row per input (received, missing, dropped); keys episode, path, status (recorded, kept, discarded), start_ns, end_ns
 file_format:
   channel_topic: the input id
   message_encoding: arrow.ipc   # a self-contained Arrow IPC stream, one column `data`
@@ -19,12 +35,14 @@ file_format:
   publish_time: "the sender's timestamp, ns (dora: since the UNIX epoch; in-process: the simulated clock)"
   foxglove: with FF_RECORDER_FOXGLOVE, images also as `<input>/foxglove` (foxglove.RawImage / CompressedImage, JSON)
 env:
-  FF_RECORDER_PATH: {type: path, required: true, doc: output file}
+  FF_RECORDER_PATH: {type: path, doc: "output file; unset with a session's control (each episode's file comes from it)"}
   FF_RECORDER_OVERWRITE: {type: bool, default: false, doc: replace an existing file}
   FF_RECORDER_FOXGLOVE: {type: bool, default: false, doc: also write Foxglove image channels}
   FF_RECORDER_CHUNK_MB: {type: int, default: 4, doc: close a chunk at this size}
   FF_RECORDER_FLUSH_MS: {type: int, default: 500, doc: close a chunk at least this often; bounds what a crash loses}
   FF_RECORDER_NO_COMPRESSION: {type: bool, default: false, doc: disable zstd}
+  FF_RECORDER_PREROLL_S: {type: float, default: 2, doc: "sessions: how long messages wait for an episode's start"}
+  FF_RECORDER_SETTLE_S: {type: float, default: 1, doc: "sessions: how long after a stop the file waits for messages captured before it"}
 crash_safety: >
   Completed chunks are flushed to the OS as they close; after SIGKILL the file reads back up to
   the last closed chunk (no summary). A clean stop writes summary, chunk index and statistics.

@@ -41,6 +41,7 @@ mod image;
 mod keypoints;
 pub mod meta;
 mod pose;
+mod session;
 mod tick;
 
 pub use action::{ActionChunk, ActionStep};
@@ -53,6 +54,7 @@ pub use image::{Image, ImageEncoding};
 pub use keypoints::{Keypoint2d, Keypoints2d, Point3dObs, Points3d};
 pub use meta::{Meta, MetaValue};
 pub use pose::{EePose, RobotState};
+pub use session::{EpisodeCommand, EpisodeControl, EpisodeReport, InputTally};
 pub use tick::Tick;
 
 /// The header every message carries in its metadata.

@@ -234,7 +234,7 @@ impl Fault {
 /// What to stream.
 #[derive(Debug, Clone)]
 pub struct Script {
-    /// Frames to send (numbered 0..frames).
+    /// Frames to send (numbered 0..frames); 0: until the reader closes the port.
     pub frames: u64,
     /// Frame rate, Hz; 0 = as fast as the reader takes them.
     pub hz: f64,
@@ -291,7 +291,13 @@ pub fn run(script: &Script, link: &Path) -> Result<Report> {
     let mut report = Report::default();
     let period = (script.hz > 0.0).then(|| Duration::from_secs_f64(1.0 / script.hz));
     let mut next = Instant::now();
-    for i in 0..script.frames {
+    // frames = 0: until the reader closes the port (a session's stop)
+    let endless = script.frames == 0;
+    for i in 0..if endless { u64::MAX } else { script.frames } {
+        if endless && !pty.reader_attached() {
+            pty.unplug();
+            return Ok(report);
+        }
         let mut frame = emulated_frame(i, script.magnetometers);
         let mut truncate = false;
         for (_, fault) in script.faults.iter().filter(|(at, _)| *at == i) {

@@ -134,7 +134,7 @@ pub fn serve<N: Node>(
         .map(|i| i.to_string())
         .collect();
     if !inputs.is_empty() {
-        node.declared_inputs(&inputs);
+        node.declared_inputs(&inputs)?;
     }
     let mut result = Ok(());
     if spec.source {

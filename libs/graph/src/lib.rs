@@ -715,7 +715,11 @@ pub fn run(
             .collect();
         let mut node = node;
         node.declared_outputs(&n.outputs);
-        node.declared_inputs(&n.inputs.keys().cloned().collect::<Vec<_>>());
+        node.declared_inputs(&n.inputs.keys().cloned().collect::<Vec<_>>())
+            .map_err(|source| GraphError::Node {
+                node: n.id.clone(),
+                source: Box::new(source),
+            })?;
         live.push(Live {
             next_at: spec.source.then_some(0),
             id: n.id.clone(),

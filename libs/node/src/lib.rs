@@ -483,8 +483,11 @@ pub trait Node {
     fn declared_outputs(&mut self, _outputs: &[String]) {}
 
     /// The inputs the dataflow connects for this node, before the first call (ff-sim keeps
-    /// lockstep only when its `sync` is wired).
-    fn declared_inputs(&mut self, _inputs: &[String]) {}
+    /// lockstep only when its `sync` is wired); an error refuses the wiring (the run does not
+    /// start).
+    fn declared_inputs(&mut self, _inputs: &[String]) -> Result<()> {
+        Ok(())
+    }
 
     /// How often [`Node::on_idle`] is wanted when inputs are quiet, milliseconds.
     fn idle_ms(&self) -> Option<u64> {

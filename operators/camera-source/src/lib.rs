@@ -216,9 +216,23 @@ pub struct CameraNode {
     sent: u64,
 }
 
+/// `stop` (a message, or its sender ending) ends the source.
+fn stop_on(input: &str) -> Flow {
+    if input == "stop" {
+        tracing::info!("stop: the camera closes");
+        Flow::Stop
+    } else {
+        Flow::Continue
+    }
+}
+
 impl Node for CameraNode {
-    fn on_input(&mut self, _: &mut Ctx, _: &str, _: &Message) -> feelforce_node::Result<Flow> {
-        Ok(Flow::Continue)
+    fn on_input(&mut self, _: &mut Ctx, input: &str, _: &Message) -> feelforce_node::Result<Flow> {
+        Ok(stop_on(input))
+    }
+
+    fn on_input_closed(&mut self, _: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        Ok(stop_on(input))
     }
 
     fn produce(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Next> {
@@ -267,7 +281,10 @@ impl NodeDef for CameraNode {
     const SOURCE: bool = true;
 
     fn inputs() -> Vec<Port> {
-        Vec::new()
+        vec![Port::any(
+            "stop",
+            "any message, or its sender ending (a collection session): close the camera and end",
+        )]
     }
     fn outputs() -> Vec<Port> {
         vec![Port::of::<Image>(

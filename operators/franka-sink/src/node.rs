@@ -235,8 +235,9 @@ impl Node for SinkNode {
         }
     }
 
-    fn declared_inputs(&mut self, inputs: &[String]) {
+    fn declared_inputs(&mut self, inputs: &[String]) -> feelforce_node::Result<()> {
         self.lockstep = inputs.iter().any(|i| i == "sync");
+        Ok(())
     }
 
     fn on_input_closed(&mut self, _ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {

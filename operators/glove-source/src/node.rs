@@ -48,11 +48,27 @@ impl GloveNode {
 
 impl Node for GloveNode {
     fn on_input(&mut self, _: &mut Ctx, input: &str, _: &Message) -> feelforce_node::Result<Flow> {
-        if input == "rezero" {
-            self.proc.rezero();
-            tracing::info!("re-zeroing the force baseline");
+        match input {
+            "rezero" => {
+                self.proc.rezero();
+                tracing::info!("re-zeroing the force baseline");
+            }
+            "stop" => {
+                tracing::info!("stop: the glove's port closes");
+                return Ok(Flow::Stop);
+            }
+            _ => {}
         }
         Ok(Flow::Continue)
+    }
+
+    fn on_input_closed(&mut self, _: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        // a collection session ended (or died): nothing records the glove any more
+        Ok(if input == "stop" {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        })
     }
 
     fn produce(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Next> {
@@ -122,10 +138,16 @@ impl NodeDef for GloveNode {
     const SOURCE: bool = true;
 
     fn inputs() -> Vec<Port> {
-        vec![Port::any(
-            "rezero",
-            "any message: re-take the force baseline from the next frames",
-        )]
+        vec![
+            Port::any(
+                "rezero",
+                "any message: re-take the force baseline from the next frames",
+            ),
+            Port::any(
+                "stop",
+                "any message, or its sender ending (a collection session): close the port and end",
+            ),
+        ]
     }
     fn outputs() -> Vec<Port> {
         vec![

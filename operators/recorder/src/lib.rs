@@ -5,7 +5,14 @@
 //! after the input, and counts what it receives. Losses upstream are made visible: when a
 //! sender numbers its messages (`seq` key), every gap is counted and logged, and the counts go
 //! into the file as an MCAP metadata record `feelforce.recorder` at a clean stop.
+//!
+//! Wired to a collection session (`ff-session`'s `control`, no `FF_RECORDER_PATH`), it writes
+//! one file per episode ([`session::SessionRecorder`]): the messages *captured* between the
+//! episode's start and stop (their `stamp_ns`, whatever order they arrive in), the streams
+//! never dropped in between, and reports each episode on `report`.
 #![warn(missing_docs)]
+
+pub mod session;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -16,7 +23,9 @@ use clap::Parser;
 use feelforce_mcap::{LogWriter, WriteOptions};
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_schemas::meta::keys;
-use feelforce_schemas::{Meta, MetaValue};
+use feelforce_schemas::{EpisodeControl, EpisodeReport, Meta, MetaValue};
+
+use crate::session::SessionRecorder;
 
 /// Configuration, from the node's `env:` in the dataflow or from the command line.
 #[derive(Debug, Clone, Parser)]
@@ -26,8 +35,9 @@ use feelforce_schemas::{Meta, MetaValue};
 )]
 pub struct Config {
     /// Output MCAP file (relative paths are relative to the dataflow's working directory).
+    /// Unset when a session's `control` input says where each episode goes.
     #[arg(long, env = "FF_RECORDER_PATH")]
-    pub path: PathBuf,
+    pub path: Option<PathBuf>,
     /// Replace an existing file instead of refusing to start.
     #[arg(long, env = "FF_RECORDER_OVERWRITE", default_value_t = false)]
     pub overwrite: bool,
@@ -43,6 +53,14 @@ pub struct Config {
     /// Disable zstd compression (faster, larger files).
     #[arg(long, env = "FF_RECORDER_NO_COMPRESSION", default_value_t = false)]
     pub no_compression: bool,
+    /// Sessions: how long messages wait for an episode's start (captured before it arrives),
+    /// seconds.
+    #[arg(long, env = "FF_RECORDER_PREROLL_S", default_value_t = 2.0)]
+    pub preroll_s: f64,
+    /// Sessions: how long after a stop the recorder waits for messages captured before it
+    /// (an input is done once it sends one captured after), seconds.
+    #[arg(long, env = "FF_RECORDER_SETTLE_S", default_value_t = 1.0)]
+    pub settle_s: f64,
 }
 
 /// Errors of the recorder.
@@ -60,6 +78,12 @@ pub enum RecorderError {
     /// Writing failed.
     #[error(transparent)]
     Log(#[from] feelforce_mcap::LogError),
+    /// A session's command the recorder cannot follow.
+    #[error("session control: {0}")]
+    Session(String),
+    /// A setting out of range.
+    #[error("{0}")]
+    Config(String),
 }
 
 /// What the recorder saw on one input.
@@ -82,16 +106,32 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Opens the output file.
+    /// Opens the output file (`FF_RECORDER_PATH`).
     pub fn open(cfg: &Config) -> Result<Self, RecorderError> {
-        if cfg.path.exists() && !cfg.overwrite {
-            return Err(RecorderError::Exists(cfg.path.clone()));
+        let path = cfg.path.as_ref().ok_or_else(|| {
+            RecorderError::Config(
+                "FF_RECORDER_PATH is not set: name the output file, or wire a session's `control` input".into(),
+            )
+        })?;
+        Self::open_at(cfg, path)
+    }
+
+    /// Checks that `path` may be written (it exists only with overwrite; its folder exists).
+    pub fn check_path(cfg: &Config, path: &std::path::Path) -> Result<(), RecorderError> {
+        if path.exists() && !cfg.overwrite {
+            return Err(RecorderError::Exists(path.to_owned()));
         }
-        if let Some(dir) = cfg.path.parent().filter(|d| !d.as_os_str().is_empty())
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
             && !dir.is_dir()
         {
-            return Err(RecorderError::NoFolder(cfg.path.clone()));
+            return Err(RecorderError::NoFolder(path.to_owned()));
         }
+        Ok(())
+    }
+
+    /// Opens `path` with `cfg`'s options.
+    pub fn open_at(cfg: &Config, path: &std::path::Path) -> Result<Self, RecorderError> {
+        Self::check_path(cfg, path)?;
         let opts = WriteOptions {
             zstd: !cfg.no_compression,
             chunk_bytes: cfg.chunk_mb.max(1) << 20,
@@ -99,7 +139,7 @@ impl Recorder {
             foxglove_images: cfg.foxglove,
         };
         Ok(Self {
-            writer: LogWriter::create(&cfg.path, opts)?,
+            writer: LogWriter::create(path, opts)?,
             counts: BTreeMap::new(),
         })
     }
@@ -142,9 +182,23 @@ impl Recorder {
         Ok(self.writer.maybe_flush_at(now_ns)?)
     }
 
+    /// Hands what is written to the OS (closes the chunk).
+    pub fn flush(&mut self) -> Result<(), RecorderError> {
+        Ok(self.writer.flush()?)
+    }
+
     /// Per-input counters.
     pub fn counts(&self) -> &BTreeMap<String, InputCounts> {
         &self.counts
+    }
+
+    /// Writes a metadata record now (a session's `feelforce.episode`).
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecorderError> {
+        Ok(self.writer.write_metadata(name, entries)?)
     }
 
     /// Writes the counters as metadata, the summary and the index; closes the file.
@@ -162,42 +216,130 @@ impl Recorder {
     }
 }
 
-/// The recorder as a node: every input (any id, any kind) goes into the file.
+/// The recorder as a node: every input (any id, any kind) goes into the file, or, wired to a
+/// session's `control`, into one file per episode.
 pub struct RecorderNode {
-    rec: Option<Recorder>,
+    mode: Mode,
     flush_ms: u64,
+}
+
+enum Mode {
+    /// One file (`FF_RECORDER_PATH`); `None` once closed.
+    File(Option<Box<Recorder>>),
+    /// A collection session's episodes.
+    Session(Box<SessionRecorder>),
+}
+
+fn fatal(e: RecorderError) -> feelforce_node::NodeError {
+    feelforce_node::NodeError::fatal(e)
+}
+
+fn send_reports(ctx: &mut Ctx, reports: Vec<EpisodeReport>) -> feelforce_node::Result<()> {
+    for r in reports {
+        tracing::info!(episode = r.episode, status = %r.status, path = %r.path, "episode");
+        ctx.send("report", &r)?;
+    }
+    Ok(())
 }
 
 impl RecorderNode {
     fn rec(&mut self) -> feelforce_node::Result<&mut Recorder> {
-        self.rec
-            .as_mut()
-            .ok_or_else(|| feelforce_node::NodeError::fatal("the recording is already closed"))
+        match &mut self.mode {
+            Mode::File(Some(rec)) => Ok(rec),
+            _ => Err(feelforce_node::NodeError::fatal(
+                "the recording is already closed",
+            )),
+        }
     }
 }
 
 impl Node for RecorderNode {
+    fn declared_inputs(&mut self, inputs: &[String]) -> feelforce_node::Result<()> {
+        let session = inputs.iter().any(|i| i == "control");
+        match &mut self.mode {
+            Mode::File(_) if session => Err(feelforce_node::NodeError::config(
+                Self::NAME,
+                "FF_RECORDER_PATH is set but a session's `control` input is wired: the session names each episode's file; unset FF_RECORDER_PATH (or unwire `control`)",
+            )),
+            Mode::Session(s) => {
+                s.declare_inputs(
+                    inputs
+                        .iter()
+                        .map(String::as_str)
+                        .filter(|i| *i != "control"),
+                );
+                Ok(())
+            }
+            Mode::File(_) => Ok(()),
+        }
+    }
+
     fn on_input(
         &mut self,
         ctx: &mut Ctx,
         input: &str,
         msg: &Message,
     ) -> feelforce_node::Result<Flow> {
+        let (log_ns, now_ns) = (ctx.log_ns(), ctx.now_ns());
+        match &mut self.mode {
+            Mode::Session(s) if input == "control" => {
+                let c: EpisodeControl = msg.decode(input)?;
+                let reports = s.control(&c, now_ns).map_err(fatal)?;
+                send_reports(ctx, reports)?;
+                return Ok(s.flow());
+            }
+            Mode::Session(s) => {
+                let reports = s
+                    .record(input, &msg.data, &msg.meta, (log_ns, msg.sent_ns, now_ns))
+                    .map_err(fatal)?;
+                send_reports(ctx, reports)?;
+                return Ok(s.flow());
+            }
+            Mode::File(_) if input == "control" => {
+                return Err(feelforce_node::NodeError::fatal(
+                    "a session's control message, but FF_RECORDER_PATH is set: unset it to record episodes",
+                ));
+            }
+            Mode::File(_) => {}
+        }
         let rec = self.rec()?;
         let gap = rec
-            .record(input, &msg.data, &msg.meta, ctx.log_ns(), msg.sent_ns)
-            .map_err(feelforce_node::NodeError::fatal)?;
+            .record(input, &msg.data, &msg.meta, log_ns, msg.sent_ns)
+            .map_err(fatal)?;
         if gap > 0 {
             tracing::warn!(input, missing = gap, "gap in the sender's seq numbers");
         }
-        rec.tick(ctx.log_ns())
-            .map_err(feelforce_node::NodeError::fatal)?;
+        rec.tick(log_ns).map_err(fatal)?;
+        Ok(Flow::Continue)
+    }
+
+    fn on_input_closed(&mut self, ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        let Mode::Session(s) = &mut self.mode else {
+            return Ok(Flow::Continue);
+        };
+        let now = ctx.now_ns();
+        if input == "control" {
+            // the session is gone: what is open is kept, and nothing more can start
+            let reports = s.close(now).map_err(fatal)?;
+            send_reports(ctx, reports)?;
+            return Ok(Flow::Stop);
+        }
+        let reports = s.input_closed(input, now).map_err(fatal)?;
+        send_reports(ctx, reports)?;
+        if s.all_inputs_closed() {
+            let reports = s.close(now).map_err(fatal)?;
+            send_reports(ctx, reports)?;
+            tracing::info!("every recorded input closed: the session's recording ends");
+            return Ok(Flow::Stop);
+        }
         Ok(Flow::Continue)
     }
 
     fn on_dropped(&mut self, input: &str, count: u64) {
-        if let Some(rec) = self.rec.as_mut() {
-            rec.note_dropped(input, count);
+        match &mut self.mode {
+            Mode::File(Some(rec)) => rec.note_dropped(input, count),
+            Mode::Session(s) => s.dropped(input, count),
+            Mode::File(None) => {}
         }
         tracing::error!(
             input,
@@ -208,9 +350,12 @@ impl Node for RecorderNode {
 
     fn on_idle(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
         let now = ctx.log_ns();
-        self.rec()?
-            .tick(now)
-            .map_err(feelforce_node::NodeError::fatal)?;
+        if let Mode::Session(s) = &mut self.mode {
+            let reports = s.tick(ctx.now_ns()).map_err(fatal)?;
+            send_reports(ctx, reports)?;
+            return Ok(s.flow());
+        }
+        self.rec()?.tick(now).map_err(fatal)?;
         Ok(Flow::Continue)
     }
 
@@ -218,11 +363,25 @@ impl Node for RecorderNode {
         Some(self.flush_ms.clamp(10, 1000))
     }
 
-    fn finish(&mut self, _ctx: &mut Ctx) -> feelforce_node::Result<()> {
-        if let Some(rec) = self.rec.take() {
-            let counts = rec.finish().map_err(feelforce_node::NodeError::fatal)?;
-            for (input, c) in &counts {
-                tracing::info!(%input, received = c.received, missing = c.missing, dropped = c.dropped, "recorded");
+    fn finish(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        match &mut self.mode {
+            Mode::File(rec) => {
+                if let Some(rec) = rec.take() {
+                    let counts = rec.finish().map_err(fatal)?;
+                    for (input, c) in &counts {
+                        tracing::info!(%input, received = c.received, missing = c.missing, dropped = c.dropped, "recorded");
+                    }
+                }
+            }
+            Mode::Session(s) => {
+                let reports = s.close(ctx.now_ns()).map_err(fatal)?;
+                send_reports(ctx, reports)?;
+                if s.late() > 0 {
+                    tracing::info!(
+                        late = s.late(),
+                        "messages captured outside every episode arrived during one (not recorded)"
+                    );
+                }
             }
         }
         Ok(())
@@ -232,24 +391,38 @@ impl Node for RecorderNode {
 impl NodeDef for RecorderNode {
     type Config = Config;
     const NAME: &'static str = "ff-recorder";
-    const ABOUT: &'static str =
-        "records every input into one MCAP file (give inputs queue_policy: backpressure)";
+    const ABOUT: &'static str = "records every input into one MCAP file, or one file per episode of a session (give inputs queue_policy: backpressure)";
 
     fn inputs() -> Vec<Port> {
-        Vec::new()
+        vec![Port::of::<EpisodeControl>(
+            "control",
+            "a collection session's episodes (ff-session): one file per episode; FF_RECORDER_PATH unset",
+        )]
     }
     fn any_inputs() -> Option<PortKind> {
         Some(PortKind::Any)
     }
     fn outputs() -> Vec<Port> {
-        Vec::new()
+        vec![Port::of::<EpisodeReport>(
+            "report",
+            "sessions: each episode's counts once recorded, then kept or discarded",
+        )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        let rec =
-            Recorder::open(&cfg).map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
-        tracing::info!(path = %cfg.path.display(), "recording");
+        let mode = match &cfg.path {
+            Some(path) => {
+                let rec = Recorder::open(&cfg)
+                    .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
+                tracing::info!(path = %path.display(), "recording");
+                Mode::File(Some(Box::new(rec)))
+            }
+            None => Mode::Session(Box::new(
+                SessionRecorder::new(&cfg)
+                    .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?,
+            )),
+        };
         Ok(RecorderNode {
-            rec: Some(rec),
+            mode,
             flush_ms: cfg.flush_ms,
         })
     }

@@ -17,7 +17,7 @@ struct Args {
     /// Symlink to publish the pty slave under (give this path to glove-source).
     #[arg(long, env = "FF_EMULATOR_LINK")]
     link: PathBuf,
-    /// Frames to send.
+    /// Frames to send (0: until the reader closes the port).
     #[arg(long, env = "FF_EMULATOR_FRAMES", default_value_t = 1000)]
     frames: u64,
     /// Frame rate, Hz (0 = as fast as read).

@@ -1,0 +1,374 @@
+//! The session as a node: keys from a terminal, a pedal or the `keys` input -> [`Session`];
+//! its actions -> the recorder's `control`, the glove's `rezero`, the sources' `stop`, cues
+//! on the terminal (and spoken). A source: it runs on the graph's clock.
+
+use std::io::{Read, Write};
+use std::os::fd::AsRawFd;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+
+use arrow::array::{Array, StringArray};
+use feelforce_node::{Ctx, Flow, Message, Next, Node, NodeDef, NodeError, Port};
+use feelforce_schemas::{EpisodeControl, EpisodeReport, ForceSample, Header, MetaValue, Tick};
+
+use crate::{Action, Config, Key, KeyParser, Session, SessionError, Speak};
+
+/// A terminal or serial device the keys come from, set to deliver each byte at once.
+struct Device {
+    file: std::fs::File,
+    saved: Option<libc::termios>,
+}
+
+impl Device {
+    /// Opens `path`; a terminal is put in non-canonical mode without echo (`raw`: a serial
+    /// port, also at `baud`).
+    fn open(path: &Path, what: &'static str, raw: Option<u32>) -> Result<Self, SessionError> {
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .custom_flags(libc::O_NOCTTY)
+            .open(path)
+            .map_err(|source| SessionError::Io {
+                what,
+                path: path.to_owned(),
+                source,
+            })?;
+        let fd = file.as_raw_fd();
+        let mut saved = None;
+        // SAFETY: `fd` is an open descriptor; termios is plain data filled by tcgetattr.
+        unsafe {
+            let mut t: libc::termios = std::mem::zeroed();
+            if libc::isatty(fd) == 1 && libc::tcgetattr(fd, &mut t) == 0 {
+                saved = Some(t);
+                match raw {
+                    Some(baud) => {
+                        libc::cfmakeraw(&mut t);
+                        libc::cfsetspeed(&mut t, baud_constant(baud));
+                    }
+                    None => t.c_lflag &= !(libc::ICANON | libc::ECHO),
+                }
+                t.c_cc[libc::VMIN] = 1;
+                t.c_cc[libc::VTIME] = 0;
+                libc::tcsetattr(fd, libc::TCSANOW, &t);
+            }
+        }
+        Ok(Device { file, saved })
+    }
+
+    /// A thread that turns the device's bytes into keys.
+    fn read_keys(&self, tx: mpsc::Sender<Key>, what: &'static str) -> Result<(), SessionError> {
+        let mut reader = self.file.try_clone().map_err(|source| SessionError::Io {
+            what,
+            path: PathBuf::from("(clone)"),
+            source,
+        })?;
+        std::thread::spawn(move || {
+            let mut parser = KeyParser::default();
+            let mut buf = [0u8; 64];
+            loop {
+                match reader.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => {
+                        for k in parser.push(&buf[..n]) {
+                            if tx.send(k).is_err() {
+                                return;
+                            }
+                        }
+                    }
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => {
+                        tracing::warn!("{what}: {e}; no more keys from it");
+                        break;
+                    }
+                }
+            }
+        });
+        Ok(())
+    }
+
+    fn restore(&mut self) {
+        if let Some(t) = self.saved.take() {
+            // SAFETY: the descriptor is open; `t` came from tcgetattr on it.
+            unsafe { libc::tcsetattr(self.file.as_raw_fd(), libc::TCSANOW, &t) };
+        }
+    }
+}
+
+impl Drop for Device {
+    fn drop(&mut self) {
+        self.restore();
+    }
+}
+
+fn baud_constant(baud: u32) -> libc::speed_t {
+    match baud {
+        1200 => libc::B1200,
+        2400 => libc::B2400,
+        4800 => libc::B4800,
+        19200 => libc::B19200,
+        38400 => libc::B38400,
+        57600 => libc::B57600,
+        115200 => libc::B115200,
+        _ => libc::B9600,
+    }
+}
+
+use std::os::unix::fs::OpenOptionsExt;
+
+fn on_path(program: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(program).is_file()))
+}
+
+fn unix_now_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// `ff-session`.
+pub struct SessionNode {
+    session: Session,
+    keys: Option<mpsc::Receiver<Key>>,
+    terminal: Option<Device>,
+    _pedal: Option<Device>,
+    speak: bool,
+    over: bool,
+}
+
+impl SessionNode {
+    fn print(&mut self, text: &str) {
+        tracing::info!("{text}");
+        if let Some(t) = self.terminal.as_mut() {
+            // \r: the terminal may be in raw mode (a serial console, a pty without ONLCR)
+            let _ = write!(t.file, "{text}\r\n");
+        }
+    }
+
+    fn act(&mut self, ctx: &mut Ctx, actions: Vec<Action>) -> feelforce_node::Result<()> {
+        let now = ctx.now_ns();
+        for a in actions {
+            match a {
+                Action::Control(c) => ctx.send("control", &c)?,
+                Action::Rezero => ctx.send(
+                    "rezero",
+                    &Tick {
+                        header: Header::new(now, "session"),
+                    },
+                )?,
+                Action::Say(s) => {
+                    self.print(&format!(">> {s}"));
+                    if self.speak {
+                        std::thread::spawn(move || {
+                            let _ = std::process::Command::new("espeak-ng")
+                                .args(["-s", "170", &s])
+                                .stdout(std::process::Stdio::null())
+                                .stderr(std::process::Stdio::null())
+                                .status();
+                        });
+                    }
+                }
+                Action::Line(s) => self.print(&s),
+                Action::Stop => {
+                    ctx.send(
+                        "stop",
+                        &Tick {
+                            header: Header::new(now, "session"),
+                        },
+                    )?;
+                    self.over = true;
+                }
+            }
+        }
+        self.session.save(unix_now_s()).map_err(NodeError::fatal)?;
+        Ok(())
+    }
+
+    fn flow(&self) -> Flow {
+        if self.over {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+}
+
+impl Node for SessionNode {
+    fn on_input(
+        &mut self,
+        ctx: &mut Ctx,
+        input: &str,
+        msg: &Message,
+    ) -> feelforce_node::Result<Flow> {
+        let now = ctx.now_ns();
+        let actions = match input {
+            "keys" => {
+                let Some(a) = msg.data.as_any().downcast_ref::<StringArray>() else {
+                    return Err(NodeError::input(
+                        input,
+                        format!(
+                            "expected a Utf8 array of keys (next, rerecord, fail, pause, quit), got {}",
+                            msg.data.data_type()
+                        ),
+                    ));
+                };
+                let mut out = Vec::new();
+                for s in a.iter().flatten() {
+                    match Key::parse(s) {
+                        Some(k) => out.extend(self.session.key(k, now)),
+                        None => tracing::warn!(
+                            key = s,
+                            "unknown key ignored (next, rerecord, fail, pause, quit)"
+                        ),
+                    }
+                }
+                out
+            }
+            "report" => {
+                let r: EpisodeReport = msg.decode(input)?;
+                self.session.report(&r, now)
+            }
+            "force" => {
+                let f: ForceSample = msg.decode(input)?;
+                self.session.force(f.force, f.unit.as_str());
+                Vec::new()
+            }
+            "glove" => {
+                if let Some(MetaValue::Int(n)) = msg.meta.get("frames_rejected") {
+                    self.session.glove_rejected(*n);
+                }
+                Vec::new()
+            }
+            _ => Vec::new(),
+        };
+        self.act(ctx, actions)?;
+        Ok(self.flow())
+    }
+
+    fn on_input_closed(&mut self, ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+        if input == "report" {
+            let actions = self.session.recorder_gone(ctx.now_ns());
+            self.act(ctx, actions)?;
+        }
+        Ok(self.flow())
+    }
+
+    fn produce(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Next> {
+        let now = ctx.now_ns();
+        let mut actions = Vec::new();
+        if let Some(rx) = &self.keys {
+            while let Ok(k) = rx.try_recv() {
+                actions.extend(self.session.key(k, now));
+            }
+        }
+        actions.extend(self.session.tick(now));
+        self.act(ctx, actions)?;
+        if self.over || self.session.is_done() {
+            return Ok(Next::Done);
+        }
+        // keys are polled; without a device only the session's own deadlines matter
+        let poll = now
+            + if self.keys.is_some() {
+                20_000_000
+            } else {
+                100_000_000
+            };
+        Ok(Next::At(
+            self.session
+                .next_due()
+                .map_or(poll, |t| t.max(now + 1).min(poll)),
+        ))
+    }
+
+    fn finish(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        let actions = self.session.stop(ctx.now_ns());
+        let r = self.act(ctx, actions);
+        if let Some(t) = self.terminal.as_mut() {
+            t.restore();
+        }
+        r
+    }
+}
+
+impl NodeDef for SessionNode {
+    type Config = Config;
+    const NAME: &'static str = "ff-session";
+    const ABOUT: &'static str = "a collection session split into episodes: countdown, episode, reset; keys from a terminal, a pedal or messages; tells the recorder where episodes start and stop";
+    const SOURCE: bool = true;
+
+    fn inputs() -> Vec<Port> {
+        vec![
+            Port::any(
+                "keys",
+                "Utf8 array of keys (next, rerecord, fail, pause, quit), e.g. from a pedal node",
+            ),
+            Port::of::<EpisodeReport>("report", "the recorder's account of each episode"),
+            Port::of::<ForceSample>("force", "the glove's force: each episode's peak"),
+            Port::any(
+                "glove",
+                "the glove's raw frames: their frames_rejected counter",
+            ),
+        ]
+    }
+    fn outputs() -> Vec<Port> {
+        vec![
+            Port::of::<EpisodeControl>("control", "to the recorder's control"),
+            Port::of::<Tick>(
+                "rezero",
+                "to the glove's rezero: at each countdown's start (hand off the object)",
+            ),
+            Port::of::<Tick>("stop", "to the sources' stop: the session is over"),
+        ]
+    }
+    fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        let speak = match cfg.speak {
+            Speak::Off => false,
+            Speak::Auto => on_path("espeak-ng"),
+            Speak::On if on_path("espeak-ng") => true,
+            Speak::On => {
+                return Err(NodeError::config(
+                    Self::NAME,
+                    "FF_SESSION_SPEAK=on but espeak-ng is not on PATH: apt-get install espeak-ng, or FF_SESSION_SPEAK=auto",
+                ));
+            }
+        };
+        let session =
+            Session::new(&cfg, unix_now_s()).map_err(|e| NodeError::config(Self::NAME, e))?;
+        let (tx, rx) = mpsc::channel();
+        let mut any = false;
+        let terminal = match &cfg.terminal {
+            Some(p) => {
+                let d = Device::open(p, "opening the terminal (FF_SESSION_TERMINAL)", None)
+                    .map_err(|e| NodeError::config(Self::NAME, e))?;
+                d.read_keys(tx.clone(), "terminal")
+                    .map_err(|e| NodeError::config(Self::NAME, e))?;
+                any = true;
+                Some(d)
+            }
+            None => None,
+        };
+        let pedal = match &cfg.pedal {
+            Some(p) => {
+                let d = Device::open(
+                    p,
+                    "opening the pedal (FF_SESSION_PEDAL)",
+                    Some(cfg.pedal_baud),
+                )
+                .map_err(|e| NodeError::config(Self::NAME, e))?;
+                d.read_keys(tx, "pedal")
+                    .map_err(|e| NodeError::config(Self::NAME, e))?;
+                any = true;
+                Some(d)
+            }
+            None => None,
+        };
+        Ok(SessionNode {
+            session,
+            keys: any.then_some(rx),
+            terminal,
+            _pedal: pedal,
+            speak,
+            over: false,
+        })
+    }
+}
