@@ -25,7 +25,21 @@ nodes:
       report: { source: recorder/report, queue_size: 100, queue_policy: backpressure }
       force: { source: glove/force, queue_size: 1000 }
       glove: { source: glove/raw, queue_size: 100 }
+      hands: { source: hands/keypoints, queue_size: 100 }
     outputs: [control, rezero, stop]
+
+  # is the hand in view? the lite models on whatever frames it keeps up with (queue of 1)
+  - id: hands
+    build: cargo build --workspace --bins
+    path: ff-keypoint-detector
+    env:
+      FF_DETECTOR_COMPLEXITY: "0"
+      FF_DETECTOR_WORKERS: "1"
+    inputs:
+      camera_1: { source: camera_1/image, queue_size: 1 }
+      camera_2: { source: camera_2/image, queue_size: 1 }
+      reset: session/rezero
+    outputs: [keypoints]
 
   - id: camera_1
     build: cargo build --workspace --bins

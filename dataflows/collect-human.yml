@@ -15,6 +15,7 @@
 # camera_2 (camera-source) --image-----------> recorder (one file per episode) --report--> session
 # glove (glove-source) --raw, force---------/                                    session --control--> recorder
 # session --rezero--> glove (the baseline at each countdown); session --stop--> the sources
+# camera_1, camera_2 --image--> hands (keypoint detector) --keypoints--> session (hand in view?)
 nodes:
   - id: session
     build: cargo build --workspace --bins
@@ -28,7 +29,21 @@ nodes:
       report: { source: recorder/report, queue_size: 100, queue_policy: backpressure }
       force: { source: glove/force, queue_size: 1000 }
       glove: { source: glove/raw, queue_size: 100 }
+      hands: { source: hands/keypoints, queue_size: 100 }
     outputs: [control, rezero, stop]
+
+  # is the hand in view? the lite models on whatever frames it keeps up with (queue of 1)
+  - id: hands
+    build: cargo build --workspace --bins
+    path: ff-keypoint-detector
+    env:
+      FF_DETECTOR_COMPLEXITY: "0"
+      FF_DETECTOR_WORKERS: "1"
+    inputs:
+      camera_1: { source: camera_1/image, queue_size: 1 }
+      camera_2: { source: camera_2/image, queue_size: 1 }
+      reset: session/rezero
+    outputs: [keypoints]
 
   - id: camera_1
     build: cargo build --workspace --bins

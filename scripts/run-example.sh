@@ -17,8 +17,9 @@ fi
 mkdir -p dataflows/out
 dora run dataflows/record-replay.yml --stop-after 120s
 feelforce inspect dataflows/out/replayed.mcap
+rm -rf dataflows/out/human-files    # a session folder: episodes would be numbered on
 dora run dataflows/collect-human-files.yml --stop-after 120s
-feelforce inspect dataflows/out/human-files.mcap
+feelforce inspect dataflows/out/human-files/demo_0000.mcap
 # Policy: a synthetic LeRobot v3 dataset, a small FTF policy trained on it (ONNX export and
 # training curves in examples/data/policy), then a real `ff-policy` node can load policy.onnx.
 if [ ! -f examples/data/dataset/meta/info.json ]; then

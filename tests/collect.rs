@@ -177,8 +177,9 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
     std::thread::sleep(Duration::from_millis(200));
     let shown = screen.text.lock().unwrap().clone();
     assert!(status.success(), "{status}; the screen:\n{shown}");
-    // the summary table was printed, and the terminal given back as it was
+    // each episode's line and the summary table were printed
     assert!(shown.contains("1 kept, 1 failed, 1 discarded"), "{shown}");
+    assert!(shown.contains("glove rejected 0 · peak force"), "{shown}");
     assert!(
         !root
             .join("dataflows")
@@ -264,10 +265,17 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
             // every message captured inside the bounds; the first within a period (and
             // scheduling slack) of the start, the last of the stop
             let slack = 150_000_000;
+            let outside: Vec<i64> = stamps
+                .iter()
+                .filter(|t| !(start..end).contains(*t))
+                .map(|t| if *t < start { t - start } else { t - end })
+                .collect();
             assert!(
-                stamps.iter().all(|t| (start..end).contains(t)),
-                "{}: {cam}",
-                e.file
+                outside.is_empty(),
+                "{}: {cam}: {} of {} captured outside the episode (ns from its bounds: {outside:?})",
+                e.file,
+                outside.len(),
+                stamps.len()
             );
             assert!(
                 stamps[0] - start < period_ns + slack,
@@ -290,7 +298,7 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
             assert_eq!(e.missing[cam], 0);
         }
         // about 30 frames a second for the episode's length
-        let n = s_len(&rec["camera_1"]);
+        let n = rec["camera_1"].len();
         let expect = e.duration_s * 30.0;
         assert!(
             (n as f64 - expect).abs() <= 0.25 * expect + 2.0,
@@ -310,8 +318,4 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
         s.episodes[1]
     );
     assert!(s.episodes[2].duration_s < 1.5, "{:?}", s.episodes[2]);
-}
-
-fn s_len(m: &[feelforce_mcap::LoggedMessage]) -> usize {
-    m.len()
 }

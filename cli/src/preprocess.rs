@@ -628,6 +628,7 @@ mod tests {
             glove_rejected: None,
             peak_force: None,
             force_unit: None,
+            hand_frames: Default::default(),
         }
     }
 

@@ -42,6 +42,7 @@ env:
   FF_RECORDER_FLUSH_MS: {type: int, default: 500, doc: close a chunk at least this often; bounds what a crash loses}
   FF_RECORDER_NO_COMPRESSION: {type: bool, default: false, doc: disable zstd}
   FF_RECORDER_PREROLL_S: {type: float, default: 2, doc: "sessions: how long messages wait for an episode's start"}
+  FF_RECORDER_HOLD_S: {type: float, default: 0.25, doc: "sessions: how long a message waits before it goes into the recording episode (bounds a stop's delay)"}
   FF_RECORDER_SETTLE_S: {type: float, default: 1, doc: "sessions: how long after a stop the file waits for messages captured before it"}
 crash_safety: >
   Completed chunks are flushed to the OS as they close; after SIGKILL the file reads back up to

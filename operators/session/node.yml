@@ -8,13 +8,14 @@ description: >
   space/enter/s/right arrow = next, r/left arrow = re-record, f = mark failed, p = pause the
   reset, q = quit. Cues are printed on the terminal and spoken (espeak-ng, when installed);
   after each episode one line: duration, frames per camera, missing and dropped messages, glove
-  frames rejected, peak force. Writes <out>/session.yml (every session recorded into the folder).
+  frames rejected, peak force, frames with a hand per camera (when a detector is wired). Writes <out>/session.yml (every session recorded into the folder).
   A source: it runs on the graph's clock.
 inputs:
   keys: {type: any, doc: "Utf8 array of keys: next, rerecord, fail, pause, quit (or s, r, f, p, q)"}
   report: {type: feelforce-schemas `episode_report`, doc: "the recorder's report; its closing ends the session"}
   force: {type: feelforce-schemas `force`, doc: each episode's peak force}
   glove: {type: any, doc: "the glove's raw frames (their frames_rejected counter)"}
+  hands: {type: feelforce-schemas `keypoints_2d`, doc: "a hand detector's keypoints (frame_id = camera): each episode's line says whether a hand was seen in both cameras"}
 outputs:
   control: {type: feelforce-schemas `episode_control`, doc: "to ff-recorder's control: start (file <out>/<task>_<NNNN>.mcap, metadata calibration_sha256), stop, mark, discard, end"}
   rezero: {type: feelforce-schemas `tick`, doc: "to ff-glove-source's rezero, at each countdown's start"}

@@ -57,6 +57,10 @@ pub struct Config {
     /// seconds.
     #[arg(long, env = "FF_RECORDER_PREROLL_S", default_value_t = 2.0)]
     pub preroll_s: f64,
+    /// Sessions: how long a message waits before it goes into the recording episode (a stop
+    /// may arrive after messages captured after it), seconds.
+    #[arg(long, env = "FF_RECORDER_HOLD_S", default_value_t = 0.25)]
+    pub hold_s: f64,
     /// Sessions: how long after a stop the recorder waits for messages captured before it
     /// (an input is done once it sends one captured after), seconds.
     #[arg(long, env = "FF_RECORDER_SETTLE_S", default_value_t = 1.0)]

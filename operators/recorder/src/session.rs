@@ -5,7 +5,9 @@
 //! arrive after it. The cut is therefore by each message's `stamp_ns` (its capture time on
 //! the graph's clock; a message without one counts at its arrival):
 //! - before a start arrives, messages wait in a pre-roll (`FF_RECORDER_PREROLL_S`); the start
-//!   writes those captured from its stamp on (all of them for an episode `from_start`);
+//!   takes those captured from its stamp on (all of them for an episode `from_start`);
+//! - while recording, a message waits `FF_RECORDER_HOLD_S` before it is written (a stop may
+//!   arrive after messages captured after it, which then go to the next episode's pre-roll);
 //! - after a stop, messages captured before it still go into the episode's file; an input is
 //!   done with the episode once it delivers one captured after the stop (each input arrives
 //!   in order). When every input is done, or `FF_RECORDER_SETTLE_S` after the stop, the
@@ -128,6 +130,7 @@ impl SessionRecorder {
         for (name, v) in [
             ("FF_RECORDER_PREROLL_S", cfg.preroll_s),
             ("FF_RECORDER_SETTLE_S", cfg.settle_s),
+            ("FF_RECORDER_HOLD_S", cfg.hold_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(RecorderError::Config(format!(
@@ -203,20 +206,53 @@ impl SessionRecorder {
                 ep.passed.insert(p.input.clone());
             }
         }
-        let after_all = self
-            .open
-            .iter()
-            .all(|ep| ep.stop_ns.is_some_and(|stop| at_ns >= stop));
-        let home = self.open.iter_mut().find(|ep| {
-            (ep.from_start || at_ns >= ep.start_ns) && ep.stop_ns.is_none_or(|stop| at_ns < stop)
+        // a straggler of a stopped episode goes straight into it; anything else waits in the
+        // pre-roll: for the next start, or (recording) until it is older than the hold, since
+        // the stop may arrive after messages captured after it
+        let straggler = self.open.iter_mut().find(|ep| {
+            ep.stop_ns.is_some_and(|stop| at_ns < stop) && (ep.from_start || at_ns >= ep.start_ns)
         });
-        match home {
+        match straggler {
             Some(ep) => ep.write(p)?,
-            // after every stop and no episode recording: it may belong to the next one
-            None if after_all => self.preroll.push_back(p),
-            None => self.late += 1,
+            None => self.preroll.push_back(p),
         }
         self.tick(now_ns)
+    }
+
+    fn recording(&self) -> Option<usize> {
+        self.open.iter().position(|e| e.stop_ns.is_none())
+    }
+
+    /// Moves what waits in the pre-roll and was captured before `before` into episode `i`
+    /// (or drops it when captured before the episode's start).
+    fn assign(&mut self, i: usize, before: i64) -> Result<(), RecorderError> {
+        let ep = &mut self.open[i];
+        let mut rest = VecDeque::with_capacity(self.preroll.len());
+        for p in std::mem::take(&mut self.preroll) {
+            if p.at_ns >= before {
+                rest.push_back(p);
+            } else if ep.from_start || p.at_ns >= ep.start_ns {
+                ep.write(p)?;
+            } else {
+                self.late += 1;
+            }
+        }
+        self.preroll = rest;
+        Ok(())
+    }
+
+    /// Stops the recording episode `i` at `stop_ns` (seen at `now_ns`): what waits and was
+    /// captured before goes in.
+    fn stop_at(&mut self, i: usize, stop_ns: i64, now_ns: i64) -> Result<(), RecorderError> {
+        self.open[i].stop_ns = Some(stop_ns);
+        self.open[i].stop_seen_ns = now_ns;
+        self.assign(i, stop_ns)?;
+        // what waits now was captured after the stop: those inputs are done with it
+        let ep = &mut self.open[i];
+        for p in &self.preroll {
+            ep.passed.insert(p.input.clone());
+        }
+        Ok(())
     }
 
     /// `input` closed: it counts as done with any stop.
@@ -278,9 +314,12 @@ impl SessionRecorder {
     /// Time passes (call on every message and when idle): flushes chunks, forgets pre-roll
     /// older than `FF_RECORDER_PREROLL_S`, reports and closes episodes that are complete.
     pub fn tick(&mut self, now_ns: i64) -> Result<Vec<EpisodeReport>, RecorderError> {
-        let keep_from = now_ns.saturating_sub(Self::ns(self.cfg.preroll_s));
-        while self.preroll.front().is_some_and(|p| p.at_ns < keep_from) {
-            self.preroll.pop_front();
+        match self.recording() {
+            Some(i) => self.assign(i, now_ns.saturating_sub(Self::ns(self.cfg.hold_s)))?,
+            None => {
+                let keep_from = now_ns.saturating_sub(Self::ns(self.cfg.preroll_s));
+                self.preroll.retain(|p| p.at_ns >= keep_from);
+            }
         }
         for ep in self.open.iter_mut() {
             ep.rec.tick(now_ns.max(0) as u64)?;
@@ -296,14 +335,12 @@ impl SessionRecorder {
     ) -> Result<Vec<EpisodeReport>, RecorderError> {
         match c.command {
             EpisodeCommand::Start => {
-                if let Some(ep) = self.open.iter_mut().find(|e| e.stop_ns.is_none()) {
+                if let Some(i) = self.recording() {
                     tracing::warn!(
-                        episode = ep.index,
-                        "a start while episode {} records: it stops there",
-                        ep.index
+                        episode = self.open[i].index,
+                        "a start while an episode records: it stops there"
                     );
-                    ep.stop_ns = Some(c.header.stamp_ns);
-                    ep.stop_seen_ns = now_ns;
+                    self.stop_at(i, c.header.stamp_ns, now_ns)?;
                 }
                 // the marks window of the earlier episodes is over
                 self.closing.extend(self.open.iter().map(|e| e.index));
@@ -322,7 +359,7 @@ impl SessionRecorder {
                 let path = PathBuf::from(&c.path);
                 let rec = Recorder::open_at(&self.cfg, &path)?;
                 tracing::info!(path = %path.display(), episode = c.episode, "episode started");
-                let mut ep = Episode {
+                let ep = Episode {
                     rec,
                     index: c.episode,
                     path,
@@ -338,18 +375,20 @@ impl SessionRecorder {
                     first_ns: None,
                     last_ns: None,
                 };
-                for p in std::mem::take(&mut self.preroll) {
-                    if c.from_start || p.at_ns >= ep.start_ns {
-                        ep.write(p)?;
-                    }
+                // captured before the start: between episodes (the pre-roll keeps the rest
+                // until it is older than the hold)
+                if !c.from_start {
+                    self.preroll.retain(|p| p.at_ns >= c.header.stamp_ns);
                 }
                 self.open.push(ep);
             }
             EpisodeCommand::Stop => {
-                let ep = self.episode(c)?;
-                if ep.stop_ns.is_none() {
-                    ep.stop_ns = Some(c.header.stamp_ns);
-                    ep.stop_seen_ns = now_ns;
+                self.episode(c)?;
+                if let Some(i) = self
+                    .recording()
+                    .filter(|i| self.open[*i].index == c.episode)
+                {
+                    self.stop_at(i, c.header.stamp_ns, now_ns)?;
                 }
             }
             EpisodeCommand::Mark => {
@@ -377,9 +416,8 @@ impl SessionRecorder {
                 return Ok(vec![report]);
             }
             EpisodeCommand::End => {
-                for ep in self.open.iter_mut().filter(|e| e.stop_ns.is_none()) {
-                    ep.stop_ns = Some(c.header.stamp_ns);
-                    ep.stop_seen_ns = now_ns;
+                if let Some(i) = self.recording() {
+                    self.stop_at(i, c.header.stamp_ns, now_ns)?;
                 }
                 self.closing.extend(self.open.iter().map(|e| e.index));
                 self.ending = true;
@@ -432,6 +470,9 @@ impl SessionRecorder {
     /// Closes every open episode now (the dataflow stops, the streams or the session ended):
     /// `recorded` for those not reported yet, then `kept`.
     pub fn close(&mut self, now_ns: i64) -> Result<Vec<EpisodeReport>, RecorderError> {
+        if let Some(i) = self.recording() {
+            self.assign(i, i64::MAX)?;
+        }
         let mut reports = Vec::new();
         for mut ep in std::mem::take(&mut self.open) {
             if ep.stop_ns.is_none() {
@@ -638,6 +679,30 @@ mod tests {
             e.contains("episode 3") && e.contains("no episode is open"),
             "{e}"
         );
+    }
+
+    /// A frame captured just after the stop can arrive before the stop does: the hold keeps it
+    /// out of the episode (it goes to the next one's pre-roll).
+    #[test]
+    fn a_frame_captured_after_the_stop_that_arrives_first_stays_out() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("pick_0000.mcap");
+        let mut s = SessionRecorder::new(&cfg()).unwrap();
+        s.declare_inputs(["camera_1"]);
+        let ms = 1_000_000i64;
+        s.control(&ctl(EpisodeCommand::Start, 0, 0, &a), 0).unwrap();
+        for seq in 0..4 {
+            let (d, m) = msg(seq * 33 * ms, seq);
+            s.record("camera_1", &d, &m, (1, 1, seq * 33 * ms + ms))
+                .unwrap();
+        }
+        // frame 3 (99 ms) arrived at 100 ms; the stop at 90 ms arrives at 101 ms
+        let r = s
+            .control(&ctl(EpisodeCommand::Stop, 0, 90 * ms, &a), 101 * ms)
+            .unwrap();
+        assert_eq!(r[0].inputs["camera_1"].received, 3, "frames 0, 1, 2");
+        s.close(200 * ms).unwrap();
+        assert_eq!(seqs(&a, "camera_1"), [0, 1, 2]);
     }
 
     #[test]

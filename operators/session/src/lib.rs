@@ -237,6 +237,23 @@ pub struct EpisodeRow {
     pub peak_force: Option<f64>,
     /// The force's unit (`raw_norm`, `N`).
     pub force_unit: Option<String>,
+    /// Per camera: frames the hand detector looked at during the episode, and those with a
+    /// hand (empty: no detector wired).
+    #[serde(default)]
+    pub hand_frames: BTreeMap<String, [u32; 2]>,
+}
+
+impl EpisodeRow {
+    /// Whether a hand was seen in at least two cameras (`None`: no detector wired).
+    pub fn hand_in_both(&self) -> Option<bool> {
+        (!self.hand_frames.is_empty()).then(|| {
+            self.hand_frames
+                .values()
+                .filter(|[_, seen]| *seen > 0)
+                .count()
+                >= 2
+        })
+    }
 }
 
 /// One session in `session.yml`.
@@ -392,6 +409,7 @@ pub struct Session {
     unit: Option<String>,
     rejected_at_start: Option<i64>,
     rejected_now: Option<i64>,
+    hand_frames: BTreeMap<String, [u32; 2]>,
     /// Previous sessions in the folder (kept in `session.yml`).
     earlier: SessionFile,
     dirty: bool,
@@ -471,6 +489,7 @@ impl Session {
             unit: None,
             rejected_at_start: None,
             rejected_now: None,
+            hand_frames: BTreeMap::new(),
             earlier,
             dirty: true,
         })
@@ -575,9 +594,11 @@ impl Session {
             glove_rejected: None,
             peak_force: None,
             force_unit: None,
+            hand_frames: BTreeMap::new(),
         });
         self.open = Some(self.row.episodes.len() - 1);
         self.peak = None;
+        self.hand_frames.clear();
         self.rejected_at_start = self.rejected_now;
         let until = (self.cfg.episode_s > 0.0).then(|| now + ns(self.cfg.episode_s));
         self.phase = Phase::Recording { since: now, until };
@@ -597,6 +618,7 @@ impl Session {
         e.ended_by = Some(by);
         e.peak_force = self.peak;
         e.force_unit = self.unit.clone();
+        e.hand_frames = std::mem::take(&mut self.hand_frames);
         e.glove_rejected = match (self.rejected_at_start, self.rejected_now) {
             (Some(a), Some(b)) => Some(b - a),
             (None, Some(b)) => Some(b),
@@ -815,6 +837,15 @@ impl Session {
         }
     }
 
+    /// The hand detector's result on one frame of `camera` (counted while recording).
+    pub fn hand(&mut self, camera: &str, seen: bool) {
+        if matches!(self.phase, Phase::Recording { .. }) {
+            let c = self.hand_frames.entry(camera.to_owned()).or_default();
+            c[0] += 1;
+            c[1] += u32::from(seen);
+        }
+    }
+
     /// The glove's cumulative count of rejected frames.
     pub fn glove_rejected(&mut self, total: i64) {
         self.rejected_now = Some(total);
@@ -900,8 +931,13 @@ impl Session {
             .collect();
         let missing: u32 = e.missing.values().sum();
         let dropped: u32 = e.dropped.values().sum();
+        let hands: Vec<String> = e
+            .hand_frames
+            .iter()
+            .map(|(k, [looked, seen])| format!("{k} {seen}/{looked}"))
+            .collect();
         format!(
-            "episode {:04} recorded: {:.1} s · frames {} · missing {missing} · dropped {dropped} · glove rejected {} · peak force {}",
+            "episode {:04} recorded: {:.1} s · frames {} · missing {missing} · dropped {dropped} · glove rejected {} · peak force {} · hand {}",
             e.index,
             e.duration_s,
             if frames.is_empty() {
@@ -913,6 +949,18 @@ impl Session {
             match (e.peak_force, &e.force_unit) {
                 (Some(p), Some(u)) => format!("{p:.1} {u}"),
                 _ => "-".into(),
+            },
+            match e.hand_in_both() {
+                None => "- (no detector wired)".into(),
+                Some(both) => format!(
+                    "{} ({})",
+                    hands.join(", "),
+                    if both {
+                        "seen in both cameras"
+                    } else {
+                        "NOT seen in both cameras"
+                    }
+                ),
             }
         )
     }

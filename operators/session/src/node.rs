@@ -9,7 +9,9 @@ use std::sync::mpsc;
 
 use arrow::array::{Array, StringArray};
 use feelforce_node::{Ctx, Flow, Message, Next, Node, NodeDef, NodeError, Port};
-use feelforce_schemas::{EpisodeControl, EpisodeReport, ForceSample, Header, MetaValue, Tick};
+use feelforce_schemas::{
+    EpisodeControl, EpisodeReport, ForceSample, Header, Keypoints2d, MetaValue, Tick,
+};
 
 use crate::{Action, Config, Key, KeyParser, Session, SessionError, Speak};
 
@@ -233,6 +235,12 @@ impl Node for SessionNode {
                 self.session.force(f.force, f.unit.as_str());
                 Vec::new()
             }
+            "hands" => {
+                let k: Keypoints2d = msg.decode(input)?;
+                let seen = k.points.iter().any(|p| p.visible);
+                self.session.hand(&k.header.frame_id, seen);
+                Vec::new()
+            }
             "glove" => {
                 if let Some(MetaValue::Int(n)) = msg.meta.get("frames_rejected") {
                     self.session.glove_rejected(*n);
@@ -307,6 +315,10 @@ impl NodeDef for SessionNode {
             Port::any(
                 "glove",
                 "the glove's raw frames: their frames_rejected counter",
+            ),
+            Port::of::<Keypoints2d>(
+                "hands",
+                "a hand detector's keypoints (frame_id = camera): whether a hand was seen in both cameras",
             ),
         ]
     }

@@ -211,11 +211,88 @@ fn a_session_without_countdown_begins_with_the_streams() {
     // the dataflow stops: the episode is kept
     s.force(12.0, "raw_norm");
     s.force(30.0, "raw_norm");
+    s.hand("camera_1", true);
+    s.hand("camera_1", false);
+    s.hand("camera_2", false);
     let a = s.stop(5 * SEC);
     assert_eq!(controls(&a), [(EpisodeCommand::Stop, 0)]);
     assert_eq!(s.episodes()[0].status, "kept");
     assert_eq!(s.episodes()[0].peak_force, Some(30.0));
     assert_eq!(s.episodes()[0].ended_by, Some(EndedBy::Stop));
+    assert_eq!(s.episodes()[0].hand_frames["camera_1"], [2, 1]);
+    assert_eq!(s.episodes()[0].hand_in_both(), Some(false));
+    assert!(Session::line(&s.episodes()[0]).contains("NOT seen in both cameras"));
+}
+
+/// A serial foot pedal (here a pseudo-terminal) sends `s` then `q`: the countdown is skipped
+/// and the session quits, as from the keyboard.
+#[test]
+fn a_pedal_s_bytes_are_keys() {
+    use feelforce_node::{Ctx, Next, Node, NodeDef};
+    let dir = tempfile::tempdir().unwrap();
+    // SAFETY: plain libc calls on a fresh descriptor; the name buffer is ours and sized.
+    let (mut master, slave) = unsafe {
+        use std::os::fd::FromRawFd;
+        let fd = libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY | libc::O_CLOEXEC);
+        assert!(fd >= 0);
+        assert_eq!(libc::grantpt(fd) + libc::unlockpt(fd), 0);
+        let mut name = [0 as libc::c_char; 128];
+        assert_eq!(libc::ptsname_r(fd, name.as_mut_ptr(), name.len()), 0);
+        let path = std::ffi::CStr::from_ptr(name.as_ptr())
+            .to_string_lossy()
+            .into_owned();
+        (std::fs::File::from_raw_fd(fd), path)
+    };
+    let mut c = cfg(dir.path(), 3);
+    c.countdown_s = 60.0;
+    c.pedal = Some(slave.into());
+    let mut node = crate::node::SessionNode::build(c).unwrap();
+    let mut sent = Vec::new();
+    let step = |node: &mut crate::node::SessionNode, sent: &mut Vec<EpisodeCommand>, t: i64| {
+        let mut ctx = Ctx::new(t);
+        let next = node.produce(&mut ctx).unwrap();
+        for (id, m) in ctx.take() {
+            if id == "control" {
+                let c: EpisodeControl = m.decode("control").unwrap();
+                sent.push(c.command);
+            }
+        }
+        next
+    };
+    step(&mut node, &mut sent, 0);
+    use std::io::Write;
+    master.write_all(b"s").unwrap();
+    let t0 = std::time::Instant::now();
+    while !sent.contains(&EpisodeCommand::Start) {
+        assert!(
+            t0.elapsed().as_secs() < 10,
+            "the pedal's s did not start the episode"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        step(&mut node, &mut sent, SEC);
+    }
+    master.write_all(b"q").unwrap();
+    let t0 = std::time::Instant::now();
+    while !sent.contains(&EpisodeCommand::End) {
+        assert!(
+            t0.elapsed().as_secs() < 10,
+            "the pedal's q did not end the session"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        step(&mut node, &mut sent, 2 * SEC);
+    }
+    assert_eq!(
+        sent,
+        [
+            EpisodeCommand::Start,
+            EpisodeCommand::Stop,
+            EpisodeCommand::End
+        ]
+    );
+    assert!(
+        matches!(step(&mut node, &mut sent, 6 * SEC), Next::Done),
+        "done 3 s after the end without a recorder"
+    );
 }
 
 #[test]
