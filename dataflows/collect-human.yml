@@ -30,7 +30,7 @@ nodes:
       force: { source: glove/force, queue_size: 1000 }
       glove: { source: glove/raw, queue_size: 100 }
       hands: { source: hands/keypoints, queue_size: 100 }
-    outputs: [control, rezero, stop]
+    outputs: [control, rezero, stop, status]
 
   # is the hand in view? the lite models on whatever frames it keeps up with (queue of 1)
   - id: hands
@@ -44,6 +44,18 @@ nodes:
       camera_2: { source: camera_2/image, queue_size: 1 }
       reset: session/rezero
     outputs: [keypoints]
+
+  # the live page: both cameras with the hand, the force, the session's lines
+  # (feelforce collect prints its URL; 127.0.0.1 only, with a token)
+  - id: view
+    build: cargo build --workspace --bins
+    path: ff-view
+    inputs:
+      camera_1: { source: camera_1/image, queue_size: 1 }
+      camera_2: { source: camera_2/image, queue_size: 1 }
+      hands: { source: hands/keypoints, queue_size: 10 }
+      force: { source: glove/force, queue_size: 1000 }
+      status: { source: session/status, queue_size: 100 }
 
   - id: camera_1
     build: cargo build --workspace --bins

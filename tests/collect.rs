@@ -150,6 +150,63 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
 
     // episode 0: recorded by time; re-recorded from its reset
     screen.wait_for("Go: episode 1", 1, 120);
+    // the live page: both cameras, a frame of each, the session's lines
+    screen.wait_for("live view: http://127.0.0.1:", 1, 10);
+    let url = {
+        let t = screen.text.lock().unwrap();
+        let at = t.find("live view: ").unwrap() + "live view: ".len();
+        t[at..].split_whitespace().next().unwrap().to_owned()
+    };
+    let (host, query) = {
+        let rest = url.trim_start_matches("http://");
+        let (host, path) = rest.split_once('/').unwrap();
+        (host.to_owned(), path.trim_start_matches('?').to_owned())
+    };
+    let get = |path: &str| -> (String, Vec<u8>) {
+        let mut s = std::net::TcpStream::connect(&host).unwrap();
+        write!(
+            s,
+            "GET {path}?{query} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"
+        )
+        .unwrap();
+        let mut buf = Vec::new();
+        s.read_to_end(&mut buf).unwrap();
+        let i = buf.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+        (
+            String::from_utf8_lossy(&buf[..i]).into_owned(),
+            buf[i + 4..].to_vec(),
+        )
+    };
+    let t0 = Instant::now();
+    let state = loop {
+        let (head, body) = get("/state.json");
+        assert!(head.contains(" 200 "), "{head}");
+        let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        if v["cameras"].as_array().is_some_and(|c| c.len() == 2)
+            && !v["force"].as_array().unwrap().is_empty()
+        {
+            break v;
+        }
+        assert!(
+            t0.elapsed().as_secs() < 10,
+            "the live page has not both cameras and the force: {v}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(
+        state["status"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|l| l.as_str().unwrap().contains("Go: episode 1"))
+    );
+    for cam in ["camera_1", "camera_2"] {
+        let (head, body) = get(&format!("/frame/{cam}.jpg"));
+        assert!(
+            head.contains("image/jpeg") && body.starts_with(&[0xff, 0xd8]),
+            "{cam}: {head}"
+        );
+    }
     screen.wait_for("episode 0000 recorded", 1, 30);
     key(b"r");
     screen.wait_for("Discarded", 1, 10);

@@ -243,10 +243,16 @@ pub fn run(a: &CollectArgs) -> anyhow::Result<()> {
         .file_stem()
         .map_or("collect".into(), |s| s.to_string_lossy().into_owned());
     let copy = dir.join(format!(".{stem}.session-{}.yml", std::process::id()));
-    flow.save(&copy)?;
     let log_dir = out.join(".logs");
     std::fs::create_dir_all(&log_dir).with_context(|| format!("creating {}", log_dir.display()))?;
     let log = log_dir.join(format!("dora-{}.log", std::process::id()));
+    // the live page's URL comes back through a file
+    let url_file = log_dir.join(format!("view-url-{}", std::process::id()));
+    let _ = std::fs::remove_file(&url_file);
+    for v in flow.nodes_running("ff-view") {
+        flow.set_env(&v, "FF_VIEW_URL_FILE", url_file.display().to_string())?;
+    }
+    flow.save(&copy)?;
     let path = crate::preprocess::node_path_for(&flow)?;
     println!(
         "feelforce collect: {} (dora's log: {})",
@@ -256,7 +262,7 @@ pub fn run(a: &CollectArgs) -> anyhow::Result<()> {
     let guard = TermGuard::save();
     wait_through_ctrl_c();
     let logf = std::fs::File::create(&log)?;
-    let status = std::process::Command::new("dora")
+    let child = std::process::Command::new("dora")
         .arg("run")
         .arg(copy.file_name().expect("a file name"))
         .arg("--stop-after")
@@ -266,8 +272,25 @@ pub fn run(a: &CollectArgs) -> anyhow::Result<()> {
         .stdin(std::process::Stdio::null())
         .stdout(logf.try_clone()?)
         .stderr(logf)
-        .status()
+        .spawn()
         .context("running dora (is it on PATH? `. ./.env.sh`)");
+    let status = child.and_then(|mut child| {
+        let mut shown = false;
+        loop {
+            if let Some(s) = child.try_wait()? {
+                break Ok(s);
+            }
+            if !shown && let Ok(url) = std::fs::read_to_string(&url_file) {
+                // the session's terminal may be in raw mode: \r\n
+                print!("live view: {}\r\n", url.trim());
+                use std::io::Write;
+                let _ = std::io::stdout().flush();
+                shown = true;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    });
+    let _ = std::fs::remove_file(&url_file);
     drop(guard);
     let _ = std::fs::remove_file(&copy);
     let status = status?;

@@ -24,6 +24,7 @@ use feelforce_session::node::SessionNode;
 use feelforce_sim_node::SimNode;
 use feelforce_synthetic_source::SyntheticSource;
 use feelforce_triangulator::Triangulator;
+use feelforce_view::ViewNode;
 
 /// The registry of feelforce's nodes.
 #[derive(Debug, Clone, Copy, Default)]
@@ -35,7 +36,7 @@ fn boxed<N: NodeDef>(env: &Env, base: &Path) -> Result<Box<dyn Node>> {
 
 type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
 
-fn entries() -> [(&'static str, Entry); 16] {
+fn entries() -> [(&'static str, Entry); 17] {
     [
         (
             SimNode::NAME,
@@ -77,6 +78,7 @@ fn entries() -> [(&'static str, Entry); 16] {
             (SyntheticSource::spec, boxed::<SyntheticSource>),
         ),
         (SessionNode::NAME, (SessionNode::spec, boxed::<SessionNode>)),
+        (ViewNode::NAME, (ViewNode::spec, boxed::<ViewNode>)),
     ]
 }
 

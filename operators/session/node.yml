@@ -20,6 +20,7 @@ outputs:
   control: {type: feelforce-schemas `episode_control`, doc: "to ff-recorder's control: start (file <out>/<task>_<NNNN>.mcap, metadata calibration_sha256), stop, mark, discard, end"}
   rezero: {type: feelforce-schemas `tick`, doc: "to ff-glove-source's rezero, at each countdown's start"}
   stop: {type: feelforce-schemas `tick`, doc: "to the sources' stop: the session is over"}
+  status: {type: Utf8 array, doc: "every cue and line printed (to ff-view's status)"}
 env:
   FF_SESSION_TASK: {type: string, default: demonstration, doc: "names the files (<task>_<NNNN>.mcap) and goes into their metadata"}
   FF_SESSION_OUT: {type: path, default: out/session, doc: "folder of the episodes and session.yml; numbering continues after episodes already there"}

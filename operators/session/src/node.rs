@@ -136,11 +136,18 @@ pub struct SessionNode {
     _pedal: Option<Device>,
     speak: bool,
     over: bool,
+    /// Whether `status` is wired (lines are sent on it).
+    status: bool,
 }
 
 impl SessionNode {
-    fn print(&mut self, text: &str) {
+    fn print(&mut self, ctx: &mut Ctx, text: &str) {
         tracing::info!("{text}");
+        if self.status {
+            let line: arrow::array::ArrayRef =
+                std::sync::Arc::new(StringArray::from(vec![text.to_owned()]));
+            ctx.send_raw("status", line, Default::default());
+        }
         if let Some(t) = self.terminal.as_mut() {
             // \r: the terminal may be in raw mode (a serial console, a pty without ONLCR)
             let _ = write!(t.file, "{text}\r\n");
@@ -159,7 +166,7 @@ impl SessionNode {
                     },
                 )?,
                 Action::Say(s) => {
-                    self.print(&format!(">> {s}"));
+                    self.print(ctx, &format!(">> {s}"));
                     if self.speak {
                         std::thread::spawn(move || {
                             let _ = std::process::Command::new("espeak-ng")
@@ -170,7 +177,7 @@ impl SessionNode {
                         });
                     }
                 }
-                Action::Line(s) => self.print(&s),
+                Action::Line(s) => self.print(ctx, &s),
                 Action::Stop => {
                     ctx.send(
                         "stop",
@@ -196,6 +203,10 @@ impl SessionNode {
 }
 
 impl Node for SessionNode {
+    fn declared_outputs(&mut self, outputs: &[String]) {
+        self.status = outputs.iter().any(|o| o == "status");
+    }
+
     fn on_input(
         &mut self,
         ctx: &mut Ctx,
@@ -330,6 +341,10 @@ impl NodeDef for SessionNode {
                 "to the glove's rezero: at each countdown's start (hand off the object)",
             ),
             Port::of::<Tick>("stop", "to the sources' stop: the session is over"),
+            Port::any(
+                "status",
+                "every cue and line printed, as Utf8 (to ff-view's status)",
+            ),
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
@@ -381,6 +396,7 @@ impl NodeDef for SessionNode {
             _pedal: pedal,
             speak,
             over: false,
+            status: true,
         })
     }
 }
