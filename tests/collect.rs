@@ -234,6 +234,17 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
     std::thread::sleep(Duration::from_millis(200));
     let shown = screen.text.lock().unwrap().clone();
     assert!(status.success(), "{status}; the screen:\n{shown}");
+    // the glove re-took its baseline at each of the three countdowns (hand off the object)
+    let log = {
+        let at = shown.find("dora's log: ").unwrap() + "dora's log: ".len();
+        shown[at..].split(')').next().unwrap().trim().to_owned()
+    };
+    let log = std::fs::read_to_string(&log).unwrap_or_else(|e| panic!("{log}: {e}"));
+    assert_eq!(
+        log.matches("re-zeroing the force baseline").count(),
+        3,
+        "the glove's rezero per countdown"
+    );
     // each episode's line and the summary table were printed
     assert!(shown.contains("1 kept, 1 failed, 1 discarded"), "{shown}");
     assert!(shown.contains("glove rejected 0 · peak force"), "{shown}");

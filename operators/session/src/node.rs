@@ -45,7 +45,8 @@ impl Device {
                 match raw {
                     Some(baud) => {
                         libc::cfmakeraw(&mut t);
-                        libc::cfsetspeed(&mut t, baud_constant(baud));
+                        // checked in build: a rate the table knows
+                        libc::cfsetspeed(&mut t, baud_constant(baud).unwrap_or(libc::B9600));
                     }
                     None => t.c_lflag &= !(libc::ICANON | libc::ECHO),
                 }
@@ -102,17 +103,18 @@ impl Drop for Device {
     }
 }
 
-fn baud_constant(baud: u32) -> libc::speed_t {
-    match baud {
+fn baud_constant(baud: u32) -> Option<libc::speed_t> {
+    Some(match baud {
         1200 => libc::B1200,
         2400 => libc::B2400,
         4800 => libc::B4800,
+        9600 => libc::B9600,
         19200 => libc::B19200,
         38400 => libc::B38400,
         57600 => libc::B57600,
         115200 => libc::B115200,
-        _ => libc::B9600,
-    }
+        _ => return None,
+    })
 }
 
 use std::os::unix::fs::OpenOptionsExt;
@@ -359,6 +361,15 @@ impl NodeDef for SessionNode {
                 ));
             }
         };
+        if cfg.pedal.is_some() && baud_constant(cfg.pedal_baud).is_none() {
+            return Err(NodeError::config(
+                Self::NAME,
+                format!(
+                    "FF_SESSION_PEDAL_BAUD={}: use one of 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200",
+                    cfg.pedal_baud
+                ),
+            ));
+        }
         let session =
             Session::new(&cfg, unix_now_s()).map_err(|e| NodeError::config(Self::NAME, e))?;
         let (tx, rx) = mpsc::channel();

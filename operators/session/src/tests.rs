@@ -246,6 +246,13 @@ fn a_pedal_s_bytes_are_keys() {
     let mut c = cfg(dir.path(), 3);
     c.countdown_s = 60.0;
     c.pedal = Some(slave.into());
+    c.pedal_baud = 12345;
+    let e = crate::node::SessionNode::build(c.clone())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("FF_SESSION_PEDAL_BAUD=12345"), "{e}");
+    c.pedal_baud = 9600;
     let mut node = crate::node::SessionNode::build(c).unwrap();
     let mut sent = Vec::new();
     let step = |node: &mut crate::node::SessionNode, sent: &mut Vec<EpisodeCommand>, t: i64| {
@@ -339,6 +346,30 @@ fn bad_settings_and_a_bad_summary_are_errors_that_name_them() {
         e.contains("FF_SESSION_CALIBRATION") && e.contains("nope.yml"),
         "{e}"
     );
+}
+
+#[test]
+fn spoken_cues_asked_for_without_espeak_are_an_error_that_says_how() {
+    use feelforce_node::NodeDef;
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = cfg(dir.path(), 1);
+    c.speak = Speak::On;
+    let on_path = std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("espeak-ng").is_file()));
+    match crate::node::SessionNode::build(c) {
+        Ok(_) => assert!(
+            on_path,
+            "espeak-ng is not installed, yet FF_SESSION_SPEAK=on built"
+        ),
+        Err(e) => {
+            assert!(!on_path);
+            let e = e.to_string();
+            assert!(
+                e.contains("FF_SESSION_SPEAK=on") && e.contains("apt-get install espeak-ng"),
+                "{e}"
+            );
+        }
+    }
 }
 
 #[test]
