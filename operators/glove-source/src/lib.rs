@@ -124,6 +124,26 @@ impl GloveProcessor {
                 ..Plausibility::default()
             },
         })?;
+        // times that would panic the port thread (Duration of NaN) or never elapse
+        let times = [
+            ("FF_GLOVE_OPEN_TIMEOUT_S", Some(cfg.open_timeout_s)),
+            ("FF_GLOVE_MAX_BACKOFF_S", Some(cfg.max_backoff_s)),
+            (
+                "FF_GLOVE_END_AFTER_DISCONNECT_S",
+                cfg.end_after_disconnect_s,
+            ),
+        ];
+        for (name, v) in times {
+            if let Some(v) = v
+                && !(v.is_finite() && v >= 0.0)
+            {
+                return Err(AnySkinError::Config {
+                    name,
+                    why: format!("{v}: must be a finite number of seconds >= 0"),
+                }
+                .into());
+            }
+        }
         if cfg.force_magnetometer >= cfg.magnetometers {
             return Err(AnySkinError::Config {
                 name: "FF_GLOVE_FORCE_MAGNETOMETER",
@@ -489,6 +509,15 @@ mod tests {
         let mut c = cfg();
         c.rate_hz = -3.0;
         assert!(GloveProcessor::new(&c).is_err());
+        // a NaN backoff would panic the port thread (a Duration of NaN): an error naming it
+        let mut c = cfg();
+        c.max_backoff_s = f64::NAN;
+        let e = GloveProcessor::new(&c).err().unwrap().to_string();
+        assert!(e.contains("FF_GLOVE_MAX_BACKOFF_S"), "{e}");
+        let mut c = cfg();
+        c.end_after_disconnect_s = Some(-1.0);
+        let e = GloveProcessor::new(&c).err().unwrap().to_string();
+        assert!(e.contains("FF_GLOVE_END_AFTER_DISCONNECT_S"), "{e}");
     }
 
     #[test]

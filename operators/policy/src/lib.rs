@@ -147,6 +147,22 @@ impl PolicyNode {
                 cfg.open_below, cfg.close_above
             )));
         }
+        // values the gripper commands are clamped to: a NaN or a negative bound would panic at
+        // the first command (clamp with min > max), so they are refused here
+        for (name, v, positive) in [
+            ("FF_POLICY_OPEN_WIDTH_M", cfg.open_width_m, true),
+            ("FF_POLICY_MAX_FORCE", cfg.max_force, true),
+            ("FF_POLICY_GRIPPER_SPEED_M_S", cfg.gripper_speed_m_s, true),
+            ("FF_POLICY_BINARY_FORCE_N", cfg.binary_force_n, false),
+            ("FF_POLICY_TEMPORAL_K", cfg.temporal_k, false),
+        ] {
+            if !(v.is_finite() && (v > 0.0 || (!positive && v == 0.0))) {
+                return Err(NodeError::Config(format!(
+                    "{name}={v}: must be a finite number {}",
+                    if positive { "> 0" } else { ">= 0" }
+                )));
+            }
+        }
         let policy = OrtPolicy::load(&cfg.model, cfg.threads)?;
         let card = policy.card().clone();
         let offsets = match &cfg.keypoint_offsets {

@@ -183,6 +183,23 @@ fn config_errors_name_the_problem() {
     c.keypoint_offsets = Some("0,0,0;0,0,0.1".into());
     let e = PolicyNode::new(c).err().unwrap().to_string();
     assert!(e.contains("keypoint offsets"), "{e}");
+    // bounds of the gripper commands that would panic at the first command
+    for (set, name) in [
+        (
+            (|c: &mut Config| c.open_width_m = -0.01) as fn(&mut Config),
+            "FF_POLICY_OPEN_WIDTH_M",
+        ),
+        (
+            |c: &mut Config| c.max_force = f64::NAN,
+            "FF_POLICY_MAX_FORCE",
+        ),
+        (|c: &mut Config| c.temporal_k = -1.0, "FF_POLICY_TEMPORAL_K"),
+    ] {
+        let mut c = config(dir.path().join("nope.onnx"));
+        set(&mut c);
+        let e = PolicyNode::new(c).err().unwrap().to_string();
+        assert!(e.contains(name), "{e}");
+    }
 }
 
 #[test]
