@@ -4,8 +4,7 @@
 //! marked failed, quit during the last. The files, their metadata, the summary, and the frames
 //! at the episodes' boundaries are checked against the sources' sequence numbers.
 
-use std::io::{Read, Write};
-use std::os::fd::FromRawFd;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -20,23 +19,6 @@ fn repo() -> PathBuf {
         .to_owned()
 }
 
-/// A pseudo-terminal: the master (the test's side) and the slave's path (the program's).
-fn pty() -> (std::fs::File, PathBuf) {
-    // SAFETY: plain libc calls on a fresh descriptor; the name buffer is ours and sized.
-    unsafe {
-        let fd = libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY | libc::O_CLOEXEC);
-        assert!(fd >= 0, "posix_openpt");
-        assert_eq!(libc::grantpt(fd), 0);
-        assert_eq!(libc::unlockpt(fd), 0);
-        let mut name = [0 as libc::c_char; 128];
-        assert_eq!(libc::ptsname_r(fd, name.as_mut_ptr(), name.len()), 0);
-        let path = std::ffi::CStr::from_ptr(name.as_ptr())
-            .to_string_lossy()
-            .into_owned();
-        (std::fs::File::from_raw_fd(fd), PathBuf::from(path))
-    }
-}
-
 /// What the program printed so far, collected by a thread.
 struct Screen {
     text: Arc<Mutex<String>>,
@@ -47,14 +29,24 @@ impl Screen {
         let text = Arc::new(Mutex::new(String::new()));
         let t = text.clone();
         std::thread::spawn(move || {
+            // the master is non-blocking, and reads fail (EIO) while no one holds the slave:
+            // poll it until the program's side, once there, is gone
             let mut buf = [0u8; 4096];
-            while let Ok(n) = master.read(&mut buf) {
-                if n == 0 {
-                    break;
+            let mut seen = false;
+            loop {
+                match master.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => {
+                        seen = true;
+                        t.lock()
+                            .unwrap()
+                            .push_str(&String::from_utf8_lossy(&buf[..n]));
+                    }
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock || !seen => {
+                        std::thread::sleep(Duration::from_millis(10))
+                    }
+                    Err(_) => break,
                 }
-                t.lock()
-                    .unwrap()
-                    .push_str(&String::from_utf8_lossy(&buf[..n]));
             }
         });
         Screen { text }
@@ -96,9 +88,10 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
     let calibration = dir.path().join("cameras.yml");
     std::fs::write(&calibration, "cameras: {}\n").unwrap();
 
-    let (master, slave) = pty();
-    let writer = master.try_clone().unwrap();
-    let screen = Screen::new(master);
+    // a raw pty (the emulator's), its slave the program's terminal
+    let mut pty = feelforce_anyskin::emulator::Pty::open(&dir.path().join("tty")).unwrap();
+    let slave = pty.slave().to_owned();
+    let screen = Screen::new(pty.try_clone_master().unwrap());
     let tty = || {
         std::fs::OpenOptions::new()
             .read(true)
@@ -144,9 +137,7 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
         });
     }
     let mut child = cmd.spawn().unwrap();
-    let key = |k: &[u8]| {
-        (&writer).write_all(k).unwrap();
-    };
+    let mut key = |k: &[u8]| pty.write_all(k).unwrap();
 
     // episode 0: recorded by time; re-recorded from its reset
     screen.wait_for("Go: episode 1", 1, 120);
@@ -157,30 +148,19 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
         let at = t.find("live view: ").unwrap() + "live view: ".len();
         t[at..].split_whitespace().next().unwrap().to_owned()
     };
-    let (host, query) = {
-        let rest = url.trim_start_matches("http://");
-        let (host, path) = rest.split_once('/').unwrap();
-        (host.to_owned(), path.trim_start_matches('?').to_owned())
-    };
     let get = |path: &str| -> (String, Vec<u8>) {
-        let mut s = std::net::TcpStream::connect(&host).unwrap();
-        write!(
-            s,
-            "GET {path}?{query} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"
-        )
-        .unwrap();
-        let mut buf = Vec::new();
-        s.read_to_end(&mut buf).unwrap();
-        let i = buf.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
-        (
-            String::from_utf8_lossy(&buf[..i]).into_owned(),
-            buf[i + 4..].to_vec(),
-        )
+        let base = url.split('?').next().unwrap().trim_end_matches('/');
+        let query = url.split_once('?').unwrap().1;
+        let r = ureq::get(&format!("{base}{path}?{query}")).call().unwrap();
+        let kind = r.content_type().to_owned();
+        let mut body = Vec::new();
+        r.into_reader().read_to_end(&mut body).unwrap();
+        (kind, body)
     };
     let t0 = Instant::now();
     let state = loop {
-        let (head, body) = get("/state.json");
-        assert!(head.contains(" 200 "), "{head}");
+        let (kind, body) = get("/state.json");
+        assert_eq!(kind, "application/json");
         let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
         if v["cameras"].as_array().is_some_and(|c| c.len() == 2)
             && !v["force"].as_array().unwrap().is_empty()

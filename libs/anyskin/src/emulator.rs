@@ -98,6 +98,13 @@ impl Pty {
         &self.slave
     }
 
+    /// Another handle on the master (non-blocking), to read what the slave's side writes.
+    pub fn try_clone_master(&self) -> Result<File> {
+        self.master
+            .try_clone()
+            .map_err(io("cloning the pty master"))
+    }
+
     /// Whether some process holds the slave open.
     pub fn reader_attached(&self) -> bool {
         let mut p = libc::pollfd {

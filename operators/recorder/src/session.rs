@@ -448,10 +448,8 @@ impl SessionRecorder {
             })
     }
 
+    /// Writes a stopped episode's metadata and closes its file (`kept`).
     fn close_one(mut ep: Episode, now_ns: i64) -> Result<EpisodeReport, RecorderError> {
-        if ep.stop_ns.is_none() {
-            ep.stop_ns = Some(ep.last_ns.map_or(now_ns, |l| l + 1));
-        }
         let kept = ep.report("kept", now_ns);
         let mut md = ep.metadata.clone();
         md.insert("task".into(), ep.task.clone());

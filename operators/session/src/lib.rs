@@ -244,6 +244,23 @@ pub struct EpisodeRow {
 }
 
 impl EpisodeRow {
+    /// Whether the operator marked it failed.
+    pub fn is_failed(&self) -> bool {
+        self.marks.iter().any(|m| m == FAILED)
+    }
+
+    /// Its status once its file is closed: `failed` when marked so, else `kept`.
+    fn closed_status(&self) -> String {
+        if self.is_failed() { FAILED } else { "kept" }.into()
+    }
+
+    /// Messages recorded per camera input (`camera*`).
+    fn camera_frames(&self) -> impl Iterator<Item = (&String, &u32)> {
+        self.received
+            .iter()
+            .filter(|(k, _)| k.starts_with("camera"))
+    }
+
     /// Whether a hand was seen in at least two cameras (`None`: no detector wired).
     pub fn hand_in_both(&self) -> Option<bool> {
         (!self.hand_frames.is_empty()).then(|| {
@@ -281,6 +298,12 @@ pub struct SessionFile {
     /// Every session recorded into the folder, oldest first.
     pub sessions: Vec<SessionRow>,
 }
+
+/// The operator's mark of a failed demonstration.
+const FAILED: &str = "failed";
+
+/// How long the session waits for the recorder's last reports after its end, seconds.
+const ENDING_S: f64 = 3.0;
 
 /// The summary's file name in a session folder.
 pub const SESSION_FILE: &str = "session.yml";
@@ -515,7 +538,7 @@ impl Session {
             .episodes
             .iter()
             .filter(|e| e.status == "kept" || e.status == "recording")
-            .filter(|e| !e.marks.iter().any(|m| m == "failed"))
+            .filter(|e| !e.is_failed())
             .count() as u32
     }
 
@@ -530,7 +553,7 @@ impl Session {
             Phase::Countdown { until, cue } => Some(cue.min(until)),
             Phase::Recording { until, .. } => until,
             Phase::Reset { until } => until,
-            Phase::Ending { since } => Some(since + ns(3.0)),
+            Phase::Ending { since } => Some(since + ns(ENDING_S)),
             Phase::Done => None,
         }
     }
@@ -651,12 +674,12 @@ impl Session {
             return;
         };
         let e = &mut self.row.episodes[i];
-        if !e.marks.iter().any(|m| m == "failed") {
-            e.marks.push("failed".into());
+        if !e.is_failed() {
+            e.marks.push(FAILED.into());
         }
         let index = e.index;
         let mut c = self.control(EpisodeCommand::Mark, index, now);
-        c.mark = "failed".into();
+        c.mark = FAILED.into();
         out.push(Action::Control(c));
         out.push(Action::Say("Marked failed".into()));
         self.dirty = true;
@@ -734,7 +757,7 @@ impl Session {
                     self.begin_countdown(now, &mut out);
                 }
             }
-            Phase::Ending { since } if now >= since + ns(3.0) => self.finish(&mut out),
+            Phase::Ending { since } if now >= since + ns(ENDING_S) => self.finish(&mut out),
             _ => {}
         }
         out
@@ -745,11 +768,7 @@ impl Session {
         if let Some(i) = self.open.take() {
             let e = &mut self.row.episodes[i];
             if e.status == "recording" {
-                e.status = if e.marks.iter().any(|m| m == "failed") {
-                    "failed".into()
-                } else {
-                    "kept".into()
-                };
+                e.status = e.closed_status();
             }
             self.dirty = true;
         }
@@ -879,11 +898,7 @@ impl Session {
                 if r.status == "recorded" {
                     out.push(Action::Line(Self::line(e)));
                 } else if e.status == "recording" {
-                    e.status = if e.marks.iter().any(|m| m == "failed") {
-                        "failed".into()
-                    } else {
-                        "kept".into()
-                    };
+                    e.status = e.closed_status();
                 }
             }
             _ => {}
@@ -923,12 +938,7 @@ impl Session {
 
     /// One episode's feedback line.
     pub fn line(e: &EpisodeRow) -> String {
-        let frames: Vec<String> = e
-            .received
-            .iter()
-            .filter(|(k, _)| k.starts_with("camera"))
-            .map(|(k, n)| format!("{k} {n}"))
-            .collect();
+        let frames: Vec<String> = e.camera_frames().map(|(k, n)| format!("{k} {n}")).collect();
         let missing: u32 = e.missing.values().sum();
         let dropped: u32 = e.dropped.values().sum();
         let hands: Vec<String> = e
@@ -972,12 +982,7 @@ impl Session {
             "episode", "status", "s", "frames", "missing", "dropped", "rejected", "peak force"
         )];
         for e in &self.row.episodes {
-            let frames: u32 = e
-                .received
-                .iter()
-                .filter(|(k, _)| k.starts_with("camera"))
-                .map(|(_, n)| n)
-                .sum();
+            let frames: u32 = e.camera_frames().map(|(_, n)| n).sum();
             t.push(format!(
                 "{:<24} {:<10} {:>7.1} {:>8} {:>8} {:>8} {:>9} {:>10}",
                 e.file,
@@ -1000,7 +1005,7 @@ impl Session {
             self.row
                 .episodes
                 .iter()
-                .filter(|e| e.status == "failed")
+                .filter(|e| e.status == FAILED)
                 .count(),
             self.row
                 .episodes

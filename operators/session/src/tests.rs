@@ -230,22 +230,10 @@ fn a_session_without_countdown_begins_with_the_streams() {
 fn a_pedal_s_bytes_are_keys() {
     use feelforce_node::{Ctx, Next, Node, NodeDef};
     let dir = tempfile::tempdir().unwrap();
-    // SAFETY: plain libc calls on a fresh descriptor; the name buffer is ours and sized.
-    let (mut master, slave) = unsafe {
-        use std::os::fd::FromRawFd;
-        let fd = libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY | libc::O_CLOEXEC);
-        assert!(fd >= 0);
-        assert_eq!(libc::grantpt(fd) + libc::unlockpt(fd), 0);
-        let mut name = [0 as libc::c_char; 128];
-        assert_eq!(libc::ptsname_r(fd, name.as_mut_ptr(), name.len()), 0);
-        let path = std::ffi::CStr::from_ptr(name.as_ptr())
-            .to_string_lossy()
-            .into_owned();
-        (std::fs::File::from_raw_fd(fd), path)
-    };
+    let mut pedal = feelforce_anyskin::emulator::Pty::open(&dir.path().join("pedal")).unwrap();
     let mut c = cfg(dir.path(), 3);
     c.countdown_s = 60.0;
-    c.pedal = Some(slave.into());
+    c.pedal = Some(pedal.slave().to_owned());
     c.pedal_baud = 12345;
     let e = crate::node::SessionNode::build(c.clone())
         .err()
@@ -267,8 +255,7 @@ fn a_pedal_s_bytes_are_keys() {
         next
     };
     step(&mut node, &mut sent, 0);
-    use std::io::Write;
-    master.write_all(b"s").unwrap();
+    pedal.write_all(b"s").unwrap();
     let t0 = std::time::Instant::now();
     while !sent.contains(&EpisodeCommand::Start) {
         assert!(
@@ -278,7 +265,7 @@ fn a_pedal_s_bytes_are_keys() {
         std::thread::sleep(std::time::Duration::from_millis(10));
         step(&mut node, &mut sent, SEC);
     }
-    master.write_all(b"q").unwrap();
+    pedal.write_all(b"q").unwrap();
     let t0 = std::time::Instant::now();
     while !sent.contains(&EpisodeCommand::End) {
         assert!(
