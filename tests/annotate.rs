@@ -320,5 +320,172 @@ fn annotator_places_names_undoes_drags_and_saves_in_headless_chromium() {
     );
     let rows = d.script("return document.querySelectorAll('#points-camera_1 tr').length");
     assert_eq!(rows, json!(3), "header + 2 point rows");
+
+    hostile_pages_cannot_save_or_read(&d, &url, &out);
+    names_are_text_not_html(&d, &rec, &out, dir.path());
     d.call("DELETE", "", None);
+}
+
+/// Serves `page` on a fresh port of 127.0.0.1 (another origin than the annotator's) until
+/// the returned server is dropped.
+fn serve_page(page: String) -> (String, std::sync::Arc<tiny_http::Server>) {
+    let server = std::sync::Arc::new(tiny_http::Server::http("127.0.0.1:0").expect("bind"));
+    let port = server.server_addr().to_ip().expect("ip").port();
+    let s = server.clone();
+    std::thread::spawn(move || {
+        for req in s.incoming_requests() {
+            let resp = tiny_http::Response::from_string(page.clone()).with_header(
+                tiny_http::Header::from_bytes("Content-Type", "text/html").expect("header"),
+            );
+            let _ = req.respond(resp);
+        }
+    });
+    (format!("http://127.0.0.1:{port}/"), server)
+}
+
+/// A page on another origin posts a replacement annotation as a "simple" request (no-cors,
+/// text/plain: no preflight), with and without the token, and tries to read the annotation
+/// and a frame: the file on disk stays as it was and nothing is read. Requests straight to
+/// the server with another Host (DNS rebinding), no token, or a text/plain body are refused.
+fn hostile_pages_cannot_save_or_read(d: &Driver, url: &str, out: &Path) {
+    let before = std::fs::read(out).expect("saved annotation");
+    let base = url.split('?').next().expect("url").trim_end_matches('/');
+    let token = url.split("token=").nth(1).expect("token in url");
+    let evil = json!({"version": 1, "frame_index": 0, "cameras": {
+        "camera_1": {"width": 640, "height": 480, "points": [{"name": "evil", "u_px": 1.0, "v_px": 1.0}]},
+        "camera_2": {"width": 640, "height": 480, "points": [{"name": "evil", "u_px": 1.0, "v_px": 1.0}]}}})
+    .to_string();
+    let page = format!(
+        r#"<html><body><script>
+window.results = [];
+const body = {evil:?};
+const attempts = [
+  fetch("{base}/api/save", {{method: "POST", mode: "no-cors", body}}),
+  fetch("{base}/api/save?token={token}", {{method: "POST", mode: "no-cors", body}}),
+  fetch("{base}/api/save?token={token}", {{method: "POST", mode: "no-cors", headers: {{"Content-Type": "text/plain"}}, body}}),
+  fetch("{base}/api/annotation?token={token}").then(r => r.text()).then(t => "read " + t),
+  fetch("{base}/frame/camera_1.png?token={token}").then(r => r.blob()).then(b => "read " + b.size),
+];
+Promise.allSettled(attempts).then(rs => {{
+  window.results = rs.map(r => r.status === "fulfilled" ? (typeof r.value === "string" ? r.value : "opaque") : "blocked");
+  document.body.dataset.done = "1";
+}});
+</script></body></html>"#
+    );
+    let (evil_url, _evil_server) = serve_page(page);
+    d.call("POST", "/url", Some(json!({"url": evil_url})));
+    d.wait_for(
+        "return document.body.dataset.done === '1'",
+        "the hostile page",
+    );
+    let results = d.script("return window.results");
+    let results = results.as_array().expect("results");
+    assert_eq!(results.len(), 5, "{results:?}");
+    for r in results {
+        assert!(
+            !r.as_str().unwrap_or("").starts_with("read"),
+            "another origin read the annotator: {results:?}"
+        );
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(
+        std::fs::read(out).expect("annotation"),
+        before,
+        "a page on another origin changed the annotation"
+    );
+
+    let status = |r: Result<ureq::Response, ureq::Error>| match r {
+        Ok(r) => r.status(),
+        Err(ureq::Error::Status(c, _)) => c,
+        Err(e) => panic!("{e}"),
+    };
+    let with_token = format!("{base}/api/annotation?token={token}");
+    assert_eq!(status(ureq::get(&with_token).call()), 200);
+    assert_eq!(
+        status(ureq::get(&format!("{base}/api/annotation")).call()),
+        403,
+        "no token"
+    );
+    let port = base.rsplit(':').next().expect("port");
+    assert_eq!(
+        status(
+            ureq::get(&with_token)
+                .set("Host", &format!("rebound.example:{port}"))
+                .call()
+        ),
+        403,
+        "DNS rebinding: a foreign Host"
+    );
+    assert_eq!(
+        status(
+            ureq::post(&format!("{base}/api/save?token={token}"))
+                .set("Content-Type", "text/plain")
+                .send_string(&evil)
+        ),
+        415,
+        "a text/plain save"
+    );
+    assert_eq!(
+        status(
+            ureq::post(&format!("{base}/api/save?token={token}"))
+                .set("Origin", "http://evil.example")
+                .send_json(serde_json::from_str::<Value>(&evil).expect("json"))
+        ),
+        403,
+        "a foreign Origin"
+    );
+    assert_eq!(std::fs::read(out).expect("annotation"), before);
+}
+
+/// A point whose name is HTML (from a hand-edited or propagated file) shows as text.
+fn names_are_text_not_html(d: &Driver, rec: &Path, out: &Path, dir: &Path) {
+    let mut a = Annotation::load(out).expect("annotation");
+    let name = r#"<img src=x onerror="window.pwned=1">"#;
+    a.cameras
+        .get_mut("camera_1")
+        .expect("camera_1")
+        .points
+        .push(feelforce_scene::AnnotatedPoint {
+            name: name.into(),
+            u_px: 20.0,
+            v_px: 30.0,
+            confidence: None,
+            needs_review: true,
+        });
+    let loaded = dir.join("hostile.yml");
+    a.save(&loaded).expect("save");
+    let mut server = Command::new(node_bin("feelforce"))
+        .args(["annotate", "--port", "0", "--out"])
+        .arg(dir.join("hostile-out.yml"))
+        .arg("--load")
+        .arg(&loaded)
+        .arg(rec)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("annotate");
+    let mut line = String::new();
+    BufReader::new(server.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("banner");
+    let _server = Killed(server);
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .expect("url in banner");
+    d.call("POST", "/url", Some(json!({"url": url})));
+    d.wait_for("return document.body.dataset.ready === '1'", "the page");
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(d.script("return window.pwned === 1"), json!(false));
+    assert_eq!(
+        d.script("return document.querySelectorAll('#cameras img').length"),
+        json!(0)
+    );
+    let shown = d.script(
+        "return Array.from(document.querySelectorAll('#points-camera_1 input.rename')).map(i => i.value)",
+    );
+    assert!(
+        shown.as_array().expect("names").contains(&json!(name)),
+        "{shown}"
+    );
 }

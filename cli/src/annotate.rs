@@ -1,15 +1,19 @@
 //! `feelforce annotate`: a local web page to name scene points on the first frame of each
 //! camera of a recording, and `feelforce propagate-points`: move an annotation to other demos.
 //!
-//! The server binds 127.0.0.1 only. Routes: `/` (the page), `/api/annotation` (the current
-//! annotation as JSON), `/frame/<camera>.png` (the frame), `POST /api/save` (validate, write the
-//! YAML and the frames beside it).
+//! The server binds 127.0.0.1 only and answers only the URL it prints (a random token; `Host`
+//! must be 127.0.0.1 or localhost with its port, no foreign `Origin`, a save must be
+//! `application/json`: see `feelforce-localweb`), so another web page open in the browser can
+//! neither read the frames nor overwrite the annotation. Routes: `/` (the page),
+//! `/api/annotation` (the current annotation as JSON), `/frame/<camera>.png` (the frame),
+//! `POST /api/save` (validate, write the YAML and the frames beside it).
 
 use std::collections::BTreeMap;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use feelforce_localweb::{Access, respond, tiny_http};
 use feelforce_mcap::{LogReader, ReadItem};
 use feelforce_scene::{Annotation, CameraAnnotation, PropagateConfig, Propagator};
 use feelforce_schemas::{ArrowMessage, Image, MetaValue};
@@ -79,6 +83,9 @@ pub fn frames_of(recording: &Path, index: u64) -> anyhow::Result<BTreeMap<String
         let image = Image::from_arrow(array.as_ref(), &meta)
             .with_context(|| format!("{}: image on {}", recording.display(), m.channel.topic))?;
         let cam = image.header.frame_id.clone();
+        feelforce_scene::annotation::check_camera_name(&cam).map_err(|e| {
+            anyhow::anyhow!("{}: {e} (topic {})", recording.display(), m.channel.topic)
+        })?;
         let n = seen.entry(cam.clone()).or_default();
         if *n == index && !out.contains_key(&cam) {
             let mat = feelforce_vision::convert::mat_from_image(&image)?;
@@ -152,47 +159,59 @@ fn write_with_frames(
     Ok(())
 }
 
+/// The largest annotation the page may post.
+const MAX_BODY_BYTES: u64 = 16 << 20;
+
 struct Server {
+    access: Access,
     annotation: Annotation,
     /// Stamp and PNG bytes of each camera's frame (served and saved as they are).
     frames: BTreeMap<String, (i64, Vec<u8>)>,
     out: PathBuf,
 }
 
-fn json_response(
-    code: u16,
-    v: &serde_json::Value,
-) -> tiny_http::Response<std::io::Cursor<Vec<u8>>> {
-    tiny_http::Response::from_data(v.to_string().into_bytes())
-        .with_status_code(code)
-        .with_header(
-            tiny_http::Header::from_bytes("Content-Type", "application/json")
-                .expect("static header"),
-        )
+fn json(req: tiny_http::Request, code: u16, v: &serde_json::Value) {
+    respond(req, code, v.to_string().into_bytes(), "application/json");
 }
 
 impl Server {
     fn handle(&mut self, mut req: tiny_http::Request) -> anyhow::Result<()> {
-        let url = req.url().split('?').next().unwrap_or("").to_string();
+        if let Err(r) = self.access.check(&req, true) {
+            eprintln!(
+                "annotator: refused {} {} ({})",
+                req.method(),
+                feelforce_localweb::path(&req),
+                r.reason
+            );
+            json(
+                req,
+                r.status,
+                &serde_json::json!({"ok": false, "error": r.reason}),
+            );
+            return Ok(());
+        }
+        let url = feelforce_localweb::path(&req).to_string();
         let method = req.method().clone();
-        let resp = match (method, url.as_str()) {
-            (tiny_http::Method::Get, "/") => {
-                tiny_http::Response::from_data(PAGE.as_bytes().to_vec()).with_header(
-                    tiny_http::Header::from_bytes("Content-Type", "text/html; charset=utf-8")
-                        .expect("static header"),
-                )
-            }
+        match (method, url.as_str()) {
+            (tiny_http::Method::Get, "/") => respond(
+                req,
+                200,
+                PAGE.as_bytes().to_vec(),
+                "text/html; charset=utf-8",
+            ),
             (tiny_http::Method::Get, "/api/annotation") => {
-                json_response(200, &serde_json::to_value(&self.annotation)?)
+                let v = serde_json::to_value(&self.annotation)?;
+                json(req, 200, &v)
             }
             (tiny_http::Method::Get, u) if u.starts_with("/frame/") && u.ends_with(".png") => {
                 let cam = percent_decode(&u["/frame/".len()..u.len() - 4]);
                 match self.frames.get(&cam) {
-                    Some((_, p)) => tiny_http::Response::from_data(p.clone()).with_header(
-                        tiny_http::Header::from_bytes("Content-Type", "image/png")
-                            .expect("static header"),
-                    ),
-                    None => json_response(
+                    Some((_, p)) => {
+                        let p = p.clone();
+                        respond(req, 200, p, "image/png")
+                    }
+                    None => json(
+                        req,
                         404,
                         &serde_json::json!({"ok": false, "error": format!("no camera {cam}")}),
                     ),
@@ -200,21 +219,35 @@ impl Server {
             }
             (tiny_http::Method::Post, "/api/save") => {
                 let mut body = String::new();
-                req.as_reader().take(16 << 20).read_to_string(&mut body)?;
-                match self.save(&body) {
-                    Ok(n) => json_response(
+                req.as_reader()
+                    .take(MAX_BODY_BYTES + 1)
+                    .read_to_string(&mut body)?;
+                let result = if body.len() as u64 > MAX_BODY_BYTES {
+                    Err(anyhow::anyhow!(
+                        "the annotation is larger than {MAX_BODY_BYTES} bytes"
+                    ))
+                } else {
+                    self.save(&body)
+                };
+                match result {
+                    Ok(n) => json(
+                        req,
                         200,
                         &serde_json::json!({"ok": true, "path": self.out.display().to_string(), "points": n}),
                     ),
-                    Err(e) => json_response(
+                    Err(e) => json(
+                        req,
                         400,
                         &serde_json::json!({"ok": false, "error": format!("{e:#}")}),
                     ),
                 }
             }
-            _ => json_response(404, &serde_json::json!({"ok": false, "error": "not found"})),
-        };
-        req.respond(resp)?;
+            _ => json(
+                req,
+                404,
+                &serde_json::json!({"ok": false, "error": "not found"}),
+            ),
+        }
         Ok(())
     }
 
@@ -333,13 +366,16 @@ pub fn annotate(args: AnnotateArgs) -> anyhow::Result<()> {
         .to_ip()
         .map(|a| a.port())
         .unwrap_or(args.port);
+    let access = Access::new(port, feelforce_localweb::random_token());
     println!(
-        "annotator: http://127.0.0.1:{port}/  ({} cameras; saves to {}; Ctrl-C to stop)",
+        "annotator: {}  ({} cameras; saves to {}; Ctrl-C to stop)",
+        access.url(),
         frames.len(),
         args.out.display()
     );
     std::io::stdout().flush()?;
     let mut server = Server {
+        access,
         annotation,
         frames: encoded,
         out: args.out,

@@ -84,6 +84,35 @@ pub struct Annotation {
     pub cameras: BTreeMap<String, CameraAnnotation>,
 }
 
+/// The largest annotation file read.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+/// The most cameras an annotation may name.
+pub const MAX_CAMERAS: usize = 64;
+/// The most points per camera.
+pub const MAX_POINTS: usize = 4096;
+/// The longest point name.
+pub const MAX_NAME_CHARS: usize = 128;
+/// The longest side of an annotated frame.
+pub const MAX_SIDE_PX: u32 = 16384;
+
+/// A camera id is used in file names (`<stem>.<camera>.png`) and on web pages: 1 to 64 of
+/// `A-Z a-z 0-9 _ - .`, not starting with a dot.
+pub fn check_camera_name(cam: &str) -> std::result::Result<(), String> {
+    let ok = !cam.is_empty()
+        && cam.len() <= 64
+        && !cam.starts_with('.')
+        && cam
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "camera id {cam:?}: must be 1 to 64 of A-Z a-z 0-9 _ - . and not start with a dot (it names files)"
+        ))
+    }
+}
+
 impl Annotation {
     /// Parses and validates YAML; `origin` names the text in errors.
     pub fn from_yaml(text: &str, origin: &Path) -> Result<Self> {
@@ -102,6 +131,17 @@ impl Annotation {
 
     /// Reads and validates a file.
     pub fn load(path: &Path) -> Result<Self> {
+        if let Ok(m) = std::fs::metadata(path)
+            && m.len() > MAX_FILE_BYTES
+        {
+            return Err(SceneError::Annotation {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "{} bytes: an annotation is at most {MAX_FILE_BYTES} bytes",
+                    m.len()
+                ),
+            });
+        }
         let text = std::fs::read_to_string(path).map_err(|e| SceneError::Annotation {
             path: path.to_path_buf(),
             reason: format!(
@@ -142,14 +182,46 @@ impl Annotation {
         if self.cameras.is_empty() {
             return Err("no cameras".into());
         }
+        if self.cameras.len() > MAX_CAMERAS {
+            return Err(format!(
+                "{} cameras (at most {MAX_CAMERAS})",
+                self.cameras.len()
+            ));
+        }
         for (cam, c) in &self.cameras {
-            if c.width == 0 || c.height == 0 {
-                return Err(format!("camera {cam}: image size {}x{}", c.width, c.height));
+            check_camera_name(cam)?;
+            if c.width == 0 || c.height == 0 || c.width > MAX_SIDE_PX || c.height > MAX_SIDE_PX {
+                return Err(format!(
+                    "camera {cam}: image size {}x{} (each side 1 to {MAX_SIDE_PX} px)",
+                    c.width, c.height
+                ));
+            }
+            if let Some(file) = &c.image {
+                let plain = Path::new(file)
+                    .components()
+                    .all(|k| matches!(k, std::path::Component::Normal(_)));
+                if file.is_empty() || !plain {
+                    return Err(format!(
+                        "camera {cam}: image {file:?} must be a path below the annotation's folder (no `..`, not absolute)"
+                    ));
+                }
+            }
+            if c.points.len() > MAX_POINTS {
+                return Err(format!(
+                    "camera {cam}: {} points (at most {MAX_POINTS})",
+                    c.points.len()
+                ));
             }
             let mut seen = std::collections::BTreeSet::new();
             for p in &c.points {
                 if p.name.trim().is_empty() {
                     return Err(format!("camera {cam}: a point without a name"));
+                }
+                if p.name.chars().count() > MAX_NAME_CHARS || p.name.chars().any(char::is_control) {
+                    return Err(format!(
+                        "camera {cam}: point name {:?} is longer than {MAX_NAME_CHARS} characters or holds control characters",
+                        p.name
+                    ));
                 }
                 if !seen.insert(p.name.as_str()) {
                     return Err(format!(
@@ -284,6 +356,20 @@ mod tests {
                 "widht",
             ),
             ("cameras: [".to_string(), "x.yml"),
+            // camera ids name files (`<stem>.<camera>.png`): no path in them
+            (GOOD.replace("camera_2:", "../../etc:"), "camera id"),
+            (GOOD.replace("camera_2:", "'a/b':"), "camera id"),
+            (GOOD.replace("camera_2:", "'.hidden':"), "camera id"),
+            (
+                GOOD.replace("    width: 640\n    height: 480\n    points:\n      - {name: c", "    width: 640\n    height: 480\n    image: ../../x.png\n    points:\n      - {name: c"),
+                "below the annotation's folder",
+            ),
+            (
+                GOOD.replace("    width: 640\n    height: 480\n    points:\n      - {name: c", "    width: 640\n    height: 480\n    image: /etc/passwd\n    points:\n      - {name: c"),
+                "below the annotation's folder",
+            ),
+            (GOOD.replace("width: 640", "width: 4000000"), "each side"),
+            (GOOD.replace("name: c", &format!("name: {}", "n".repeat(200))), "longer than"),
         ];
         for (text, want) in cases {
             let e = Annotation::from_yaml(&text, Path::new("x.yml"))

@@ -10,12 +10,12 @@
 #![warn(missing_docs)]
 
 use std::collections::{BTreeMap, VecDeque};
-use std::io::Read;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 use arrow::array::{Array, StringArray};
 use clap::Parser;
+use feelforce_localweb::{Access, respond, tiny_http};
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, NodeError, Port, PortKind};
 use feelforce_schemas::{ArrowMessage, ForceSample, Image, Keypoints2d};
 
@@ -53,66 +53,6 @@ struct State {
 
 const PAGE: &str = include_str!("view.html");
 
-/// A random token (16 bytes of the kernel's randomness, hex).
-fn random_token() -> String {
-    let mut b = [0u8; 16];
-    if let Ok(mut f) = std::fs::File::open("/dev/urandom") {
-        let _ = f.read_exact(&mut b);
-    }
-    b.iter().map(|x| format!("{x:02x}")).collect()
-}
-
-/// Why a request is refused (status, reason), or `None`.
-fn refuse(req: &tiny_http::Request, port: u16, token: &str) -> Option<(u16, &'static str)> {
-    if *req.method() != tiny_http::Method::Get {
-        return Some((405, "only GET"));
-    }
-    let header = |name: &str| {
-        req.headers()
-            .iter()
-            .find(|h| h.field.as_str().as_str().eq_ignore_ascii_case(name))
-            .map(|h| h.value.as_str().to_owned())
-    };
-    let hosts = [format!("127.0.0.1:{port}"), format!("localhost:{port}")];
-    match header("host") {
-        Some(h) if hosts.contains(&h) => {}
-        _ => return Some((403, "wrong Host: open the page by the URL the node logs")),
-    }
-    if let Some(o) = header("origin")
-        && !hosts.iter().any(|h| o == format!("http://{h}"))
-    {
-        return Some((403, "requests from another origin are refused"));
-    }
-    let query = req.url().split_once('?').map_or("", |(_, q)| q);
-    let given = query
-        .split('&')
-        .find_map(|kv| kv.strip_prefix("token="))
-        .unwrap_or("");
-    // compare every byte: no early exit on the first difference
-    let same = given.len() == token.len()
-        && given
-            .bytes()
-            .zip(token.bytes())
-            .fold(0u8, |acc, (a, b)| acc | (a ^ b))
-            == 0;
-    if !same {
-        return Some((403, "missing or wrong token: use the URL the node logs"));
-    }
-    None
-}
-
-fn respond(req: tiny_http::Request, status: u16, body: Vec<u8>, content_type: &str) {
-    let resp = tiny_http::Response::from_data(body)
-        .with_status_code(status)
-        .with_header(
-            tiny_http::Header::from_bytes("Content-Type", content_type).expect("a valid header"),
-        )
-        .with_header(
-            tiny_http::Header::from_bytes("Cache-Control", "no-store").expect("a valid header"),
-        );
-    let _ = req.respond(resp);
-}
-
 fn state_json(s: &State) -> Vec<u8> {
     serde_json::json!({
         "cameras": s.images.keys().collect::<Vec<_>>(),
@@ -135,13 +75,13 @@ fn jpeg(image: &Image) -> Result<Vec<u8>, String> {
     Ok(buf.to_vec())
 }
 
-fn serve(server: Arc<tiny_http::Server>, state: Arc<Mutex<State>>, port: u16, token: String) {
+fn serve(server: Arc<tiny_http::Server>, state: Arc<Mutex<State>>, access: Access) {
     for req in server.incoming_requests() {
-        if let Some((status, why)) = refuse(&req, port, &token) {
-            respond(req, status, why.as_bytes().to_vec(), "text/plain");
+        if let Err(r) = access.check(&req, false) {
+            respond(req, r.status, r.reason.as_bytes().to_vec(), "text/plain");
             continue;
         }
-        let path = req.url().split('?').next().unwrap_or("").to_owned();
+        let path = feelforce_localweb::path(&req).to_owned();
         let s = state.lock().unwrap_or_else(|p| p.into_inner());
         if path == "/" {
             drop(s);
@@ -297,13 +237,17 @@ impl NodeDef for ViewNode {
             ));
         }
         let state = Arc::new(Mutex::new(State::default()));
-        let token = cfg.token.clone().unwrap_or_else(random_token);
+        let token = cfg
+            .token
+            .clone()
+            .unwrap_or_else(feelforce_localweb::random_token);
         // a busy port turns the view off, never the collection
         let (server, url) = match tiny_http::Server::http(("127.0.0.1", cfg.port)) {
             Ok(s) => {
                 let port = s.server_addr().to_ip().map_or(cfg.port, |a| a.port());
                 let server = Arc::new(s);
-                let url = format!("http://127.0.0.1:{port}/?token={token}");
+                let access = Access::new(port, token);
+                let url = access.url();
                 tracing::info!("live view: {url}");
                 if let Some(f) = &cfg.url_file
                     && let Err(e) = std::fs::write(f, format!("{url}\n"))
@@ -311,7 +255,7 @@ impl NodeDef for ViewNode {
                     tracing::warn!(file = %f.display(), "FF_VIEW_URL_FILE: {e}");
                 }
                 let (srv, st) = (server.clone(), state.clone());
-                std::thread::spawn(move || serve(srv, st, port, token));
+                std::thread::spawn(move || serve(srv, st, access));
                 (Some(server), Some(url))
             }
             Err(e) => {

@@ -1,4 +1,4 @@
-use std::io::Write;
+use std::io::{Read, Write};
 use std::net::TcpStream;
 
 use feelforce_schemas::{ForceUnit, Header, ImageEncoding, Keypoint2d};
