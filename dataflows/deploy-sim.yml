@@ -78,6 +78,7 @@ nodes:
       # the sim's stiffest contact: the hand's position servo (750 N/m of finger force per metre
       # of width, x 12 units/N x the 0.08 m stroke = 720 per unit of closure), twice for margin
       FF_FORCE_MAX_STIFFNESS: "1500"
+      FF_FORCE_STALE_S: "1"               # under dora the simulator may run slower than real time
     inputs:
       policy: policy/gripper_command
       force: sim/force

@@ -283,9 +283,27 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
         )[0]
         .header
         .stamp_ns;
-        feelforce_tests::decode_all::<feelforce_schemas::EePose>(&channels["ee_pose"])
+        // the clock tick each target answers (ff.answers_ns); its own stamp is that of the
+        // robot state it started from: at the tick, or a 10 ms step before it under dora
+        channels["ee_pose"]
             .iter()
-            .map(|p| p.header.stamp_ns - t0)
+            .map(|m| {
+                let (array, meta) =
+                    feelforce_mcap::codec::decode(&m.channel.topic, &m.data).expect("decode");
+                let pose = feelforce_schemas::EePose::from_arrow(array.as_ref(), &meta)
+                    .expect("a pose");
+                let Some(feelforce_schemas::MetaValue::Int(tick)) =
+                    meta.get(feelforce_schemas::meta::keys::ANSWERS_NS)
+                else {
+                    panic!("{name}: a target without ff.answers_ns: {meta:?}");
+                };
+                let age = tick - pose.header.stamp_ns;
+                assert!(
+                    (0..=50_000_000).contains(&age),
+                    "{name} {seed}: a target answering the tick at {tick} from a state {age} ns older"
+                );
+                tick - t0
+            })
             .collect()
     };
     // when the force controller first starts closing, simulated s (the trace's clock: its

@@ -16,7 +16,7 @@ const FLOW: &str = r#"
 nodes:
   - id: replay
     path: ff-replay
-    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1" }
+    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1", FF_REPLAY_RESTAMP: "true" }
     outputs: [pose, gripper]
   - id: arm
     path: ff-franka-sink
@@ -226,7 +226,7 @@ fn the_sim_backend_forwards_only_limited_commands_to_the_simulator() {
 nodes:
   - id: replay
     path: ff-replay
-    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "0" }
+    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1", FF_REPLAY_RESTAMP: "true" }   # as recorded: a flood would be slowed by the speed limit
     outputs: [pose, gripper, sim_state]
   - id: arm
     path: ff-franka-sink
@@ -297,7 +297,7 @@ const POLICY_FLOW: &str = r#"
 nodes:
   - id: replay
     path: ff-replay
-    env: { FF_REPLAY_PATH: "{dir}/inputs.mcap", FF_REPLAY_SPEED: "1" }
+    env: { FF_REPLAY_PATH: "{dir}/inputs.mcap", FF_REPLAY_SPEED: "1", FF_REPLAY_RESTAMP: "true" }
     outputs: [object_points, force]
   - id: policy
     path: ff-policy

@@ -681,7 +681,15 @@ fn policy() {
             unit: ForceUnit::RawNorm,
         };
         events.push(event(t + 0.004, "force", &f));
-        events.push(tick(t + 0.006, "tick"));
+        // the simulator's clock (a stamped tick): the time the observations' ages count in,
+        // the same under both runners (a timer's tick would be the host's time under dora)
+        events.push(event(
+            t + 0.006,
+            "tick",
+            &feelforce_schemas::Tick {
+                header: header(stamp + 5_000_000, "sim"),
+            },
+        ));
     }
     check_with(
         Case {
@@ -734,6 +742,9 @@ fn franka_sink_sim_backend() {
         node: "ff-franka-sink",
         env: vec![
             ("FF_SINK_BACKEND", "sim".into()),
+            // the simulator's stamps are the clock (commands' ages, speed over time): the same
+            // under both runners
+            ("FF_SINK_CLOCK", "sim".into()),
             ("FF_SINK_WORKSPACE_MIN", "0.2,-0.4,0.01".into()),
             ("FF_SINK_WORKSPACE_MAX", "0.75,0.4,0.7".into()),
             ("FF_SINK_MAX_STEP_M", "0.05".into()),

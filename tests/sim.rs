@@ -23,7 +23,7 @@ nodes:
     outputs: [robot_state, camera_1, camera_2, skin, force]
   - id: targets
     path: ff-replay
-    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1" }
+    env: { FF_REPLAY_PATH: "{dir}/targets.mcap", FF_REPLAY_SPEED: "1", FF_REPLAY_RESTAMP: "true" }
     outputs: [pose, gripper]
   - id: arm
     path: ff-franka-sink

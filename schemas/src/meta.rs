@@ -53,6 +53,9 @@ pub mod keys {
     pub const POINT_SET: &str = "point_set";
     /// Child frame of a pose (`ee`).
     pub const CHILD_FRAME_ID: &str = "child_frame_id";
+    /// The stamp of the clock tick a command answers (ff-sim's lockstep), i64; the command's
+    /// own `stamp_ns` is that of the observation it was computed from. Absent: the stamp.
+    pub const ANSWERS_NS: &str = "ff.answers_ns";
 }
 
 /// Typed access to a [`Meta`] map, with errors naming the message kind and key.

@@ -3,7 +3,10 @@
 //! [`ArmGuard::filter`] takes a target end-effector pose (`base_from_ee`) and returns the pose to
 //! send: position clamped into the workspace box (default: the authors' x 0.2-0.75, y -0.4-0.4,
 //! z 0.05-0.7 m), then moved at most `max_step_m` and rotated at most `max_step_rad` from the
-//! last sent pose. A non-finite target is refused. [`ArmGuard::watchdog`] says when commands
+//! last sent pose, and at most `max_speed_m_s` / `max_speed_rad_s` times the time since it: a
+//! flood of targets moves the arm no faster than one target every so often would (in any
+//! window of T seconds the arm moves at most `max_step_m + max_speed_m_s * T`). A non-finite
+//! target or time is refused. [`ArmGuard::watchdog`] says when commands
 //! stopped coming for longer than `watchdog_s` (the sink must then stop the arm). An e-stop
 //! latches: every command is refused until [`ArmGuard::reset`].
 
@@ -20,6 +23,11 @@ pub struct ArmLimits {
     pub max_step_m: f64,
     /// Largest rotation per command, radians.
     pub max_step_rad: f64,
+    /// Largest speed over time, metres per second (the step allowed is this times the time
+    /// since the last command, at most `max_step_m`).
+    pub max_speed_m_s: f64,
+    /// Largest rotational speed over time, radians per second.
+    pub max_speed_rad_s: f64,
     /// Longest silence between commands before the arm is stopped, seconds.
     pub watchdog_s: f64,
 }
@@ -31,6 +39,8 @@ impl Default for ArmLimits {
             max_m: [0.75, 0.4, 0.7],
             max_step_m: 0.05,
             max_step_rad: 0.3,
+            max_speed_m_s: 1.0,
+            max_speed_rad_s: 2.5,
             watchdog_s: 0.5,
         }
     }
@@ -48,7 +58,7 @@ pub enum Limited {
 /// Why a command was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum Refusal {
-    /// The target has NaN or infinite values.
+    /// The target has NaN or infinite values (or the time does).
     #[error("the target pose is not finite")]
     NonFinite,
     /// The e-stop is latched.
@@ -111,7 +121,15 @@ impl ArmGuard {
         if !(p.iter().all(|v| v.is_finite()) && q.coords.iter().all(|v| v.is_finite())) {
             return Err(Refusal::NonFinite);
         }
+        if !t_s.is_finite() {
+            return Err(Refusal::NonFinite);
+        }
         let l = &self.limits;
+        // the time since the last command (none yet: the per-command step alone); a clock
+        // that ran back gives no motion
+        let dt = self.last_t.map_or(f64::INFINITY, |t0| (t_s - t0).max(0.0));
+        let max_m = l.max_step_m.min(l.max_speed_m_s * dt);
+        let max_rad = l.max_step_rad.min(l.max_speed_rad_s * dt);
         let boxed = Vector3::new(
             p.x.clamp(l.min_m[0], l.max_m[0]),
             p.y.clamp(l.min_m[1], l.max_m[1]),
@@ -127,18 +145,18 @@ impl ArmGuard {
             Some(last) => {
                 let from = last.translation.vector;
                 let d = boxed - from;
-                let pos = if d.norm() > l.max_step_m {
+                let pos = if d.norm() > max_m {
                     limited = Limited::Clamped;
-                    from + d * (l.max_step_m / d.norm())
+                    from + d * (max_m / d.norm())
                 } else {
                     boxed
                 };
                 let angle = last.rotation.angle_to(&q);
-                let rot = if angle > l.max_step_rad {
+                let rot = if angle > max_rad {
                     limited = Limited::Clamped;
                     // A half-turn away has no unique path (slerp would panic): hold this step.
                     last.rotation
-                        .try_slerp(&q, l.max_step_rad / angle, 1e-9)
+                        .try_slerp(&q, max_rad / angle, 1e-9)
                         .unwrap_or(last.rotation)
                 } else {
                     q
@@ -151,7 +169,8 @@ impl ArmGuard {
             UnitQuaternion::new_normalize(rot.into_inner()),
         );
         self.last = Some(out);
-        self.last_t = Some(t_s);
+        // never back: a command stamped earlier cannot earn its step a second time
+        self.last_t = Some(self.last_t.map_or(t_s, |t0| t0.max(t_s)));
         Ok((out, limited))
     }
 

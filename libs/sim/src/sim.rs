@@ -41,6 +41,8 @@ pub struct Sim {
     tendon: usize,
     hand: HandCommand,
     squeeze_from_s: f64,
+    /// The most a width command may press each finger with, N (the sink's force limit).
+    width_force_cap_n: f64,
     ee_mocap: usize,
     human: Option<Human>,
 }
@@ -57,6 +59,8 @@ struct Human {
     squeeze_from_s: f64,
 }
 
+/// The Franka Hand's continuous force, newtons (a squeeze's and a width command's ceiling).
+pub const MAX_FINGER_FORCE_N: f64 = 70.0;
 /// How fast a squeeze builds up, newtons per second per finger.
 pub const SQUEEZE_RATE_N_S: f64 = 100.0;
 
@@ -176,6 +180,7 @@ impl Sim {
             tendon,
             hand: HandCommand::Width(MAX_WIDTH_M),
             squeeze_from_s: 0.0,
+            width_force_cap_n: MAX_FINGER_FORCE_N,
             ee_mocap,
             human,
         };
@@ -212,6 +217,16 @@ impl Sim {
         let q = hand.rotation.into_inner();
         self.data.mocap_pos_mut()[self.ee_mocap] = [t.x, t.y, t.z];
         self.data.mocap_quat_mut()[self.ee_mocap] = [q.w, q.i, q.j, q.k];
+    }
+
+    /// A width command presses each finger with at most `force_n` (clamped to 0-70 N) on
+    /// what is between them, as a squeeze does: the force limit of every gripper command.
+    pub fn set_width_force_cap(&mut self, force_n: f64) {
+        self.width_force_cap_n = if force_n.is_finite() {
+            force_n.clamp(0.0, MAX_FINGER_FORCE_N)
+        } else {
+            MAX_FINGER_FORCE_N
+        };
     }
 
     /// The hand's next command. A squeeze builds up at [`SQUEEZE_RATE_N_S`] from the moment
@@ -266,7 +281,14 @@ impl Sim {
         let now = self.data.time();
         let len = self.data.ten_length()[self.tendon];
         let cmd = ramp(self.hand, self.squeeze_from_s, now);
-        let ctrl = hand_ctrl(cmd, PANDA_HAND, len, MAX_WIDTH_M, MIN_CTRL).min(1.0);
+        let mut ctrl = hand_ctrl(cmd, PANDA_HAND, len, MAX_WIDTH_M, MIN_CTRL);
+        if matches!(cmd, HandCommand::Width(_)) {
+            // a width command presses at most with the cap: the control that would squeeze
+            // with it is the lowest allowed
+            let capped = HandCommand::Squeeze(self.width_force_cap_n);
+            ctrl = ctrl.max(hand_ctrl(capped, PANDA_HAND, len, MAX_WIDTH_M, MIN_CTRL));
+        }
+        let ctrl = ctrl.min(1.0);
         self.data.ctrl_mut()[self.hand_act] = ctrl;
         if let Some(h) = &self.human {
             let len = self.data.ten_length()[h.tendon];

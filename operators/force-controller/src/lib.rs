@@ -65,6 +65,10 @@ pub struct Config {
     /// Emit a `trace` event per iteration.
     #[arg(long, env = "FF_FORCE_TRACE", default_value_t = false, action = clap::ArgAction::Set)]
     pub trace: bool,
+    /// While closing, hold the gripper where it is when no force sample came for this long,
+    /// s (the runner's clock; a dead or unplugged sensor must not leave it closing).
+    #[arg(long, env = "FF_FORCE_STALE_S", default_value_t = 0.2)]
+    pub stale_s: f64,
 }
 
 /// What the node sends.
@@ -86,11 +90,22 @@ pub struct ForceController {
     /// Stamp of the latest force sample: the controller's clock.
     last_force_ns: Option<i64>,
     seq: i64,
+    /// When (the runner's clock) the latest force sample, or the decision that started a
+    /// closing episode, arrived.
+    heard_ns: Option<i64>,
+    /// The gripper was held for want of force samples (until the next one).
+    starved: bool,
 }
 
 impl ForceController {
     /// Build from the configuration.
     pub fn new(cfg: Config) -> Result<Self, ControlError> {
+        if !(cfg.stale_s.is_finite() && cfg.stale_s > 0.0) {
+            return Err(ControlError::Config {
+                name: "FF_FORCE_STALE_S",
+                why: format!("{}: must be a number of seconds > 0", cfg.stale_s),
+            });
+        }
         if !(cfg.max_width_m.is_finite()
             && cfg.max_width_m > 0.0
             && cfg.speed_m_s.is_finite()
@@ -122,6 +137,8 @@ impl ForceController {
             last_force: 0.0,
             last_force_ns: None,
             seq: 0,
+            heard_ns: None,
+            starved: false,
         })
     }
 
@@ -254,6 +271,44 @@ impl ForceController {
 }
 
 impl ForceController {
+    /// The freshness check at `now_ns` of the runner's clock: while closing with no force
+    /// sample for FF_FORCE_STALE_S, a `stop` (the gripper holds where it is) and a `fault`
+    /// event, once per silence; the next sample resumes the episode.
+    pub fn check_fresh(&mut self, now_ns: i64) -> Vec<Output> {
+        let Some(heard) = self.heard_ns else {
+            return Vec::new();
+        };
+        let silent_s = now_ns.saturating_sub(heard) as f64 * 1e-9;
+        if !self.ctrl.is_closing() || self.starved || silent_s <= self.cfg.stale_s {
+            return Vec::new();
+        }
+        self.starved = true;
+        self.seq += 1;
+        let stamp = self.last_force_ns.unwrap_or(now_ns);
+        vec![
+            Output::Gripper(GripperCommand {
+                header: Header {
+                    stamp_ns: stamp,
+                    frame_id: "gripper".into(),
+                    seq: Some(self.seq),
+                },
+                action: GripperAction::Stop,
+                width_m: 0.0,
+                speed_m_s: 0.0,
+                force_n: 0.0,
+                target_force: None,
+            }),
+            self.event(
+                stamp,
+                ControllerEventKind::Fault,
+                format!(
+                    "no force sample for {silent_s:.3} s while closing (FF_FORCE_STALE_S = {} s): gripper held; is the fingertip sensor connected?",
+                    self.cfg.stale_s
+                ),
+            ),
+        ]
+    }
+
     fn emit(&self, ctx: &mut Ctx, out: Vec<Output>) -> feelforce_node::Result<()> {
         for o in out {
             match o {
@@ -283,18 +338,39 @@ impl Node for ForceController {
         input: &str,
         msg: &Message,
     ) -> feelforce_node::Result<Flow> {
-        let out = match input {
+        let now = ctx.now_ns();
+        let mut out = match input {
             "policy" => {
                 let cmd: GripperCommand = msg.decode(input)?;
-                self.on_policy(&cmd, ctx.now_ns())
+                let was_closing = self.ctrl.is_closing();
+                let out = self.on_policy(&cmd, now);
+                if !was_closing && self.ctrl.is_closing() {
+                    // a new episode: its silence counts from here
+                    self.heard_ns = Some(self.heard_ns.map_or(now, |h| h.max(now)));
+                }
+                out
             }
             _ => {
                 let f: ForceSample = msg.decode(input)?;
+                self.heard_ns = Some(now);
+                self.starved = false;
                 self.on_force(&f)
             }
         };
+        out.extend(self.check_fresh(now));
         self.emit(ctx, out)?;
         Ok(Flow::Continue)
+    }
+
+    fn on_idle(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
+        let out = self.check_fresh(ctx.now_ns());
+        self.emit(ctx, out)?;
+        Ok(Flow::Continue)
+    }
+
+    fn idle_ms(&self) -> Option<u64> {
+        // a few checks per allowed silence
+        Some(((self.cfg.stale_s * 1e3 / 4.0) as u64).clamp(5, 1000))
     }
 }
 
@@ -482,5 +558,85 @@ mod tests {
         let c = Config::parse_from(["ff-force-controller", "--max-stiffness", "0"]);
         let e = ForceController::new(c).unwrap_err().to_string();
         assert!(e.contains("max_stiffness"), "{e}");
+    }
+
+    /// Through the node's inputs: force samples stop while closing (an unplugged sensor):
+    /// within FF_FORCE_STALE_S of the runner's clock the gripper is held (`stop`) and a
+    /// `fault` event says why, once; a sample again resumes the closing; not closing, a
+    /// silence is nothing.
+    #[test]
+    fn a_silent_sensor_holds_the_gripper() {
+        use feelforce_node::{Ctx, Message};
+        use feelforce_schemas::ArrowMessage;
+        let mut node = ForceController::new(cfg()).unwrap();
+        let sample = |t_ns: i64| {
+            Message::encode(
+                "force",
+                &ForceSample {
+                    header: Header::new(t_ns, "robot_finger"),
+                    force: 0.0,
+                    unit: ForceUnit::RawNorm,
+                },
+                0,
+            )
+            .unwrap()
+        };
+        let sent = |ctx: &mut Ctx| -> Vec<(String, Message)> {
+            ctx.take()
+                .into_iter()
+                .map(|(id, m)| (id.into_owned(), m))
+                .collect()
+        };
+        let ms = 1_000_000i64;
+        let mut ctx = Ctx::new(0);
+        node.on_input(&mut ctx, "force", &sample(0)).unwrap();
+        // open and silent: nothing to hold
+        let mut ctx = Ctx::new(900 * ms);
+        node.on_idle(&mut ctx).unwrap();
+        assert!(sent(&mut ctx).is_empty());
+        let grasp = Message::encode("policy", &grasp_command(60.0), 0).unwrap();
+        let mut ctx = Ctx::new(1000 * ms);
+        node.on_input(&mut ctx, "policy", &grasp).unwrap();
+        assert!(node.controller().is_closing());
+        for k in 1..=5 {
+            let mut ctx = Ctx::new((1000 + 10 * k) * ms);
+            node.on_input(&mut ctx, "force", &sample(10 * k * ms))
+                .unwrap();
+        }
+        let mut ctx = Ctx::new(1150 * ms);
+        node.on_idle(&mut ctx).unwrap();
+        assert!(
+            sent(&mut ctx).is_empty(),
+            "100 ms of silence is within 0.2 s"
+        );
+        let mut ctx = Ctx::new(1300 * ms);
+        node.on_idle(&mut ctx).unwrap();
+        let out = sent(&mut ctx);
+        let ids: Vec<&str> = out.iter().map(|o| o.0.as_str()).collect();
+        assert_eq!(ids, ["gripper", "events"]);
+        let g = GripperCommand::from_arrow(out[0].1.data.as_ref(), &out[0].1.meta).unwrap();
+        assert_eq!(g.action, GripperAction::Stop);
+        let e = ControllerEvent::from_arrow(out[1].1.data.as_ref(), &out[1].1.meta).unwrap();
+        assert_eq!(e.event, ControllerEventKind::Fault);
+        assert!(e.detail.contains("FF_FORCE_STALE_S"), "{}", e.detail);
+        let mut ctx = Ctx::new(1600 * ms);
+        node.on_idle(&mut ctx).unwrap();
+        assert!(sent(&mut ctx).is_empty(), "once per silence");
+        // the sensor is back: closing goes on
+        let mut closed = false;
+        for k in 0..40 {
+            let mut ctx = Ctx::new((1700 + 10 * k) * ms);
+            node.on_input(&mut ctx, "force", &sample((100 + 10 * k) * ms))
+                .unwrap();
+            closed |= sent(&mut ctx).iter().any(|(id, m)| {
+                id == "gripper"
+                    && GripperCommand::from_arrow(m.data.as_ref(), &m.meta)
+                        .is_ok_and(|g| g.action == GripperAction::Move)
+            });
+        }
+        assert!(closed, "closing resumed");
+        let mut c = cfg();
+        c.stale_s = f64::NAN;
+        assert!(ForceController::new(c).is_err());
     }
 }

@@ -78,6 +78,17 @@ pub struct Config {
     /// Largest rotation per command, rad.
     #[arg(long, env = "FF_SINK_MAX_STEP_RAD", default_value_t = 0.3)]
     pub max_step_rad: f64,
+    /// Largest speed over time, m/s: a target moves the arm at most this times the time
+    /// since the last one (and at most FF_SINK_MAX_STEP_M), so a flood of targets is slow.
+    #[arg(long, env = "FF_SINK_MAX_SPEED_M_S", default_value_t = 1.0)]
+    pub max_speed_m_s: f64,
+    /// Largest rotational speed over time, rad/s.
+    #[arg(long, env = "FF_SINK_MAX_SPEED_RAD_S", default_value_t = 2.5)]
+    pub max_speed_rad_s: f64,
+    /// Refuse a command whose stamp is more than this older (or newer) than the sink's clock,
+    /// s: a queued or delayed target is not applied late.
+    #[arg(long, env = "FF_SINK_MAX_COMMAND_AGE_S", default_value_t = 0.5)]
+    pub max_command_age_s: f64,
     /// Stop the arm when no target came for this long, s.
     #[arg(long, env = "FF_SINK_WATCHDOG_S", default_value_t = 0.5)]
     pub watchdog_s: f64,
@@ -112,6 +123,8 @@ pub mod ceilings {
     pub const MAX_FORCE_N: f64 = 70.0;
     /// Panda end-effector speed, m/s (FCI limit 1.7; the sink allows at most 1.0).
     pub const MAX_VELOCITY_M_S: f64 = 1.0;
+    /// Panda end-effector rotational speed, rad/s (FCI limit 2.5).
+    pub const MAX_SPEED_RAD_S: f64 = 2.5;
 }
 
 /// Errors of the sink.
@@ -159,6 +172,11 @@ impl GripperLimits {
         let clamped = out.width_m != cmd.width_m
             || out.speed_m_s != cmd.speed_m_s
             || out.force_n != cmd.force_n;
+        if out.action == GripperAction::Move && out.force_n <= 0.0 {
+            // a move carries the most it may press with: the force limit binds every command
+            // (the simulator applies it; a move without a force would press with the hand's all)
+            out.force_n = self.max_force_n;
+        }
         (out, clamped)
     }
 }
@@ -197,6 +215,21 @@ impl Config {
         positive("max_step_m", self.max_step_m, 0.2)?;
         positive("max_step_rad", self.max_step_rad, 1.0)?;
         positive("watchdog_s", self.watchdog_s, 5.0)?;
+        positive(
+            "max_speed_m_s (FF_SINK_MAX_SPEED_M_S)",
+            self.max_speed_m_s,
+            ceilings::MAX_VELOCITY_M_S,
+        )?;
+        positive(
+            "max_speed_rad_s (FF_SINK_MAX_SPEED_RAD_S)",
+            self.max_speed_rad_s,
+            ceilings::MAX_SPEED_RAD_S,
+        )?;
+        positive(
+            "max_command_age_s (FF_SINK_MAX_COMMAND_AGE_S)",
+            self.max_command_age_s,
+            10.0,
+        )?;
         positive("max_width_m", self.max_width_m, ceilings::MAX_WIDTH_M)?;
         positive(
             "max_gripper_speed_m_s",
@@ -224,6 +257,8 @@ impl Config {
                 ],
                 max_step_m: self.max_step_m,
                 max_step_rad: self.max_step_rad,
+                max_speed_m_s: self.max_speed_m_s,
+                max_speed_rad_s: self.max_speed_rad_s,
                 watchdog_s: self.watchdog_s,
             },
             GripperLimits {
@@ -319,8 +354,13 @@ pub struct Sink<A: Arm> {
     /// Whether the arm's pose has been measured (targets are refused until then: the first
     /// step must be measured from somewhere).
     measured: bool,
+    /// Commands stamped further than this from the clock are refused, ns.
+    max_age_ns: i64,
     events: Vec<ControllerEvent>,
 }
+
+/// The default of FF_SINK_MAX_COMMAND_AGE_S, s.
+pub const DEFAULT_MAX_COMMAND_AGE_S: f64 = 0.5;
 
 impl<A: Arm> Sink<A> {
     /// Wraps `arm`; the first step is measured from its current pose when known.
@@ -338,8 +378,34 @@ impl<A: Arm> Sink<A> {
             started_s: t_s,
             holding: true,
             measured: current.is_some(),
+            max_age_ns: (DEFAULT_MAX_COMMAND_AGE_S * 1e9) as i64,
             events: Vec::new(),
         })
+    }
+
+    /// Commands stamped more than `age_s` from the sink's clock are refused.
+    pub fn with_max_command_age_s(mut self, age_s: f64) -> Self {
+        self.max_age_ns = (age_s * 1e9).round() as i64;
+        self
+    }
+
+    /// Why a command stamped `stamp_ns` is too old (or from the future) at `now_ns`, if it is.
+    fn stale(&self, now_ns: i64, stamp_ns: i64) -> Option<String> {
+        let age = now_ns.checked_sub(stamp_ns);
+        match age {
+            Some(a) if a.abs() <= self.max_age_ns => None,
+            Some(a) if a > 0 => Some(format!(
+                "stamped {:.3} s ago (FF_SINK_MAX_COMMAND_AGE_S = {:.3} s): too old to apply",
+                a as f64 * 1e-9,
+                self.max_age_ns as f64 * 1e-9
+            )),
+            Some(a) => Some(format!(
+                "stamped {:.3} s in the future of the sink's clock (more than FF_SINK_MAX_COMMAND_AGE_S = {:.3} s): another clock?",
+                -a as f64 * 1e-9,
+                self.max_age_ns as f64 * 1e-9
+            )),
+            None => Some(format!("stamp {stamp_ns} ns is out of range")),
+        }
     }
 
     /// The arm, to look at.
@@ -388,8 +454,18 @@ impl<A: Arm> Sink<A> {
     pub fn on_pose(
         &mut self,
         t_s: f64,
+        now_ns: i64,
         target: &EePose,
     ) -> Result<Option<Isometry3<f64>>, SinkError> {
+        if let Some(why) = self.stale(now_ns, target.header.stamp_ns) {
+            self.event(
+                t_s,
+                ControllerEventKind::Refused,
+                0.0,
+                format!("target refused: {why}"),
+            );
+            return Ok(None);
+        }
         if !self.measured {
             self.event(
                 t_s,
@@ -439,8 +515,21 @@ impl<A: Arm> Sink<A> {
     pub fn on_gripper(
         &mut self,
         t_s: f64,
+        now_ns: i64,
         cmd: &GripperCommand,
     ) -> Result<Option<GripperCommand>, SinkError> {
+        // a stop is applied whatever its age; anything else only while it is current
+        if cmd.action != GripperAction::Stop
+            && let Some(why) = self.stale(now_ns, cmd.header.stamp_ns)
+        {
+            self.event(
+                t_s,
+                ControllerEventKind::Refused,
+                cmd.width_m,
+                format!("gripper command refused: {why}"),
+            );
+            return Ok(None);
+        }
         if self.guard.is_stopped() && cmd.action != GripperAction::Stop {
             self.event(
                 t_s,

@@ -11,7 +11,9 @@
 //! speed limits.
 
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, NodeError, Port};
-use feelforce_schemas::{ControllerEvent, EePose, GripperCommand, Header, RobotState, Tick};
+use feelforce_schemas::{
+    ArrowMessage, ControllerEvent, EePose, GripperCommand, Header, RobotState, Tick,
+};
 
 use crate::fci::FciArm;
 use crate::{Arm, BackendKind, Config, SimArm, Sink, SinkClock, SinkError};
@@ -20,19 +22,40 @@ use crate::{Arm, BackendKind, Config, SimArm, Sink, SinkClock, SinkError};
 const SIM_GONE_DRAIN_MS: u64 = 200;
 
 trait Outbox: Arm {
-    fn flush(&mut self, ctx: &mut Ctx, stamp_ns: i64) -> feelforce_node::Result<()>;
+    /// Sends what the backend queued; `answers_ns`: the lockstep tick the targets answer.
+    fn flush(
+        &mut self,
+        ctx: &mut Ctx,
+        stamp_ns: i64,
+        answers_ns: Option<i64>,
+    ) -> feelforce_node::Result<()>;
     fn observe_sim(&mut self, state: RobotState);
 }
 
 impl Outbox for SimArm {
-    fn flush(&mut self, ctx: &mut Ctx, stamp_ns: i64) -> feelforce_node::Result<()> {
+    fn flush(
+        &mut self,
+        ctx: &mut Ctx,
+        stamp_ns: i64,
+        answers_ns: Option<i64>,
+    ) -> feelforce_node::Result<()> {
         for p in std::mem::take(&mut self.poses) {
             let msg = EePose {
                 header: Header::new(stamp_ns, "base"),
                 child_frame_id: "ee".into(),
                 base_from_ee: p,
             };
-            ctx.send("sim_pose", &msg)?;
+            let (data, mut meta) = msg.to_arrow().map_err(|source| NodeError::Encode {
+                output: "sim_pose".into(),
+                source,
+            })?;
+            if let Some(t) = answers_ns {
+                meta.insert(
+                    feelforce_schemas::meta::keys::ANSWERS_NS.into(),
+                    feelforce_schemas::MetaValue::Int(t),
+                );
+            }
+            ctx.send_raw("sim_pose", data, meta);
         }
         for g in std::mem::take(&mut self.grippers) {
             ctx.send("sim_gripper", &g)?;
@@ -45,7 +68,12 @@ impl Outbox for SimArm {
 }
 
 impl Outbox for FciArm {
-    fn flush(&mut self, ctx: &mut Ctx, _stamp_ns: i64) -> feelforce_node::Result<()> {
+    fn flush(
+        &mut self,
+        ctx: &mut Ctx,
+        _stamp_ns: i64,
+        _answers_ns: Option<i64>,
+    ) -> feelforce_node::Result<()> {
         if let Some(s) = self.state().map_err(NodeError::fatal)? {
             ctx.send("robot_state", &s)?;
         }
@@ -73,6 +101,8 @@ pub struct SinkNode {
     last_ns: i64,
     /// Stamp of the latest command: what the commands sent on carry.
     stamp_ns: i64,
+    /// FF_SINK_MAX_COMMAND_AGE_S, ns.
+    max_age_ns: i64,
     sim_gone: bool,
     failed: bool,
 }
@@ -80,10 +110,11 @@ pub struct SinkNode {
 fn step<A: Outbox>(
     sink: &mut Sink<A>,
     ctx: &mut Ctx,
-    t: f64,
+    (t, now_ns): (f64, i64),
     input: &str,
     msg: &Message,
     stamp_ns: &mut i64,
+    answers_ns: Option<i64>,
 ) -> feelforce_node::Result<Result<(), SinkError>> {
     let r = match input {
         "estop" => sink.estop(t),
@@ -91,12 +122,12 @@ fn step<A: Outbox>(
         "pose" => {
             let p: EePose = msg.decode(input)?;
             *stamp_ns = p.header.stamp_ns;
-            sink.on_pose(t, &p).map(|_| ())
+            sink.on_pose(t, now_ns, &p).map(|_| ())
         }
         "gripper" => {
             let g: GripperCommand = msg.decode(input)?;
             *stamp_ns = g.header.stamp_ns;
-            sink.on_gripper(t, &g).map(|_| ())
+            sink.on_gripper(t, now_ns, &g).map(|_| ())
         }
         // sim_state
         _ => {
@@ -108,11 +139,19 @@ fn step<A: Outbox>(
     if let Err(e) = &r {
         sink.fault(t, e);
     }
-    sink.arm().flush(ctx, *stamp_ns)?;
+    sink.arm().flush(ctx, *stamp_ns, answers_ns)?;
     for ev in sink.take_events() {
         ctx.send("event", &ev)?;
     }
     Ok(r)
+}
+
+/// The lockstep tick a target answers: its `ff.answers_ns`, or its stamp.
+fn answers_of(msg: &Message, stamp_ns: i64) -> i64 {
+    match msg.meta.get(feelforce_schemas::meta::keys::ANSWERS_NS) {
+        Some(feelforce_schemas::MetaValue::Int(t)) => *t,
+        _ => stamp_ns,
+    }
 }
 
 impl SinkNode {
@@ -143,13 +182,23 @@ impl SinkNode {
         }
     }
 
-    fn t_s(&mut self, ctx: &Ctx) -> f64 {
-        let now = match (self.clock, self.sim_clock_ns) {
+    /// Now on the sink's clock, ns (the clock that stamps are compared with).
+    fn now_ns(&self, ctx: &Ctx) -> i64 {
+        match (self.clock, self.sim_clock_ns) {
             (SinkClock::Sim, Some(t)) => t,
             _ => ctx.now_ns(),
-        };
+        }
+    }
+
+    fn t_s(&mut self, ctx: &Ctx) -> f64 {
+        let now = self.now_ns(ctx);
+        self.t_s_at(now)
+    }
+
+    /// The sink's time (s from its first input, never back) at `now` of its clock.
+    fn t_s_at(&mut self, now: i64) -> f64 {
         let t0 = *self.t0_ns.get_or_insert(now);
-        self.last_ns = self.last_ns.max(now - t0);
+        self.last_ns = self.last_ns.max(now.saturating_sub(t0));
         self.last_ns as f64 * 1e-9
     }
 
@@ -173,7 +222,7 @@ fn tick_and_flush<A: Outbox>(
     if let Err(e) = &r {
         sink.fault(t, e);
     }
-    sink.arm().flush(ctx, stamp_ns)?;
+    sink.arm().flush(ctx, stamp_ns, None)?;
     for ev in sink.take_events() {
         ctx.send("event", &ev)?;
     }
@@ -182,7 +231,7 @@ fn tick_and_flush<A: Outbox>(
 
 fn hold<A: Outbox>(sink: &mut Sink<A>, ctx: &mut Ctx, stamp_ns: i64) {
     let _ = sink.arm().hold();
-    let _ = sink.arm().flush(ctx, stamp_ns);
+    let _ = sink.arm().flush(ctx, stamp_ns, None);
 }
 
 impl Node for SinkNode {
@@ -209,21 +258,49 @@ impl Node for SinkNode {
             && let Some(feelforce_schemas::MetaValue::Int(t)) =
                 msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS)
         {
+            if self.sim_clock_ns.is_none() && self.clock == SinkClock::Sim {
+                // the simulator's clock starts now: the sink's time is counted from its first
+                // stamp, not from the host's time of an earlier input (a simulator slower
+                // than real time would otherwise leave the sink's time standing still)
+                self.t0_ns = None;
+                self.last_ns = 0;
+            }
             self.sim_clock_ns = Some(self.sim_clock_ns.map_or(*t, |c| c.max(*t)));
         }
-        let t = self.t_s(ctx);
+        let mut now = self.now_ns(ctx);
+        if self.clock == SinkClock::Sim
+            && matches!(input, "pose" | "gripper")
+            && let Some(feelforce_schemas::MetaValue::Int(stamp)) =
+                msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS)
+            && *stamp > now
+            && stamp.saturating_sub(now) <= self.max_age_ns
+        {
+            // on the simulator's clock a command stamped after the latest state that reached
+            // the sink (its observation's state overtook this one under dora) shows that the
+            // simulator got there: its stamp is the time. Only up to the age limit ahead of
+            // the simulator's own stamps, so a flood of commands stamped ahead gains no time.
+            now = *stamp;
+        }
+        let t = (self.t_s_at(now), now);
+        // a target's answer to the lockstep's tick goes on with what it sends
+        let answers = (input == "pose" && self.lockstep).then(|| {
+            let stamp = match msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS) {
+                Some(feelforce_schemas::MetaValue::Int(t)) => *t,
+                _ => self.stamp_ns,
+            };
+            answers_of(msg, stamp)
+        });
         let r = match &mut self.backend {
-            Backend::Sim(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns)?,
-            Backend::Fci(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns)?,
+            Backend::Sim(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns, answers)?,
+            Backend::Fci(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns, answers)?,
         };
         // lockstep: a target is the policy's answer to the simulator's clock tick; one the
         // limits refused still owes the simulator that answer
-        if input == "pose"
-            && self.lockstep
+        if let Some(a) = answers
             && let Backend::Sim(s) = &self.backend
             && s.arm_ref().sent() == sent_before
         {
-            self.answer(ctx, self.stamp_ns)?;
+            self.answer(ctx, a)?;
         }
         match r {
             Ok(()) => Ok(Flow::Continue),
@@ -315,7 +392,8 @@ impl NodeDef for SinkNode {
         let backend = match cfg.backend {
             BackendKind::Sim => {
                 let sink = Sink::new(SimArm::default(), arm_limits, gripper_limits, 0.0)
-                    .map_err(config)?;
+                    .map_err(config)?
+                    .with_max_command_age_s(cfg.max_command_age_s);
                 tracing::info!(
                     backend = "sim",
                     ?arm_limits,
@@ -327,7 +405,9 @@ impl NodeDef for SinkNode {
             BackendKind::Fci => {
                 // connect before joining the loop: no robot means a clear error now
                 let arm = FciArm::connect(&cfg).map_err(config)?;
-                let sink = Sink::new(arm, arm_limits, gripper_limits, 0.0).map_err(config)?;
+                let sink = Sink::new(arm, arm_limits, gripper_limits, 0.0)
+                    .map_err(config)?
+                    .with_max_command_age_s(cfg.max_command_age_s);
                 tracing::info!(backend = "fci", robot = %cfg.robot_ip, ?arm_limits, "franka-sink ready");
                 Backend::Fci(Box::new(sink))
             }
@@ -340,6 +420,7 @@ impl NodeDef for SinkNode {
             sim_clock_ns: None,
             last_ns: 0,
             stamp_ns: 0,
+            max_age_ns: (cfg.max_command_age_s * 1e9).round() as i64,
             sim_gone: false,
             failed: false,
         })

@@ -61,6 +61,15 @@ pub struct Config {
     /// stamp).
     #[arg(long, env = "FF_POLICY_TRIGGER", default_value = "robot_state")]
     pub trigger: String,
+    /// Do not step on a robot state older than this at the step's time, s: the action would
+    /// start from where the arm was, not where it is. The action carries the state's stamp,
+    /// so the sink can tell its age too.
+    #[arg(long, env = "FF_POLICY_MAX_OBSERVATION_AGE_S", default_value_t = 0.5)]
+    pub max_observation_age_s: f64,
+    /// Do not step when an object point was last seen (valid) longer ago than this, s (an
+    /// occluded point keeps its last position until then; `inf`: forever).
+    #[arg(long, env = "FF_POLICY_MAX_POINTS_AGE_S", default_value_t = 2.0)]
+    pub max_points_age_s: f64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -118,6 +127,8 @@ pub struct PolicyNode {
     hysteresis: GripperHysteresis,
     state: Option<RobotState>,
     objects: Vec<Option<[f32; 3]>>,
+    /// When each object point was last seen valid, ns.
+    objects_ns: Vec<Option<i64>>,
     /// Object points not used yet (tick trigger), oldest first.
     pending_points: std::collections::VecDeque<Points3d>,
     fingertip: Option<ForceSample>,
@@ -163,6 +174,16 @@ impl PolicyNode {
                 )));
             }
         }
+        for (name, v) in [
+            ("FF_POLICY_MAX_OBSERVATION_AGE_S", cfg.max_observation_age_s),
+            ("FF_POLICY_MAX_POINTS_AGE_S", cfg.max_points_age_s),
+        ] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(NodeError::Config(format!(
+                    "{name}={v}: must be a number of seconds > 0 (inf: no limit)"
+                )));
+            }
+        }
         let policy = OrtPolicy::load(&cfg.model, cfg.threads)?;
         let card = policy.card().clone();
         let offsets = match &cfg.keypoint_offsets {
@@ -182,6 +203,7 @@ impl PolicyNode {
             aggregator: TemporalAggregator::new(cfg.temporal_k),
             hysteresis: GripperHysteresis::new(cfg.close_above, cfg.open_below),
             objects: vec![None; card.model.object_points],
+            objects_ns: vec![None; card.model.object_points],
             pending_points: Default::default(),
             card,
             offsets,
@@ -229,12 +251,46 @@ impl PolicyNode {
     }
 
     fn use_points(&mut self, p: &Points3d) {
-        for (slot, o) in self.objects.iter_mut().zip(&p.points) {
+        for ((slot, seen), o) in self
+            .objects
+            .iter_mut()
+            .zip(self.objects_ns.iter_mut())
+            .zip(&p.points)
+        {
             let q = o.position_m;
             if o.valid && q.coords.iter().all(|c| c.is_finite()) {
                 *slot = Some([q.x as f32, q.y as f32, q.z as f32]);
+                *seen = Some(seen.map_or(p.header.stamp_ns, |t| t.max(p.header.stamp_ns)));
             }
         }
+    }
+
+    /// Why the observation is too old to act on at `now_ns`, if it is.
+    fn stale(&self, state: &RobotState, now_ns: i64) -> Option<String> {
+        let age_s = |stamp: i64| {
+            now_ns
+                .checked_sub(stamp)
+                .map_or(f64::INFINITY, |a| a as f64 * 1e-9)
+        };
+        let a = age_s(state.header.stamp_ns);
+        if a > self.cfg.max_observation_age_s {
+            return Some(format!(
+                "the robot state is {a:.3} s old at the step (FF_POLICY_MAX_OBSERVATION_AGE_S = {} s): not acting on it",
+                self.cfg.max_observation_age_s
+            ));
+        }
+        for (k, seen) in self.objects_ns.iter().enumerate() {
+            if let Some(t) = seen {
+                let a = age_s(*t);
+                if a > self.cfg.max_points_age_s {
+                    return Some(format!(
+                        "object point {k} was last seen {a:.3} s ago (FF_POLICY_MAX_POINTS_AGE_S = {} s): not acting on it",
+                        self.cfg.max_points_age_s
+                    ));
+                }
+            }
+        }
+        None
     }
 
     /// Ticked (`FF_POLICY_TRIGGER=tick`): the object points that have come, captured before
@@ -287,15 +343,20 @@ impl PolicyNode {
         }
     }
 
-    /// One policy step at `stamp_ns`: `None` until a robot state (and, if the model uses them,
-    /// every object point) has been seen.
-    pub fn step(&mut self, stamp_ns: i64) -> Result<Option<Action>, NodeError> {
+    /// One policy step at `now_ns`: `None` until a robot state (and, if the model uses them,
+    /// every object point) has been seen; an error when they are too old. The action is
+    /// stamped with the robot state's stamp (the observation it starts from).
+    pub fn step(&mut self, now_ns: i64) -> Result<Option<Action>, NodeError> {
         if self.holding {
             return Ok(None);
         }
         let Some(state) = &self.state else {
             return Ok(None);
         };
+        if let Some(why) = self.stale(state, now_ns) {
+            return Err(NodeError::Observation(why));
+        }
+        let stamp_ns = state.header.stamp_ns;
         let Some(objects) = self
             .objects
             .iter()
@@ -456,9 +517,26 @@ impl PolicyNode {
 }
 
 impl PolicyNode {
-    fn send(ctx: &mut Ctx, a: Option<Action>) -> feelforce_node::Result<()> {
+    /// Sends an action; `answers_ns`: the clock tick it answers (ff-sim's lockstep), carried
+    /// as metadata since the pose's stamp is its observation's.
+    fn send(
+        ctx: &mut Ctx,
+        a: Option<Action>,
+        answers_ns: Option<i64>,
+    ) -> feelforce_node::Result<()> {
         if let Some(a) = a {
-            ctx.send("ee_pose", &a.pose)?;
+            let encode = |source| feelforce_node::NodeError::Encode {
+                output: "ee_pose".into(),
+                source,
+            };
+            let (data, mut meta) = a.pose.to_arrow().map_err(encode)?;
+            if let Some(t) = answers_ns {
+                meta.insert(
+                    feelforce_schemas::meta::keys::ANSWERS_NS.into(),
+                    feelforce_schemas::MetaValue::Int(t),
+                );
+            }
+            ctx.send_raw("ee_pose", data, meta);
             ctx.send("gripper_command", &a.gripper)?;
             let (data, mut meta) =
                 a.chunk
@@ -535,7 +613,7 @@ impl Node for PolicyNode {
                 // input could overtake the target.
                 let acted = matches!(stepped, Ok(Some(_)));
                 let result = match stepped {
-                    Ok(a) => Self::send(ctx, a),
+                    Ok(a) => Self::send(ctx, a, clock_ns),
                     Err(e) => Err(e),
                 };
                 if !acted {
@@ -556,7 +634,7 @@ impl Node for PolicyNode {
                 None
             }
         };
-        Self::send(ctx, action)?;
+        Self::send(ctx, action, None)?;
         Ok(Flow::Continue)
     }
 

@@ -221,7 +221,7 @@ fn a_robot_state_without_keypoints_gets_them_from_its_pose() {
 }
 
 #[test]
-fn an_object_points_trigger_steps_on_each_observation_at_its_capture_stamp() {
+fn an_object_points_trigger_steps_on_each_observation_stamped_with_its_robot_state() {
     let dir = tempfile::tempdir().unwrap();
     let model = constant_policy(dir.path(), 0.8, 30.0, ActionSpace::Ftf);
     let mut c = config(model);
@@ -230,12 +230,13 @@ fn an_object_points_trigger_steps_on_each_observation_at_its_capture_stamp() {
     // points before any robot state: nothing to step on yet
     assert!(node.on_object_points(&objects()).unwrap().is_none());
     // robot states only update the observation
-    assert!(node.on_robot_state(&state(5)).unwrap().is_none());
+    assert!(node.on_robot_state(&state(100_000_000)).unwrap().is_none());
     let mut seen = objects();
     seen.header.stamp_ns = 123_456_789;
     let a = node.on_object_points(&seen).unwrap().unwrap();
-    assert_eq!(a.pose.header.stamp_ns, 123_456_789);
-    assert_eq!(a.gripper.header.stamp_ns, 123_456_789);
+    // the action starts from that robot state: it carries its stamp (its age shows)
+    assert_eq!(a.pose.header.stamp_ns, 100_000_000);
+    assert_eq!(a.gripper.header.stamp_ns, 100_000_000);
     assert_eq!(a.gripper.action, GripperAction::Grasp);
     // a tick wired in as well does not step it too: it is only answered on `step`
     use feelforce_node::{Ctx, Message, Node};
@@ -379,19 +380,71 @@ fn a_clock_tick_steps_at_its_stamp_and_is_always_answered() {
         ["step"],
         "no points captured before the tick yet: no action"
     );
-    // observed: the action carries the clock's time, and `step` comes after it
+    // observed, with a robot state older than the tick: the action carries the state's
+    // stamp (its observation's), and answers the tick by its metadata: no second answer on
+    // `step`
     let mut ctx = Ctx::new(5);
     node.on_input(&mut ctx, "tick", &tick(200_000_000)).unwrap();
     let out = sent(&mut ctx);
     let ids: Vec<&str> = out.iter().map(|o| o.0.as_str()).collect();
-    // the target answers the tick: no second answer on `step`
     assert_eq!(ids, ["ee_pose", "gripper_command", "chunk"]);
     let pose = EePose::from_arrow(out[0].1.data.as_ref(), &out[0].1.meta).unwrap();
-    assert_eq!(pose.header.stamp_ns, 200_000_000);
+    assert_eq!(pose.header.stamp_ns, 2);
+    assert_eq!(
+        out[0].1.meta.get(feelforce_schemas::meta::keys::ANSWERS_NS),
+        Some(&feelforce_schemas::MetaValue::Int(200_000_000))
+    );
+    // a robot state 0.6 s old at the tick (FF_POLICY_MAX_OBSERVATION_AGE_S 0.5): no action,
+    // the reason reported, the tick still answered
+    let mut ctx = Ctx::new(5);
+    let e = node
+        .on_input(&mut ctx, "tick", &tick(900_000_000))
+        .expect_err("stale");
+    assert!(
+        e.to_string().contains("FF_POLICY_MAX_OBSERVATION_AGE_S"),
+        "{e}"
+    );
+    let ids: Vec<String> = sent(&mut ctx).into_iter().map(|o| o.0).collect();
+    assert_eq!(ids, ["step"]);
     // the clock's end ends a tick-triggered policy
     let mut ctx = Ctx::new(5);
     assert_eq!(
         node.on_input_closed(&mut ctx, "tick").unwrap(),
         feelforce_node::Flow::Stop
     );
+}
+
+/// Object points not seen valid for longer than FF_POLICY_MAX_POINTS_AGE_S stop the policy
+/// (it does not act on an object it has lost); seen again, it steps again. Bad ages are
+/// refused at start.
+#[test]
+fn lost_object_points_expire() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config(constant_policy(dir.path(), 0.8, 30.0, ActionSpace::Ftf));
+    c.max_points_age_s = 1.0;
+    c.trigger = "object_points".into();
+    let mut node = PolicyNode::new(c.clone()).unwrap();
+    let mut p = objects();
+    p.header.stamp_ns = 1_000_000_000;
+    node.on_robot_state(&state(1_000_000_000)).unwrap();
+    assert!(node.on_object_points(&p).unwrap().is_some());
+    // occluded: invalid points keep the last position, until it is too old
+    let mut lost = objects();
+    lost.points[0].valid = false;
+    lost.header.stamp_ns = 1_500_000_000;
+    node.on_robot_state(&state(1_500_000_000)).unwrap();
+    assert!(node.on_object_points(&lost).unwrap().is_some());
+    lost.header.stamp_ns = 2_100_000_000;
+    node.on_robot_state(&state(2_100_000_000)).unwrap();
+    let e = node.on_object_points(&lost).expect_err("expired");
+    assert!(e.to_string().contains("FF_POLICY_MAX_POINTS_AGE_S"), "{e}");
+    p.header.stamp_ns = 2_200_000_000;
+    node.on_robot_state(&state(2_200_000_000)).unwrap();
+    assert!(node.on_object_points(&p).unwrap().is_some(), "seen again");
+    for bad in [0.0, -1.0, f64::NAN] {
+        let mut c = c.clone();
+        c.max_observation_age_s = bad;
+        let e = PolicyNode::new(c).err().expect("refused").to_string();
+        assert!(e.contains("FF_POLICY_MAX_OBSERVATION_AGE_S"), "{e}");
+    }
 }

@@ -35,6 +35,11 @@ pub struct Config {
     /// Exit with an error when the file is damaged (after replaying what is readable).
     #[arg(long, env = "FF_REPLAY_STRICT", default_value_t = false)]
     pub strict: bool,
+    /// Stamp every message with the graph's clock when it is sent, instead of its recorded
+    /// stamp: recorded commands replayed into a live sink (which refuses commands older than
+    /// FF_SINK_MAX_COMMAND_AGE_S by their stamp) or a live policy.
+    #[arg(long, env = "FF_REPLAY_RESTAMP", default_value_t = false, action = clap::ArgAction::Set)]
+    pub restamp: bool,
     /// Progress for a supervising tool (`feelforce preprocess`): the file holds
     /// `<replayed s> <total s>`, rewritten every 200 ms.
     #[arg(long, env = "FF_REPLAY_PROGRESS_FILE")]

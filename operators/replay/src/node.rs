@@ -88,7 +88,14 @@ impl Node for ReplayNode {
                 return Ok(Next::At(due));
             }
             let log_time = m.log_time;
-            ctx.send_raw(m.topic, m.array, m.meta);
+            let mut meta = m.meta;
+            if self.cfg.restamp {
+                meta.insert(
+                    feelforce_schemas::meta::keys::STAMP_NS.into(),
+                    feelforce_schemas::MetaValue::Int(ctx.now_ns()),
+                );
+            }
+            ctx.send_raw(m.topic, m.array, meta);
             self.progress(log_time, false);
             // one message per call: the runner hands out inputs and the clock in between
             return Ok(Next::Now);

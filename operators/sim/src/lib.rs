@@ -416,6 +416,13 @@ impl SimNode {
         match g.action {
             GripperAction::Move | GripperAction::Homing => {
                 self.closed = false;
+                // a move presses at most with the command's force (the sink sets its limit
+                // there); a command without one, with the hand's 70 N
+                self.sim.set_width_force_cap(if g.force_n > 0.0 {
+                    g.force_n
+                } else {
+                    feelforce_sim::sim::MAX_FINGER_FORCE_N
+                });
                 self.sim.set_hand(HandCommand::Width(g.width_m));
             }
             GripperAction::Grasp => {
@@ -729,8 +736,13 @@ impl Node for SimNode {
                 let p: EePose = msg.decode(input)?;
                 self.on_pose(&p);
                 // lockstep: the arm passes the policy's answer on with the target, on this
-                // input (so that the answer cannot overtake it)
-                return self.answered(ctx, p.header.stamp_ns);
+                // input (so that the answer cannot overtake it); the tick it answers is in
+                // its metadata (its stamp is its observation's), or its stamp
+                let answers = match msg.meta.get(feelforce_schemas::meta::keys::ANSWERS_NS) {
+                    Some(feelforce_schemas::MetaValue::Int(t)) => *t,
+                    _ => p.header.stamp_ns,
+                };
+                return self.answered(ctx, answers);
             }
             "sync" => {
                 let t: Tick = msg.decode(input)?;
