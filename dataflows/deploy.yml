@@ -31,8 +31,22 @@ nodes:
       pose: policy/ee_pose
       gripper: force_controller/gripper
       tick: dora/timer/millis/20
-      # estop: estop_button/pressed      # any message latches the e-stop
+      estop: estop/estop                # any message latches the e-stop
     outputs: [robot_state, event]
+
+  # The operator's e-stop (a software stop in the command path; keep the robot's hardware
+  # e-stop at hand too): any byte from the serial/USB button trips it, and so does the button's
+  # adapter going away. To use a key on a terminal instead (or as well), run `tty` there and set
+  # FF_ESTOP_TERMINAL to what it prints. The dataflow does not start without its e-stop device.
+  - id: estop
+    build: cargo build --workspace --bins
+    path: ff-estop
+    env:
+      FF_ESTOP_BUTTON: /dev/ttyACM0
+      FF_ESTOP_BUTTON_BAUD: "9600"
+    inputs:
+      watch: arm/event                  # ends with the sink
+    outputs: [estop]
 
   - id: camera_1
     build: cargo build --workspace --bins
@@ -99,12 +113,15 @@ nodes:
     build: cargo build --workspace --bins
     path: ff-recorder
     env: { FF_RECORDER_PATH: out/deploy.mcap, FF_RECORDER_OVERWRITE: "true" }
+    # Telemetry never holds up control: a recorder that falls 1000 messages behind (a slow
+    # disk, a stalled process) loses the oldest, counted in the recording's
+    # feelforce.recorder metadata (<input>.dropped) and logged, instead of buffering without end.
     inputs:
-      robot_state: { source: arm/robot_state, queue_size: 1000, queue_policy: backpressure }
-      arm_events: { source: arm/event, queue_size: 1000, queue_policy: backpressure }
-      ee_pose: { source: policy/ee_pose, queue_size: 1000, queue_policy: backpressure }
-      chunk: { source: policy/chunk, queue_size: 1000, queue_policy: backpressure }
-      gripper: { source: force_controller/gripper, queue_size: 1000, queue_policy: backpressure }
-      force_events: { source: force_controller/events, queue_size: 1000, queue_policy: backpressure }
-      force: { source: finger/force, queue_size: 1000, queue_policy: backpressure }
-      object_points: { source: triangulator/points, queue_size: 1000, queue_policy: backpressure }
+      robot_state: { source: arm/robot_state, queue_size: 1000, queue_policy: drop_oldest }
+      arm_events: { source: arm/event, queue_size: 1000, queue_policy: drop_oldest }
+      ee_pose: { source: policy/ee_pose, queue_size: 1000, queue_policy: drop_oldest }
+      chunk: { source: policy/chunk, queue_size: 1000, queue_policy: drop_oldest }
+      gripper: { source: force_controller/gripper, queue_size: 1000, queue_policy: drop_oldest }
+      force_events: { source: force_controller/events, queue_size: 1000, queue_policy: drop_oldest }
+      force: { source: finger/force, queue_size: 1000, queue_policy: drop_oldest }
+      object_points: { source: triangulator/points, queue_size: 1000, queue_policy: drop_oldest }

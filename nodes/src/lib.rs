@@ -8,6 +8,7 @@ use std::path::Path;
 
 use feelforce_camera_source::CameraNode;
 use feelforce_dataset_writer::WriterNode;
+use feelforce_estop::EStopNode;
 use feelforce_force_controller::ForceController;
 use feelforce_franka_sink::SinkNode;
 use feelforce_gap_filler::GapFillerNode;
@@ -36,7 +37,7 @@ fn boxed<N: NodeDef>(env: &Env, base: &Path) -> Result<Box<dyn Node>> {
 
 type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
 
-fn entries() -> [(&'static str, Entry); 17] {
+fn entries() -> [(&'static str, Entry); 18] {
     [
         (
             SimNode::NAME,
@@ -79,6 +80,7 @@ fn entries() -> [(&'static str, Entry); 17] {
         ),
         (SessionNode::NAME, (SessionNode::spec, boxed::<SessionNode>)),
         (ViewNode::NAME, (ViewNode::spec, boxed::<ViewNode>)),
+        (EStopNode::NAME, (EStopNode::spec, boxed::<EStopNode>)),
     ]
 }
 

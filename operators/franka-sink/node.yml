@@ -36,6 +36,9 @@ env:
   FF_SINK_WORKSPACE_MAX: {type: "x,y,z", default: "0.75,0.4,0.7"}
   FF_SINK_MAX_STEP_M: {type: float, default: 0.05, doc: "at most 0.2"}
   FF_SINK_MAX_STEP_RAD: {type: float, default: 0.3, doc: "at most 1.0"}
+  FF_SINK_MAX_SPEED_M_S: {type: float, default: 1.0, doc: "speed over time: a step is at most this times the time since the last command (a flood is slow); at most 1.0"}
+  FF_SINK_MAX_SPEED_RAD_S: {type: float, default: 2.5, doc: "rotational speed over time; at most 2.5"}
+  FF_SINK_MAX_COMMAND_AGE_S: {type: float, default: 0.5, doc: "refuse targets and gripper commands (not stops) stamped further than this from the sink's clock; at most 10"}
   FF_SINK_WATCHDOG_S: {type: float, default: 0.5, doc: "at most 5"}
   FF_SINK_MAX_WIDTH_M: {type: float, default: 0.08}
   FF_SINK_MAX_GRIPPER_SPEED_M_S: {type: float, default: 0.1}

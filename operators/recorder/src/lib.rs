@@ -348,7 +348,7 @@ impl Node for RecorderNode {
         tracing::error!(
             input,
             dropped = count,
-            "messages dropped before the recorder saw them: use queue_policy: backpressure"
+            "messages dropped before the recorder saw them (its input queue was full: a slow disk or a stalled recorder); counted in the feelforce.recorder metadata; a larger queue_size or queue_policy: backpressure keeps them"
         );
     }
 

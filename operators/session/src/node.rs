@@ -2,9 +2,6 @@
 //! its actions -> the recorder's `control`, the glove's `rezero`, the sources' `stop`, cues
 //! on the terminal (and spoken). A source: it runs on the graph's clock.
 
-use std::io::{Read, Write};
-use std::os::fd::AsRawFd;
-use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
 use arrow::array::{Array, StringArray};
@@ -13,111 +10,35 @@ use feelforce_schemas::{
     EpisodeControl, EpisodeReport, ForceSample, Header, Keypoints2d, MetaValue, Tick,
 };
 
-use crate::{Action, Config, Key, KeyParser, Session, SessionError, Speak};
+use feelforce_console::{ConsoleError, Device, Input};
 
-/// A terminal or serial device the keys come from, set to deliver each byte at once.
-struct Device {
-    file: std::fs::File,
-    saved: Option<libc::termios>,
-}
+use crate::{Action, Config, Key, KeyParser, Session, Speak};
 
-impl Device {
-    /// Opens `path`; a terminal is put in non-canonical mode without echo (`raw`: a serial
-    /// port, also at `baud`).
-    fn open(path: &Path, what: &'static str, raw: Option<u32>) -> Result<Self, SessionError> {
-        let file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .custom_flags(libc::O_NOCTTY)
-            .open(path)
-            .map_err(|source| SessionError::Io {
-                what,
-                path: path.to_owned(),
-                source,
-            })?;
-        let fd = file.as_raw_fd();
-        let mut saved = None;
-        // SAFETY: `fd` is an open descriptor; termios is plain data filled by tcgetattr.
-        unsafe {
-            let mut t: libc::termios = std::mem::zeroed();
-            if libc::isatty(fd) == 1 && libc::tcgetattr(fd, &mut t) == 0 {
-                saved = Some(t);
-                match raw {
-                    Some(baud) => {
-                        libc::cfmakeraw(&mut t);
-                        // checked in build: a rate the table knows
-                        libc::cfsetspeed(&mut t, baud_constant(baud).unwrap_or(libc::B9600));
-                    }
-                    None => t.c_lflag &= !(libc::ICANON | libc::ECHO),
-                }
-                t.c_cc[libc::VMIN] = 1;
-                t.c_cc[libc::VTIME] = 0;
-                libc::tcsetattr(fd, libc::TCSANOW, &t);
-            }
-        }
-        Ok(Device { file, saved })
-    }
-
-    /// A thread that turns the device's bytes into keys.
-    fn read_keys(&self, tx: mpsc::Sender<Key>, what: &'static str) -> Result<(), SessionError> {
-        let mut reader = self.file.try_clone().map_err(|source| SessionError::Io {
-            what,
-            path: PathBuf::from("(clone)"),
-            source,
-        })?;
-        std::thread::spawn(move || {
-            let mut parser = KeyParser::default();
-            let mut buf = [0u8; 64];
-            loop {
-                match reader.read(&mut buf) {
-                    Ok(0) => break,
-                    Ok(n) => {
-                        for k in parser.push(&buf[..n]) {
-                            if tx.send(k).is_err() {
-                                return;
-                            }
+/// A thread that turns a device's bytes into keys (its own parser: an arrow key's escape
+/// sequence from one device is not mixed with another's bytes).
+fn keys_from(d: &Device, tx: mpsc::Sender<Key>, what: &'static str) -> Result<(), ConsoleError> {
+    let (btx, brx) = mpsc::channel();
+    d.read_into(btx)?;
+    std::thread::spawn(move || {
+        let mut parser = KeyParser::default();
+        for input in brx {
+            match input {
+                Input::Bytes(b) => {
+                    for k in parser.push(&b) {
+                        if tx.send(k).is_err() {
+                            return;
                         }
                     }
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                    Err(e) => {
-                        tracing::warn!("{what}: {e}; no more keys from it");
-                        break;
-                    }
+                }
+                Input::Gone(why) => {
+                    tracing::warn!("{what}: {why}; no more keys from it");
+                    return;
                 }
             }
-        });
-        Ok(())
-    }
-
-    fn restore(&mut self) {
-        if let Some(t) = self.saved.take() {
-            // SAFETY: the descriptor is open; `t` came from tcgetattr on it.
-            unsafe { libc::tcsetattr(self.file.as_raw_fd(), libc::TCSANOW, &t) };
         }
-    }
+    });
+    Ok(())
 }
-
-impl Drop for Device {
-    fn drop(&mut self) {
-        self.restore();
-    }
-}
-
-fn baud_constant(baud: u32) -> Option<libc::speed_t> {
-    Some(match baud {
-        1200 => libc::B1200,
-        2400 => libc::B2400,
-        4800 => libc::B4800,
-        9600 => libc::B9600,
-        19200 => libc::B19200,
-        38400 => libc::B38400,
-        57600 => libc::B57600,
-        115200 => libc::B115200,
-        _ => return None,
-    })
-}
-
-use std::os::unix::fs::OpenOptionsExt;
 
 fn on_path(program: &str) -> bool {
     std::env::var_os("PATH")
@@ -152,7 +73,7 @@ impl SessionNode {
         }
         if let Some(t) = self.terminal.as_mut() {
             // \r: the terminal may be in raw mode (a serial console, a pty without ONLCR)
-            let _ = write!(t.file, "{text}\r\n");
+            t.write_all(format!("{text}\r\n").as_bytes());
         }
     }
 
@@ -361,7 +282,7 @@ impl NodeDef for SessionNode {
                 ));
             }
         };
-        if cfg.pedal.is_some() && baud_constant(cfg.pedal_baud).is_none() {
+        if cfg.pedal.is_some() && feelforce_console::baud_constant(cfg.pedal_baud).is_err() {
             return Err(NodeError::config(
                 Self::NAME,
                 format!(
@@ -378,7 +299,7 @@ impl NodeDef for SessionNode {
             Some(p) => {
                 let d = Device::open(p, "opening the terminal (FF_SESSION_TERMINAL)", None)
                     .map_err(|e| NodeError::config(Self::NAME, e))?;
-                d.read_keys(tx.clone(), "terminal")
+                keys_from(&d, tx.clone(), "terminal")
                     .map_err(|e| NodeError::config(Self::NAME, e))?;
                 any = true;
                 Some(d)
@@ -393,8 +314,7 @@ impl NodeDef for SessionNode {
                     Some(cfg.pedal_baud),
                 )
                 .map_err(|e| NodeError::config(Self::NAME, e))?;
-                d.read_keys(tx, "pedal")
-                    .map_err(|e| NodeError::config(Self::NAME, e))?;
+                keys_from(&d, tx, "pedal").map_err(|e| NodeError::config(Self::NAME, e))?;
                 any = true;
                 Some(d)
             }

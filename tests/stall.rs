@@ -1,0 +1,234 @@
+//! Telemetry never holds up control (issue #24): `dataflows/deploy-sim.yml` as shipped (edited
+//! as types: a small constant policy, the operator's e-stop on a pty, paths into a temp dir)
+//! runs under dora while its recorder is stopped with SIGSTOP. While the recorder is stopped,
+//! a key on the e-stop's terminal latches the sink's e-stop within half a second, and the
+//! simulator runs its trial to the end: nothing in the control path waits for the recorder.
+//! Resumed, the recorder writes a readable file with what it was given, drops counted.
+
+use std::io::{BufRead, BufReader, Write};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use feelforce_anyskin::emulator::Pty;
+use feelforce_geometry::retarget::{default_keypoint_offsets, keypoints_from_pose};
+use feelforce_graph::{Dataflow, InputDecl, NodeDecl, Registry};
+use feelforce_policy::config::{Normalization, PolicyConfig, Range};
+use feelforce_schemas::{ControllerEvent, ControllerEventKind, RobotState};
+use feelforce_tests::{decode_all, node_bin, read_recording};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+/// The pid of the process whose environment has `key=value` (the recorder of this test).
+fn pid_with_env(key: &str, value: &str) -> Option<i32> {
+    let want = format!("{key}={value}").into_bytes();
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        if let Ok(env) = std::fs::read(e.path().join("environ"))
+            && env.split(|b| *b == 0).any(|kv| kv == want.as_slice())
+        {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+fn signal(pid: i32, sig: libc::c_int) {
+    // SAFETY: kill(2) on a pid this test found; no memory involved.
+    let r = unsafe { libc::kill(pid, sig) };
+    assert_eq!(r, 0, "kill({pid}, {sig})");
+}
+
+/// A constant FTF policy: always 5 cm below home, grasping with a target of 30 units.
+fn constant_policy(path: &std::path::Path) {
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let target = Isometry3::from_parts(Translation3::new(0.45, 0.0, 0.3), down);
+    let offsets = default_keypoint_offsets();
+    let kp: Vec<f64> = keypoints_from_pose(&target, &offsets)
+        .iter()
+        .flat_map(|p| [p.x, p.y, p.z])
+        .collect();
+    let cfg = PolicyConfig {
+        history: 2,
+        chunk: 3,
+        robot_points: offsets.len(),
+        object_points: 2,
+        width: 16,
+        layers: 1,
+        heads: 2,
+        projector_hidden: 16,
+        head_hidden: 8,
+        ..PolicyConfig::default()
+    };
+    let norm = Normalization {
+        robot_points: Range::new(kp.clone(), kp.iter().map(|v| v + 1.0).collect()),
+        object_points: Range::new(vec![0.0; 6], vec![1.0; 6]),
+        gripper: Range::new(vec![-1.0], vec![1.0]),
+        force: Range::new(vec![0.0], vec![50.0]),
+    };
+    let model =
+        feelforce_policy::model::PolicyModel::with_constant_heads(cfg, norm, -0.95, 0.0).unwrap();
+    feelforce_policy::onnx::export(&model, 0, path).unwrap();
+}
+
+#[test]
+fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let registry = feelforce_nodes::Nodes;
+    let specs = |n: &str| registry.spec(n);
+    let mut flow = Dataflow::load(&root.join("dataflows/deploy-sim.yml")).unwrap();
+    flow.resolve_paths(&specs);
+    let onnx = dir.path().join("policy.onnx");
+    constant_policy(&onnx);
+    let rec = dir.path().join("deploy-sim.mcap");
+    let rec_s = rec.display().to_string();
+    flow.set_env("policy", "FF_POLICY_MODEL", onnx.display().to_string())
+        .unwrap();
+    flow.set_env("recorder", "FF_RECORDER_PATH", &rec_s)
+        .unwrap();
+    flow.set_env("sim", "FF_SIM_DURATION_S", "8").unwrap();
+    flow.set_env(
+        "sim",
+        "FF_SIM_OUTCOME_FILE",
+        dir.path().join("outcome.json").display().to_string(),
+    )
+    .unwrap();
+    let pty = Pty::open(&dir.path().join("estop-tty")).unwrap();
+    flow.nodes.push(
+        NodeDecl::new("estop", "ff-estop", &["estop"])
+            .with_env("FF_ESTOP_TERMINAL", pty.slave().display().to_string()),
+    );
+    flow.set_input("arm", "estop", InputDecl::Short("estop/estop".into()))
+        .unwrap();
+    flow.set_input("estop", "watch", InputDecl::Short("arm/event".into()))
+        .unwrap();
+    for n in &mut flow.nodes {
+        if let Some(b) = n.binary().map(str::to_owned)
+            && n.path.as_deref() == Some(b.as_str())
+        {
+            n.path = Some(node_bin(&b).display().to_string());
+        }
+    }
+    let yml = dir.path().join("flow.yml");
+    flow.save(&yml).unwrap();
+
+    let mut child = feelforce_tests::dora()
+        .arg("run")
+        .arg(&yml)
+        .args(["--stop-after", "120s"])
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("dora run");
+    // dora's output (the nodes' logs), each line with the instant it was read
+    let (tx, rx) = std::sync::mpsc::channel::<(Instant, String)>();
+    for stream in [
+        Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+        Box::new(child.stderr.take().unwrap()),
+    ] {
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                let _ = tx.send((Instant::now(), line));
+            }
+        });
+    }
+    drop(tx);
+    let mut lines: Vec<(Instant, String)> = Vec::new();
+    let wait_for = |what: &str, until: Instant, lines: &mut Vec<(Instant, String)>| {
+        loop {
+            if let Some((t, _)) = lines.iter().find(|(_, l)| l.contains(what)) {
+                return Some(*t);
+            }
+            let left = until.saturating_duration_since(Instant::now());
+            match rx.recv_timeout(left.min(Duration::from_millis(100))) {
+                Ok(l) => lines.push(l),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) if Instant::now() < until => {}
+                Err(_) => return None,
+            }
+        }
+    };
+    let all = |lines: &[(Instant, String)]| {
+        lines
+            .iter()
+            .map(|(_, l)| l.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    // the e-stop armed, the recorder running: stop it
+    wait_for(
+        "e-stop armed",
+        Instant::now() + Duration::from_secs(60),
+        &mut lines,
+    )
+    .unwrap_or_else(|| panic!("ff-estop did not start:\n{}", all(&lines)));
+    let t = Instant::now();
+    let recorder = loop {
+        if let Some(p) = pid_with_env("FF_RECORDER_PATH", &rec_s) {
+            break p;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "no recorder process");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(recorder, libc::SIGSTOP);
+    let stopped_at = Instant::now();
+    std::thread::sleep(Duration::from_millis(1000));
+    // the key, while the recorder is stopped
+    let pressed = Instant::now();
+    pty.try_clone_master().unwrap().write_all(b" ").unwrap();
+    let latched = wait_for(
+        "e-stop: arm and gripper stopped",
+        pressed + Duration::from_secs(5),
+        &mut lines,
+    );
+    // the trial runs on to its end
+    let over = wait_for(
+        "the trial is over",
+        Instant::now() + Duration::from_secs(60),
+        &mut lines,
+    );
+    let resumed_at = Instant::now();
+    signal(recorder, libc::SIGCONT);
+    let status = child.wait().expect("dora run");
+    while let Ok(l) = rx.recv_timeout(Duration::from_secs(2)) {
+        lines.push(l);
+    }
+    let log = all(&lines);
+    let latched = latched.unwrap_or_else(|| panic!("the sink never latched the e-stop:\n{log}"));
+    assert!(
+        latched.duration_since(pressed) < Duration::from_millis(500),
+        "the e-stop took {:?} with the recorder stopped:\n{log}",
+        latched.duration_since(pressed)
+    );
+    eprintln!(
+        "e-stop latched {:?} after the key, the recorder stopped for {:?}",
+        latched.duration_since(pressed),
+        resumed_at.duration_since(stopped_at)
+    );
+    let over = over.unwrap_or_else(|| panic!("the simulator did not finish its trial:\n{log}"));
+    assert!(
+        over < resumed_at && stopped_at < latched,
+        "the trial ended while the recorder was stopped"
+    );
+    assert!(status.success(), "{log}");
+
+    // the recording: readable, the e-stop in it, the arm still after it, drops counted
+    let (channels, problems) = read_recording(&rec);
+    assert!(problems.is_empty(), "{problems:?}");
+    let events: Vec<ControllerEvent> = decode_all(&channels["arm_events"]);
+    assert!(
+        events.iter().any(|e| e.event == ControllerEventKind::EStop),
+        "{events:?}"
+    );
+    let states: Vec<RobotState> = decode_all(&channels["robot_state"]);
+    assert!(states.len() > 100, "{} states", states.len());
+    let last = states.len() - 1;
+    let tail = &states[last.saturating_sub(50)..];
+    let moved = (tail[tail.len() - 1].base_from_ee.translation.vector
+        - tail[0].base_from_ee.translation.vector)
+        .norm();
+    assert!(moved < 0.005, "the arm moved {moved} m after the e-stop");
+}
