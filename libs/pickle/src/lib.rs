@@ -65,22 +65,126 @@ impl<'a> Reader<'a> {
     }
 }
 
-const MAX_LEN: u64 = 1 << 30;
+/// The longest string or bytes value read.
+pub const MAX_LEN: u64 = 256 << 20;
+/// The most string and bytes content a pickle may make, memo copies included.
+pub const MAX_BYTES: u64 = 1 << 30;
+/// The deepest nesting of containers (a deeper pickle is refused: dropping a million nested
+/// tuples would overflow the stack).
+pub const MAX_DEPTH: u32 = 512;
+/// The most values a pickle may make, memo copies included (repeated GETs of one big list
+/// would otherwise grow without bound).
+pub const MAX_VALUES: u64 = 4_000_000;
+/// The most memo entries.
+pub const MAX_MEMO: usize = 1 << 20;
 
-/// Decode one pickle (protocols 0-5); errors name the opcode and its offset.
+/// The number of values in `v` (itself and everything in it) and their string and bytes
+/// content: what a copy of it costs.
+fn cost(v: &Value) -> (u64, u64) {
+    let (mut n, mut bytes) = (0u64, 0u64);
+    let mut todo = vec![v];
+    while let Some(v) = todo.pop() {
+        n += 1;
+        match v {
+            Value::Str(s) => bytes += s.len() as u64,
+            Value::Bytes(b) => bytes += b.len() as u64,
+            Value::Tuple(items) | Value::List(items) => todo.extend(items.iter()),
+            Value::Dict(pairs) => {
+                for (k, x) in pairs {
+                    todo.push(k);
+                    todo.push(x);
+                }
+            }
+            Value::Object { func, args, state } => {
+                todo.push(func);
+                todo.push(args);
+                if let Some(s) = state {
+                    todo.push(s);
+                }
+            }
+            _ => {}
+        }
+    }
+    (n, bytes)
+}
+
+/// A value on the stack with its nesting depth (0: not a container).
+type Item = (Value, u32);
+
+struct Machine {
+    stack: Vec<Item>,
+    memo: std::collections::HashMap<usize, Item>,
+    made: u64,
+    made_bytes: u64,
+}
+
+impl Machine {
+    fn pop(&mut self) -> std::result::Result<Item, String> {
+        self.stack
+            .pop()
+            .ok_or_else(|| "stack underflow".to_string())
+    }
+    fn pop_mark(&mut self) -> std::result::Result<Vec<Item>, String> {
+        let m = self
+            .stack
+            .iter()
+            .rposition(|(v, _)| *v == Value::Mark)
+            .ok_or("no MARK on the stack")?;
+        let items = self.stack.split_off(m + 1);
+        self.stack.pop();
+        Ok(items)
+    }
+    /// Counts `n` new values against [`MAX_VALUES`].
+    fn spend(&mut self, n: u64, at: usize) -> std::result::Result<(), String> {
+        self.spend_cost((n, 0), at)
+    }
+    /// Counts new values and content bytes against [`MAX_VALUES`] and [`MAX_BYTES`].
+    fn spend_cost(&mut self, (n, bytes): (u64, u64), at: usize) -> std::result::Result<(), String> {
+        self.made = self.made.saturating_add(n);
+        self.made_bytes = self.made_bytes.saturating_add(bytes);
+        if self.made > MAX_VALUES || self.made_bytes > MAX_BYTES {
+            return Err(format!(
+                "the pickle makes more than {MAX_VALUES} values or {MAX_BYTES} bytes of strings (at byte {at}): refused"
+            ));
+        }
+        Ok(())
+    }
+    /// Pushes a container of `items` built by `make`, one level deeper than the deepest.
+    fn push_container(
+        &mut self,
+        items: Vec<Item>,
+        at: usize,
+        make: fn(Vec<Value>) -> Value,
+    ) -> std::result::Result<(), String> {
+        let depth = items.iter().map(|(_, d)| *d).max().unwrap_or(0) + 1;
+        check_depth(depth, at)?;
+        self.spend(1, at)?;
+        self.stack
+            .push((make(items.into_iter().map(|(v, _)| v).collect()), depth));
+        Ok(())
+    }
+}
+
+fn check_depth(depth: u32, at: usize) -> std::result::Result<(), String> {
+    if depth > MAX_DEPTH {
+        Err(format!(
+            "containers nested deeper than {MAX_DEPTH} at byte {at}: refused"
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// Decode one pickle (protocols 0-5); errors name the opcode and its offset. Bounded: strings
+/// and bytes up to [`MAX_LEN`], nesting up to [`MAX_DEPTH`], [`MAX_VALUES`] values made (memo
+/// copies included), [`MAX_MEMO`] memo entries; a crafted file is an error, never an abort.
 pub fn unpickle(buf: &[u8]) -> std::result::Result<Value, String> {
     let mut r = Reader { buf, pos: 0 };
-    let mut stack: Vec<Value> = Vec::new();
-    let mut memo: Vec<Value> = Vec::new();
-    let pop = |stack: &mut Vec<Value>| stack.pop().ok_or_else(|| "stack underflow".to_string());
-    let pop_mark = |stack: &mut Vec<Value>| -> std::result::Result<Vec<Value>, String> {
-        let m = stack
-            .iter()
-            .rposition(|v| *v == Value::Mark)
-            .ok_or("no MARK on the stack")?;
-        let items = stack.split_off(m + 1);
-        stack.pop();
-        Ok(items)
+    let mut m = Machine {
+        stack: Vec::new(),
+        memo: std::collections::HashMap::new(),
+        made: 0,
+        made_bytes: 0,
     };
     loop {
         let at = r.pos;
@@ -92,20 +196,25 @@ pub fn unpickle(buf: &[u8]) -> std::result::Result<Value, String> {
             0x95 => {
                 r.take(8)?;
             }
-            b'.' => return pop(&mut stack),
-            b'(' => stack.push(Value::Mark),
+            b'.' => {
+                let (v, _) = m.pop()?;
+                return Ok(v);
+            }
+            b'(' => m.stack.push((Value::Mark, 0)),
             0x8c => {
                 let n = r.u8()? as usize;
-                stack.push(Value::Str(String::from_utf8_lossy(r.take(n)?).into_owned()));
+                let s = String::from_utf8_lossy(r.take(n)?).into_owned();
+                m.spend_cost((1, n as u64), at)?;
+                m.stack.push((Value::Str(s), 0));
             }
             b'X' | 0x8d => {
                 let n = r.uint(if op == b'X' { 4 } else { 8 })?;
                 if n > MAX_LEN {
                     return Err(format!("string of {n} bytes at {at}"));
                 }
-                stack.push(Value::Str(
-                    String::from_utf8_lossy(r.take(n as usize)?).into_owned(),
-                ));
+                let s = String::from_utf8_lossy(r.take(n as usize)?).into_owned();
+                m.spend_cost((1, n), at)?;
+                m.stack.push((Value::Str(s), 0));
             }
             b'C' | b'B' | 0x8e => {
                 let n = match op {
@@ -116,41 +225,59 @@ pub fn unpickle(buf: &[u8]) -> std::result::Result<Value, String> {
                 if n > MAX_LEN {
                     return Err(format!("bytes of {n} at {at}"));
                 }
-                stack.push(Value::Bytes(r.take(n as usize)?.to_vec()));
+                let b = r.take(n as usize)?.to_vec();
+                m.spend_cost((1, n), at)?;
+                m.stack.push((Value::Bytes(b), 0));
             }
-            0x94 => memo.push(stack.last().cloned().ok_or("MEMOIZE on an empty stack")?),
-            b'q' | b'r' => {
-                let i = r.uint(if op == b'q' { 1 } else { 4 })? as usize;
-                let v = stack.last().cloned().ok_or("PUT on an empty stack")?;
-                if memo.len() <= i {
-                    memo.resize(i + 1, Value::None);
+            0x94 | b'q' | b'r' => {
+                let i = match op {
+                    0x94 => m.memo.len(),
+                    b'q' => r.uint(1)? as usize,
+                    _ => r.uint(4)? as usize,
+                };
+                let top = m.stack.last().ok_or("PUT on an empty stack")?;
+                if m.memo.len() >= MAX_MEMO && !m.memo.contains_key(&i) {
+                    return Err(format!(
+                        "more than {MAX_MEMO} memo entries at byte {at}: refused"
+                    ));
                 }
-                memo[i] = v;
+                // counted before the copy is made
+                let c = cost(&top.0);
+                m.spend_cost(c, at)?;
+                let v = m.stack.last().cloned().ok_or("PUT on an empty stack")?;
+                m.memo.insert(i, v);
             }
             b'h' | b'j' => {
                 let i = r.uint(if op == b'h' { 1 } else { 4 })? as usize;
-                stack.push(
-                    memo.get(i)
-                        .cloned()
-                        .ok_or(format!("memo {i} unset at {at}"))?,
-                );
+                let c = cost(&m.memo.get(&i).ok_or(format!("memo {i} unset at {at}"))?.0);
+                // counted before the copy is made
+                m.spend_cost(c, at)?;
+                let v = m
+                    .memo
+                    .get(&i)
+                    .cloned()
+                    .ok_or(format!("memo {i} unset at {at}"))?;
+                m.stack.push(v);
             }
             0x93 => {
-                let name = pop(&mut stack)?;
-                let module = pop(&mut stack)?;
+                let (name, _) = m.pop()?;
+                let (module, _) = m.pop()?;
                 match (module, name) {
-                    (Value::Str(m), Value::Str(n)) => stack.push(Value::Global(m, n)),
+                    (Value::Str(a), Value::Str(b)) => m.stack.push((Value::Global(a, b), 0)),
                     _ => return Err(format!("STACK_GLOBAL with non-string names at {at}")),
                 }
             }
             b'c' => {
-                let m = r.line()?;
-                let n = r.line()?;
-                stack.push(Value::Global(m, n));
+                let a = r.line()?;
+                let b = r.line()?;
+                m.spend(1, at)?;
+                m.stack.push((Value::Global(a, b), 0));
             }
-            b'K' => stack.push(Value::Int(r.uint(1)? as i64)),
-            b'M' => stack.push(Value::Int(r.uint(2)? as i64)),
-            b'J' => stack.push(Value::Int(i64::from(r.uint(4)? as u32 as i32))),
+            b'K' => m.stack.push((Value::Int(r.uint(1)? as i64), 0)),
+            b'M' => m.stack.push((Value::Int(r.uint(2)? as i64), 0)),
+            b'J' => m
+                .stack
+                .push((Value::Int(i64::from(r.uint(4)? as u32 as i32)), 0)),
             0x8a => {
                 let n = r.u8()? as usize;
                 let b = r.take(n)?;
@@ -164,87 +291,109 @@ pub fn unpickle(buf: &[u8]) -> std::result::Result<Value, String> {
                 if n > 0 && n < 8 && b[n - 1] & 0x80 != 0 {
                     v -= 1i64 << (8 * n);
                 }
-                stack.push(Value::Int(v));
+                m.stack.push((Value::Int(v), 0));
             }
             b'G' => {
                 let b = r.take(8)?;
-                stack.push(Value::Float(f64::from_be_bytes(
-                    b.try_into().map_err(|_| "float")?,
-                )));
+                m.stack.push((
+                    Value::Float(f64::from_be_bytes(b.try_into().map_err(|_| "float")?)),
+                    0,
+                ));
             }
-            b'N' => stack.push(Value::None),
-            0x88 => stack.push(Value::Bool(true)),
-            0x89 => stack.push(Value::Bool(false)),
-            b')' => stack.push(Value::Tuple(vec![])),
+            b'N' => m.stack.push((Value::None, 0)),
+            0x88 => m.stack.push((Value::Bool(true), 0)),
+            0x89 => m.stack.push((Value::Bool(false), 0)),
+            b')' => m.push_container(Vec::new(), at, Value::Tuple)?,
             0x85..=0x87 => {
                 let n = (op - 0x84) as usize;
-                if stack.len() < n {
+                if m.stack.len() < n {
                     return Err("stack underflow".into());
                 }
-                let items = stack.split_off(stack.len() - n);
-                stack.push(Value::Tuple(items));
+                let items = m.stack.split_off(m.stack.len() - n);
+                m.push_container(items, at, Value::Tuple)?;
             }
             b't' => {
-                let items = pop_mark(&mut stack)?;
-                stack.push(Value::Tuple(items));
+                let items = m.pop_mark()?;
+                m.push_container(items, at, Value::Tuple)?;
             }
-            b']' => stack.push(Value::List(vec![])),
+            b']' => m.push_container(Vec::new(), at, Value::List)?,
             b'l' => {
-                let items = pop_mark(&mut stack)?;
-                stack.push(Value::List(items));
+                let items = m.pop_mark()?;
+                m.push_container(items, at, Value::List)?;
             }
             b'a' | b'e' => {
                 let items = if op == b'a' {
-                    vec![pop(&mut stack)?]
+                    vec![m.pop()?]
                 } else {
-                    pop_mark(&mut stack)?
+                    m.pop_mark()?
                 };
-                match stack.last_mut() {
-                    Some(Value::List(l)) => l.extend(items),
+                let deepest = items.iter().map(|(_, d)| *d).max().unwrap_or(0);
+                match m.stack.last_mut() {
+                    Some((Value::List(l), d)) => {
+                        *d = (*d).max(deepest + 1);
+                        check_depth(*d, at)?;
+                        l.extend(items.into_iter().map(|(v, _)| v));
+                    }
                     _ => return Err(format!("APPEND to a non-list at {at}")),
                 }
             }
-            b'}' => stack.push(Value::Dict(vec![])),
-            b'd' => {
-                let items = pop_mark(&mut stack)?;
-                let pairs = items
-                    .chunks(2)
-                    .filter(|c| c.len() == 2)
-                    .map(|c| (c[0].clone(), c[1].clone()))
-                    .collect();
-                stack.push(Value::Dict(pairs));
-            }
-            b's' | b'u' => {
-                let items = if op == b's' {
-                    let v = pop(&mut stack)?;
-                    let k = pop(&mut stack)?;
-                    vec![k, v]
-                } else {
-                    pop_mark(&mut stack)?
+            b'}' => m.push_container(Vec::new(), at, |_| Value::Dict(Vec::new()))?,
+            b'd' | b's' | b'u' => {
+                let items = match op {
+                    b's' => {
+                        let v = m.pop()?;
+                        let k = m.pop()?;
+                        vec![k, v]
+                    }
+                    _ => m.pop_mark()?,
                 };
                 if items.len() % 2 != 0 {
-                    return Err(format!("odd SETITEMS at {at}"));
+                    return Err(format!("odd number of dict items at {at}"));
                 }
-                match stack.last_mut() {
-                    Some(Value::Dict(d)) => {
-                        d.extend(items.chunks(2).map(|c| (c[0].clone(), c[1].clone())))
+                let deepest = items.iter().map(|(_, d)| *d).max().unwrap_or(0);
+                let mut pairs = Vec::with_capacity(items.len() / 2);
+                let mut it = items.into_iter().map(|(v, _)| v);
+                while let (Some(k), Some(v)) = (it.next(), it.next()) {
+                    pairs.push((k, v));
+                }
+                if op == b'd' {
+                    check_depth(deepest + 1, at)?;
+                    m.spend(1, at)?;
+                    m.stack.push((Value::Dict(pairs), deepest + 1));
+                } else {
+                    match m.stack.last_mut() {
+                        Some((Value::Dict(dict), d)) => {
+                            *d = (*d).max(deepest + 1);
+                            check_depth(*d, at)?;
+                            dict.extend(pairs);
+                        }
+                        _ => return Err(format!("SETITEM on a non-dict at {at}")),
                     }
-                    _ => return Err(format!("SETITEM on a non-dict at {at}")),
                 }
             }
             b'R' | 0x81 => {
-                let args = pop(&mut stack)?;
-                let func = pop(&mut stack)?;
-                stack.push(Value::Object {
-                    func: Box::new(func),
-                    args: Box::new(args),
-                    state: None,
-                });
+                let (args, da) = m.pop()?;
+                let (func, df) = m.pop()?;
+                let depth = da.max(df) + 1;
+                check_depth(depth, at)?;
+                m.spend(1, at)?;
+                m.stack.push((
+                    Value::Object {
+                        func: Box::new(func),
+                        args: Box::new(args),
+                        state: None,
+                    },
+                    depth,
+                ));
             }
             b'b' => {
-                let st = pop(&mut stack)?;
-                match stack.last_mut() {
-                    Some(Value::Object { state, .. }) => *state = Some(Box::new(st)),
+                let (st, ds) = m.pop()?;
+                match m.stack.last_mut() {
+                    Some((Value::Object { state, .. }, d)) => {
+                        *d = (*d).max(ds + 1);
+                        check_depth(*d, at)?;
+                        *state = Some(Box::new(st));
+                    }
                     _ => return Err(format!("BUILD on a non-object at {at}")),
                 }
             }
@@ -254,7 +403,7 @@ pub fn unpickle(buf: &[u8]) -> std::result::Result<Value, String> {
                 ));
             }
         }
-        if stack.len() > 1_000_000 {
+        if m.stack.len() > 1_000_000 {
             return Err("pickle stack too deep".into());
         }
     }
@@ -347,12 +496,23 @@ pub fn ndarray(v: &Value) -> std::result::Result<(Vec<usize>, Vec<f64>), String>
             ));
         }
     };
-    let n: usize = shape.iter().product();
-    if raw.len() != n * size {
+    // checked: a crafted shape must not wrap its element count around
+    let n = shape
+        .iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .and_then(|n| n.checked_mul(size).map(|b| (n, b)));
+    let Some((_, bytes)) = n else {
+        return Err(format!("array shape {shape:?} is too large"));
+    };
+    if raw.len() != bytes {
         return Err(format!(
-            "array data has {} bytes, shape {shape:?} needs {}",
-            raw.len(),
-            n * size
+            "array data has {} bytes, shape {shape:?} needs {bytes}",
+            raw.len()
+        ));
+    }
+    if *fortran && shape.len() > 2 {
+        return Err(format!(
+            "a Fortran-order array of shape {shape:?}: only 1-d and 2-d ones are read"
         ));
     }
     let mut vals: Vec<f64> = raw.chunks(size).map(|c| conv(c, big)).collect();
@@ -396,3 +556,6 @@ impl Value {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;
