@@ -74,29 +74,115 @@ pub fn encode(array: &ArrayRef, meta: &Meta) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// Decodes a message written by [`encode`]. `topic` only labels errors.
+/// Checks the framing of an Arrow IPC stream before any of it is read: every message's
+/// metadata length and body length must lie within `bytes` (Arrow's reader allocates what a
+/// message declares before it reads it: a crafted length would be an allocation of up to
+/// 2^63 bytes, an abort).
+fn check_framing(bytes: &[u8]) -> std::result::Result<(), String> {
+    let mut pos = 0usize;
+    let word = |at: usize| -> Option<i32> {
+        Some(i32::from_le_bytes(
+            bytes.get(at..at.checked_add(4)?)?.try_into().ok()?,
+        ))
+    };
+    while pos < bytes.len() {
+        let Some(mut len) = word(pos) else {
+            return Err(format!("truncated message length at byte {pos}"));
+        };
+        let mut start = pos + 4;
+        if len == -1 {
+            // the continuation marker, then the length
+            len = word(start).ok_or(format!("truncated message length at byte {start}"))?;
+            start += 4;
+        }
+        if len == 0 {
+            return Ok(()); // end of stream
+        }
+        let meta_end = usize::try_from(len)
+            .ok()
+            .and_then(|l| start.checked_add(l))
+            .filter(|&e| e <= bytes.len())
+            .ok_or(format!(
+                "message at byte {pos} declares {len} bytes of metadata, {} remain",
+                bytes.len() - start.min(bytes.len())
+            ))?;
+        let msg = arrow::ipc::root_as_message(&bytes[start..meta_end])
+            .map_err(|e| format!("message at byte {pos}: bad metadata: {e}"))?;
+        let body = msg.bodyLength();
+        // a record batch's buffers must lie within its body, its row counts be plausible
+        if let Some(batch) = msg.header_as_record_batch() {
+            let within =
+                |o: i64, l: i64| o >= 0 && l >= 0 && o.checked_add(l).is_some_and(|e| e <= body);
+            if let Some(buffers) = batch.buffers()
+                && let Some(b) = buffers.iter().find(|b| !within(b.offset(), b.length()))
+            {
+                return Err(format!(
+                    "message at byte {pos}: a buffer at {} of {} bytes lies outside its {body}-byte body",
+                    b.offset(),
+                    b.length()
+                ));
+            }
+            let rows_max = body.saturating_mul(8).saturating_add(1 << 16);
+            let too_long = |n: i64| !(0..=rows_max).contains(&n);
+            if too_long(batch.length())
+                || batch.nodes().is_some_and(|nodes| {
+                    nodes
+                        .iter()
+                        .any(|n| too_long(n.length()) || too_long(n.null_count()))
+                })
+            {
+                return Err(format!(
+                    "message at byte {pos}: a length of rows that its {body}-byte body cannot hold"
+                ));
+            }
+        }
+        let end = usize::try_from(body)
+            .ok()
+            .and_then(|b| meta_end.checked_add(b))
+            .filter(|&e| e <= bytes.len())
+            .ok_or(format!(
+                "message at byte {pos} declares a body of {body} bytes, {} remain",
+                bytes.len() - meta_end
+            ))?;
+        pos = end;
+    }
+    Ok(())
+}
+
+/// Decodes a message written by [`encode`]. `topic` only labels errors. Lengths the bytes
+/// declare are checked against the bytes first: a crafted message is an error, never an
+/// allocation of what it claims.
 pub fn decode(topic: &str, bytes: &[u8]) -> Result<(ArrayRef, Meta)> {
     let bad = |reason: String| LogError::BadMessage {
         topic: topic.to_owned(),
         reason,
     };
+    check_framing(bytes).map_err(|e| bad(format!("not Arrow IPC: {e}")))?;
+    // Arrow's IPC reader panics on some malformed messages (an unknown type, a buffer sliced
+    // past its end): such a message is an error here, not the end of the process
+    std::panic::catch_unwind(|| decode_checked(bytes))
+        .unwrap_or_else(|_| Err("malformed Arrow IPC (the Arrow reader rejected it)".into()))
+        .map_err(bad)
+}
+
+fn decode_checked(bytes: &[u8]) -> std::result::Result<(ArrayRef, Meta), String> {
     let mut reader =
-        StreamReader::try_new(bytes, None).map_err(|e| bad(format!("not Arrow IPC: {e}")))?;
+        StreamReader::try_new(bytes, None).map_err(|e| format!("not Arrow IPC: {e}"))?;
     let schema = reader.schema();
     if schema.fields().len() != 1 || schema.field(0).name() != DATA_COLUMN {
-        return Err(bad(format!(
+        return Err(format!(
             "expected one column `{DATA_COLUMN}`, got {:?}",
             schema.fields().iter().map(|f| f.name()).collect::<Vec<_>>()
-        )));
+        ));
     }
     let meta = match schema.metadata().get(META_KEY) {
-        Some(j) => meta_from_json(j).map_err(bad)?,
+        Some(j) => meta_from_json(j)?,
         None => Meta::new(),
     };
     let batch = reader
         .next()
-        .ok_or_else(|| bad("no record batch".into()))?
-        .map_err(|e| bad(format!("record batch: {e}")))?;
+        .ok_or_else(|| "no record batch".to_string())?
+        .map_err(|e| format!("record batch: {e}"))?;
     Ok((batch.column(0).clone(), meta))
 }
 

@@ -9,13 +9,137 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use mcap::records::{ChunkHeader, Record};
-
 /// MCAP magic bytes.
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 const OP_CHUNK: u8 = 0x06;
 const OP_DATA_END: u8 = 0x0F;
 const OP_FOOTER: u8 = 0x02;
+/// The largest chunk decompressed (feelforce writes chunks of a few MB).
+pub const MAX_CHUNK_BYTES: u64 = 512 << 20;
+
+const OP_SCHEMA: u8 = 0x03;
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+
+/// The records this reader uses, parsed here with every length checked against the record
+/// (the mcap crate's parser reserves what a crafted count claims: gigabytes, an abort).
+enum Rec<'a> {
+    Schema {
+        id: u16,
+        name: String,
+        encoding: String,
+    },
+    Channel {
+        id: u16,
+        schema_id: u16,
+        topic: String,
+        message_encoding: String,
+    },
+    Message {
+        channel_id: u16,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: &'a [u8],
+    },
+    Chunk {
+        uncompressed_size: u64,
+        uncompressed_crc: u32,
+        compression: String,
+        data: &'a [u8],
+    },
+    Other,
+}
+
+/// A cursor over one record's body.
+struct Body<'a> {
+    b: &'a [u8],
+}
+
+impl<'a> Body<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        if n > self.b.len() {
+            return Err(format!(
+                "a field of {n} bytes where {} remain in the record",
+                self.b.len()
+            ));
+        }
+        let (h, t) = self.b.split_at(n);
+        self.b = t;
+        Ok(h)
+    }
+    fn u16(&mut self) -> Result<u16, String> {
+        Ok(u16::from_le_bytes(
+            self.take(2)?.try_into().unwrap_or_default(),
+        ))
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().unwrap_or_default(),
+        ))
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().unwrap_or_default(),
+        ))
+    }
+    fn string(&mut self) -> Result<String, String> {
+        let n = self.u32()? as usize;
+        Ok(String::from_utf8_lossy(self.take(n)?).into_owned())
+    }
+}
+
+fn parse(op: u8, body: &[u8]) -> Result<Rec<'_>, String> {
+    let mut b = Body { b: body };
+    Ok(match op {
+        OP_SCHEMA => {
+            let id = b.u16()?;
+            let name = b.string()?;
+            let encoding = b.string()?;
+            let n = b.u32()? as usize;
+            b.take(n)?;
+            Rec::Schema { id, name, encoding }
+        }
+        OP_CHANNEL => {
+            let id = b.u16()?;
+            let schema_id = b.u16()?;
+            let topic = b.string()?;
+            let message_encoding = b.string()?;
+            // the metadata map: its byte length, then key/value strings (not used)
+            let n = b.u32()? as usize;
+            b.take(n)?;
+            Rec::Channel {
+                id,
+                schema_id,
+                topic,
+                message_encoding,
+            }
+        }
+        OP_MESSAGE => Rec::Message {
+            channel_id: b.u16()?,
+            sequence: b.u32()?,
+            log_time: b.u64()?,
+            publish_time: b.u64()?,
+            data: b.b,
+        },
+        OP_CHUNK => {
+            b.u64()?; // message start time
+            b.u64()?; // message end time
+            let uncompressed_size = b.u64()?;
+            let uncompressed_crc = b.u32()?;
+            let compression = b.string()?;
+            let n = usize::try_from(b.u64()?).unwrap_or(usize::MAX);
+            let data = b.take(n)?;
+            Rec::Chunk {
+                uncompressed_size,
+                uncompressed_crc,
+                compression,
+                data,
+            }
+        }
+        _ => Rec::Other,
+    })
+}
 
 /// A channel as declared in the file.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,71 +253,177 @@ impl<'a> LogReader<'a> {
             // A chunk header is at least 8+8+8+4+4+8 bytes.
             len >= 40
                 && end <= buf.len()
-                && matches!(
-                    mcap::parse_record(OP_CHUNK, &buf[p + 9..end]),
-                    Ok(Record::Chunk { .. })
-                )
+                && matches!(parse(OP_CHUNK, &buf[p + 9..end]), Ok(Rec::Chunk { .. }))
         })
     }
 
-    fn handle(&mut self, offset: usize, record: Record<'_>) {
+    fn handle(&mut self, offset: usize, record: Rec<'_>) {
         match record {
-            Record::Schema { header, .. } => {
-                self.schemas
-                    .insert(header.id, (header.name.clone(), header.encoding.clone()));
+            Rec::Schema { id, name, encoding } => {
+                self.schemas.insert(id, (name, encoding));
             }
-            Record::Channel(c) => {
+            Rec::Channel {
+                id,
+                schema_id,
+                topic,
+                message_encoding,
+            } => {
                 let (schema_name, schema_encoding) =
-                    self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                self.channels.entry(c.id).or_insert_with(|| {
+                    self.schemas.get(&schema_id).cloned().unwrap_or_default();
+                self.channels.entry(id).or_insert_with(|| {
                     Arc::new(ChannelInfo {
-                        id: c.id,
-                        topic: c.topic.clone(),
-                        message_encoding: c.message_encoding.clone(),
+                        id,
+                        topic,
+                        message_encoding,
                         schema_name,
                         schema_encoding,
                     })
                 });
             }
-            Record::Message { header, data } => match self.channels.get(&header.channel_id) {
+            Rec::Message {
+                channel_id,
+                sequence,
+                log_time,
+                publish_time,
+                data,
+            } => match self.channels.get(&channel_id) {
                 Some(ch) => self.pending.push_back(ReadItem::Message(LoggedMessage {
                     channel: ch.clone(),
-                    sequence: header.sequence,
-                    log_time: header.log_time,
-                    publish_time: header.publish_time,
-                    data: data.into_owned(),
+                    sequence,
+                    log_time,
+                    publish_time,
+                    data: data.to_vec(),
                     offset: offset as u64,
                 })),
                 None => self.problem(
                     offset,
                     format!(
-                        "message on channel {} whose channel record is missing (lost with a damaged chunk?)",
-                        header.channel_id
+                        "message on channel {channel_id} whose channel record is missing (lost with a damaged chunk?)"
                     ),
                 ),
             },
-            Record::Chunk { header, data } => self.handle_chunk(offset, header, &data),
-            _ => {}
+            Rec::Chunk {
+                uncompressed_size,
+                uncompressed_crc,
+                compression,
+                data,
+            } => self.handle_chunk(offset, uncompressed_size, uncompressed_crc, &compression, data),
+            Rec::Other => {}
         }
     }
 
-    fn handle_chunk(&mut self, offset: usize, header: ChunkHeader, data: &[u8]) {
-        let reader = match mcap::read::ChunkReader::new(header, data) {
-            Ok(r) => r,
-            Err(e) => return self.problem(offset, format!("chunk unreadable: {e}")),
+    fn handle_chunk(
+        &mut self,
+        offset: usize,
+        uncompressed_size: u64,
+        uncompressed_crc: u32,
+        compression: &str,
+        data: &[u8],
+    ) {
+        // the decompressor is given the size the chunk declares: a crafted size (2^40) would
+        // be allocated before anything is read
+        if uncompressed_size > MAX_CHUNK_BYTES {
+            return self.problem(
+                offset,
+                format!(
+                    "chunk declares {} uncompressed bytes (at most {MAX_CHUNK_BYTES} are read): skipped",
+                    uncompressed_size
+                ),
+            );
+        }
+        if compression.is_empty() && uncompressed_size != data.len() as u64 {
+            return self.problem(
+                offset,
+                format!(
+                    "uncompressed chunk declares {} bytes but holds {}: skipped",
+                    uncompressed_size,
+                    data.len()
+                ),
+            );
+        }
+        // decompressed here, into at most the declared size (the mcap crate's chunk reader
+        // reserves what a record inside claims, unbounded)
+        let raw: std::borrow::Cow<'_, [u8]> = match compression {
+            "" => std::borrow::Cow::Borrowed(data),
+            "zstd" => match zstd::bulk::decompress(data, uncompressed_size as usize) {
+                Ok(v) => std::borrow::Cow::Owned(v),
+                Err(e) => {
+                    return self.problem(
+                        offset,
+                        format!(
+                            "damaged chunk: zstd: {e} (declared {} bytes); its records skipped",
+                            uncompressed_size
+                        ),
+                    );
+                }
+            },
+            other => {
+                return self.problem(
+                    offset,
+                    format!(
+                        "chunk compressed with {other:?}: only zstd and none are read; skipped"
+                    ),
+                );
+            }
         };
+        if raw.len() as u64 != uncompressed_size {
+            return self.problem(
+                offset,
+                format!(
+                    "damaged chunk: {} bytes decompressed, {} declared; its records skipped",
+                    raw.len(),
+                    uncompressed_size
+                ),
+            );
+        }
+        if uncompressed_crc != 0 {
+            let crc = crc32fast::hash(&raw);
+            if crc != uncompressed_crc {
+                return self.problem(
+                    offset,
+                    format!(
+                        "damaged chunk: CRC {crc:08x}, {:08x} saved; its records skipped",
+                        uncompressed_crc
+                    ),
+                );
+            }
+        }
         let mut records = Vec::new();
-        for r in reader {
-            match r {
+        let mut pos = 0usize;
+        while pos < raw.len() {
+            let Some(head) = raw.get(pos..pos + 9) else {
+                return self.problem(
+                    offset,
+                    format!("damaged chunk: a record header cut at byte {pos} of the chunk; its records skipped"),
+                );
+            };
+            let op = head[0];
+            let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0xff; 8]));
+            let end = usize::try_from(len)
+                .ok()
+                .and_then(|l| (pos + 9).checked_add(l))
+                .filter(|&e| e <= raw.len());
+            let Some(end) = end else {
+                return self.problem(
+                    offset,
+                    format!(
+                        "damaged chunk: a record (opcode 0x{op:02x}) at byte {pos} of the chunk claims {len} bytes, {} remain; its records skipped",
+                        raw.len() - pos - 9
+                    ),
+                );
+            };
+            match parse(op, &raw[pos + 9..end]) {
                 Ok(rec) => records.push(rec),
                 Err(e) => {
-                    self.problem(
+                    return self.problem(
                         offset,
-                        format!("damaged chunk: {e}; its other records skipped"),
+                        format!(
+                            "damaged chunk: record (opcode 0x{op:02x}) at byte {pos} of the chunk: {e}; its records skipped"
+                        ),
                     );
-                    return;
                 }
             }
+            pos = end;
         }
         for rec in records {
             self.handle(offset, rec);
@@ -249,7 +479,7 @@ impl<'a> LogReader<'a> {
             OP_DATA_END | OP_FOOTER => {
                 self.done = true;
             }
-            _ => match mcap::parse_record(op, &buf[body_start..end]) {
+            _ => match parse(op, &buf[body_start..end]) {
                 Ok(record) => self.handle(start, record),
                 Err(e) => {
                     self.problem(start, format!("record (opcode 0x{op:02x}) unreadable: {e}"))

@@ -1,5 +1,6 @@
 //! Write/read tests, including damaged files.
 
+use std::io::Read;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -174,4 +175,142 @@ fn image_payloads_also_get_foxglove_channels() {
     let v: serde_json::Value = serde_json::from_slice(&fox.data).unwrap();
     assert_eq!(v["step"], 6);
     assert_eq!(v["data"], "AQIDBAUG");
+}
+
+/// Caps this test process's address space once (RLIMIT_AS 2 GiB): an allocation the bounds
+/// missed aborts the test instead of taking the machine's memory.
+fn memory_limit() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let lim = libc::rlimit {
+            rlim_cur: 2 << 30,
+            rlim_max: libc::RLIM_INFINITY,
+        };
+        // SAFETY: setrlimit with a valid struct; lowering the soft limit is always allowed.
+        unsafe { libc::setrlimit(libc::RLIMIT_AS, &lim) };
+    });
+}
+
+/// An MCAP file holding one chunk record with this header and data.
+fn chunk_file(uncompressed_size: u64, compression: &str, data: &[u8]) -> Vec<u8> {
+    let mut body = Vec::new();
+    body.extend_from_slice(&0u64.to_le_bytes());
+    body.extend_from_slice(&1u64.to_le_bytes());
+    body.extend_from_slice(&uncompressed_size.to_le_bytes());
+    body.extend_from_slice(&0u32.to_le_bytes());
+    body.extend_from_slice(&(compression.len() as u32).to_le_bytes());
+    body.extend_from_slice(compression.as_bytes());
+    body.extend_from_slice(&(data.len() as u64).to_le_bytes());
+    body.extend_from_slice(data);
+    let mut f = crate::read::MAGIC.to_vec();
+    f.push(0x06);
+    f.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    f.extend_from_slice(&body);
+    f
+}
+
+/// The crafted files: a chunk that declares 2^40 uncompressed bytes, a zstd bomb (64 MiB
+/// of zeros in a few KB, declared as 1 MiB), a record that claims 2^40 bytes: each a problem
+/// with its offset, the process alive under a 2 GiB limit.
+#[test]
+fn crafted_chunk_sizes_and_bombs_are_problems_not_aborts() {
+    memory_limit();
+    let (m, p) = messages(&chunk_file(
+        1 << 40,
+        "zstd",
+        &[0x28, 0xb5, 0x2f, 0xfd, 0, 0],
+    ));
+    assert!(m.is_empty());
+    assert!(
+        p.iter().any(|p| p.what.contains("uncompressed bytes")),
+        "{p:?}"
+    );
+    let bomb = zstd::encode_all(std::io::repeat(0).take(64 << 20), 19).unwrap();
+    assert!(bomb.len() < 64 << 10, "{} bytes", bomb.len());
+    let (m, p) = messages(&chunk_file(1 << 20, "zstd", &bomb));
+    assert!(m.is_empty());
+    assert!(!p.is_empty(), "the bomb is damage");
+    let (_, p) = messages(&chunk_file(100, "", &[0u8; 10]));
+    assert!(p.iter().any(|p| p.what.contains("holds 10")), "{p:?}");
+    let mut f = crate::read::MAGIC.to_vec();
+    f.push(0x05);
+    f.extend_from_slice(&(1u64 << 40).to_le_bytes());
+    f.extend_from_slice(&[0u8; 64]);
+    let (_, p) = messages(&f);
+    assert!(p[0].what.contains("claims 1099511627776 bytes"), "{p:?}");
+}
+
+/// A message whose Arrow IPC framing declares more than it holds: refused before Arrow
+/// allocates it.
+#[test]
+fn arrow_messages_that_declare_too_much_are_errors() {
+    memory_limit();
+    let a: ArrayRef = Arc::new(UInt64Array::from(vec![7u64; 100]));
+    let good = codec::encode(&a, &Meta::new()).unwrap();
+    assert!(codec::decode("t", &good).is_ok());
+    // the first message's metadata length
+    let mut bad = good.clone();
+    bad[4..8].copy_from_slice(&i32::MAX.to_le_bytes());
+    let e = codec::decode("t", &bad).unwrap_err().to_string();
+    assert!(e.contains("metadata"), "{e}");
+    // every i64 in the record batch's metadata set to 2^40 in turn: the body length among them
+    let first = 8 + i32::from_le_bytes(good[4..8].try_into().unwrap()) as usize;
+    let second_meta =
+        8 + i32::from_le_bytes(good[first + 4..first + 8].try_into().unwrap()) as usize;
+    let mut refused = 0;
+    for at in first + 8..first + second_meta - 8 {
+        let mut b = good.clone();
+        b[at..at + 8].copy_from_slice(&(1u64 << 40).to_le_bytes());
+        if codec::decode("t", &b).is_err() {
+            refused += 1;
+        }
+    }
+    assert!(refused > 0);
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 400, failure_persistence: None, ..Default::default() })]
+
+    /// A real recording with random bytes overwritten: every item read, every message decoded
+    /// or refused, never a panic or an abort.
+    #[test]
+    fn damaged_recordings_never_panic(edits in proptest::collection::vec((0usize..1 << 16, proptest::prelude::any::<u8>()), 1..24)) {
+        memory_limit();
+        let dir = tempfile::tempdir().unwrap();
+        let mut f = write_file(&dir.path().join("a.mcap"), 30, true);
+        let n = f.len();
+        for (at, b) in edits {
+            f[at % n] = b;
+        }
+        if let Ok(r) = LogReader::new(&f) {
+            for item in r {
+                if let ReadItem::Message(m) = item {
+                    let _ = codec::decode(&m.channel.topic, &m.data);
+                }
+            }
+        }
+    }
+
+    /// feelforce messages (an image, a robot state, object points) with random bytes
+    /// overwritten: decoded and read as their kind, or refused, never a panic.
+    #[test]
+    fn damaged_arrow_messages_never_panic(which in 0usize..3, edits in proptest::collection::vec((0usize..8192, proptest::prelude::any::<u8>()), 1..16)) {
+        use feelforce_schemas::{ArrowMessage, Header, Image, ImageEncoding, Point3dObs, Points3d, RobotState, ForceUnit};
+        memory_limit();
+        let (a, meta) = match which {
+            0 => Image { header: Header::new(5, "camera_1"), encoding: ImageEncoding::Bgr8, width: 8, height: 4, data: vec![7; 96] }.to_arrow(),
+            1 => RobotState { header: Header::new(5, "base"), base_from_ee: nalgebra::Isometry3::identity(), gripper_closed: true, gripper_width_m: 0.02, force: 1.0, force_unit: ForceUnit::Newton, keypoints: vec![nalgebra::Point3::new(0.1, 0.2, 0.3); 9] }.to_arrow(),
+            _ => Points3d { header: Header::new(5, "base"), point_set: "scene".into(), points: vec![Point3dObs { position_m: nalgebra::Point3::new(0.5, 0.0, 0.1), valid: true, reprojection_error_px: Some(0.3) }; 3] }.to_arrow(),
+        }.unwrap();
+        let mut b = codec::encode(&a, &meta).unwrap();
+        let n = b.len();
+        for (at, v) in edits {
+            b[at % n] = v;
+        }
+        if let Ok((array, meta)) = codec::decode("t", &b) {
+            let _ = Image::from_arrow(array.as_ref(), &meta);
+            let _ = RobotState::from_arrow(array.as_ref(), &meta);
+            let _ = Points3d::from_arrow(array.as_ref(), &meta);
+        }
+    }
 }

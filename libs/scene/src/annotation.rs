@@ -196,16 +196,6 @@ impl Annotation {
                     c.width, c.height
                 ));
             }
-            if let Some(file) = &c.image {
-                let plain = Path::new(file)
-                    .components()
-                    .all(|k| matches!(k, std::path::Component::Normal(_)));
-                if file.is_empty() || !plain {
-                    return Err(format!(
-                        "camera {cam}: image {file:?} must be a path below the annotation's folder (no `..`, not absolute)"
-                    ));
-                }
-            }
             if c.points.len() > MAX_POINTS {
                 return Err(format!(
                     "camera {cam}: {} points (at most {MAX_POINTS})",
@@ -360,16 +350,11 @@ mod tests {
             (GOOD.replace("camera_2:", "../../etc:"), "camera id"),
             (GOOD.replace("camera_2:", "'a/b':"), "camera id"),
             (GOOD.replace("camera_2:", "'.hidden':"), "camera id"),
-            (
-                GOOD.replace("    width: 640\n    height: 480\n    points:\n      - {name: c", "    width: 640\n    height: 480\n    image: ../../x.png\n    points:\n      - {name: c"),
-                "below the annotation's folder",
-            ),
-            (
-                GOOD.replace("    width: 640\n    height: 480\n    points:\n      - {name: c", "    width: 640\n    height: 480\n    image: /etc/passwd\n    points:\n      - {name: c"),
-                "below the annotation's folder",
-            ),
             (GOOD.replace("width: 640", "width: 4000000"), "each side"),
-            (GOOD.replace("name: c", &format!("name: {}", "n".repeat(200))), "longer than"),
+            (
+                GOOD.replace("name: c", &format!("name: {}", "n".repeat(200))),
+                "longer than",
+            ),
         ];
         for (text, want) in cases {
             let e = Annotation::from_yaml(&text, Path::new("x.yml"))

@@ -81,6 +81,10 @@ fn run_graph(inputs: &Path, n: usize, seconds: f64) -> anyhow::Result<Seen> {
         f.strip_build();
         f.remove_node("recorder")?;
         f.set_env("sim", "FF_SIM_DURATION_S", (seconds + 1.0).to_string())?;
+        // the cameras stamp their frames on the host's clock: the simulator's robot states
+        // must be on it too (the policy and the sink compare the stamps' ages)
+        f.set_env("sim", "FF_SIM_CLOCK", "host")?;
+        f.set_env("arm", "FF_SINK_CLOCK", "host")?;
         f.set_env("sim", "FF_SIM_OUTCOME_FILE", here(&d.join("outcome.json")))?;
         f.set_env(
             "triangulator",
