@@ -104,16 +104,17 @@ nodes:
   - id: recorder
     path: ff-recorder
     env: { FF_RECORDER_PATH: out/deploy-sim.mcap, FF_RECORDER_OVERWRITE: "true" }
-    # Telemetry never holds up control: a recorder that falls 1000 messages behind (a slow
-    # disk, a stalled process) loses the oldest, counted in the recording's
-    # feelforce.recorder metadata (<input>.dropped) and logged, instead of buffering without end.
+    # backpressure, unlike deploy.yml: it keeps these outputs on dora 1.1's daemon path, which
+    # delivers every message; with drop_oldest on every consumer dora uses its direct path,
+    # which lost a target and so stalled the lockstep for good (tests/demo.rs, with cameras).
+    # A stopped recorder then holds up the simulator; the e-stop still acts (tests/stall.rs).
     inputs:
-      robot_state: { source: sim/robot_state, queue_size: 1000, queue_policy: drop_oldest }
-      ee_pose: { source: policy/ee_pose, queue_size: 1000, queue_policy: drop_oldest }
-      gripper: { source: force_controller/gripper, queue_size: 1000, queue_policy: drop_oldest }
-      force_events: { source: force_controller/events, queue_size: 1000, queue_policy: drop_oldest }
-      force: { source: sim/force, queue_size: 1000, queue_policy: drop_oldest }
-      object_points: { source: triangulator/points, queue_size: 1000, queue_policy: drop_oldest }
-      decision: { source: policy/gripper_command, queue_size: 1000, queue_policy: drop_oldest }
-      chunk: { source: policy/chunk, queue_size: 1000, queue_policy: drop_oldest }   # ff.gripper_observed: what it saw
-      arm_events: { source: arm/event, queue_size: 1000, queue_policy: drop_oldest }
+      robot_state: { source: sim/robot_state, queue_size: 1000, queue_policy: backpressure }
+      ee_pose: { source: policy/ee_pose, queue_size: 1000, queue_policy: backpressure }
+      gripper: { source: force_controller/gripper, queue_size: 1000, queue_policy: backpressure }
+      force_events: { source: force_controller/events, queue_size: 1000, queue_policy: backpressure }
+      force: { source: sim/force, queue_size: 1000, queue_policy: backpressure }
+      object_points: { source: triangulator/points, queue_size: 1000, queue_policy: backpressure }
+      decision: { source: policy/gripper_command, queue_size: 1000, queue_policy: backpressure }
+      chunk: { source: policy/chunk, queue_size: 1000, queue_policy: backpressure }   # ff.gripper_observed: what it saw
+      arm_events: { source: arm/event, queue_size: 1000, queue_policy: backpressure }

@@ -114,8 +114,11 @@ nodes:
     path: ff-recorder
     env: { FF_RECORDER_PATH: out/deploy.mcap, FF_RECORDER_OVERWRITE: "true" }
     # Telemetry never holds up control: a recorder that falls 1000 messages behind (a slow
-    # disk, a stalled process) loses the oldest, counted in the recording's
-    # feelforce.recorder metadata (<input>.dropped) and logged, instead of buffering without end.
+    # disk, a stopped process) loses the oldest, counted in the recording's feelforce.recorder
+    # metadata (<input>.dropped) and logged. (With backpressure on every consumer of an output,
+    # dora 1.1 routes it through its daemon, and a stopped recorder then held up its senders in
+    # tests/stall.rs; with drop_oldest everywhere it uses its direct path, which may lose a
+    # message: the sink's watchdog covers a lost target.)
     inputs:
       robot_state: { source: arm/robot_state, queue_size: 1000, queue_policy: drop_oldest }
       arm_events: { source: arm/event, queue_size: 1000, queue_policy: drop_oldest }

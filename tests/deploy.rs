@@ -17,15 +17,12 @@ fn deploy_with_the_fci_backend_and_no_robot_fails_fast_with_a_connection_error()
     // binaries are built already; a cargo run inside the test run can take minutes on a busy
     // machine): the same graph without its build lines, next to the shipped file so that its
     // relative paths mean the same.
-    let shipped = std::fs::read_to_string(root.join("dataflows/deploy.yml")).expect("deploy.yml");
-    assert!(shipped.contains("build: cargo build --workspace --bins"));
-    let graph: String = shipped
-        .lines()
-        .filter(|l| !l.trim_start().starts_with("build:"))
-        .map(|l| format!("{l}\n"))
-        .collect();
+    let mut graph =
+        feelforce_graph::Dataflow::load(&root.join("dataflows/deploy.yml")).expect("deploy.yml");
+    assert!(graph.nodes.iter().any(|n| n.extra.contains_key("build")));
+    graph.strip_build();
     let copy = Copy(root.join(format!("dataflows/.deploy-test-{}.yml", std::process::id())));
-    std::fs::write(&copy.0, graph).expect("write the graph");
+    graph.save(&copy.0).expect("write the graph");
     let t = Instant::now();
     let out = feelforce_tests::dora()
         .arg("run")

@@ -149,6 +149,57 @@ fn json_of(array: &ArrayRef) -> Value {
     )
 }
 
+/// The case's inputs again, in-process, each message stamped at an end of i64 (`i64::MIN`,
+/// `i64::MAX`, alternating): an input may be refused (an error), the node must not panic
+/// (debug builds check every stamp subtraction for overflow).
+fn hostile_stamps(case: &Case) {
+    let dir = tempfile::tempdir().unwrap();
+    let env: Env = case
+        .env
+        .iter()
+        .map(|(k, v)| ((*k).to_owned(), v.clone()))
+        .collect();
+    let spec = Nodes.spec(case.node).expect("a registered node");
+    if spec.source {
+        return;
+    }
+    let mut node = Nodes
+        .build(case.node, &env, dir.path())
+        .unwrap()
+        .unwrap_or_else(|e| panic!("{}: {e}", case.node));
+    node.declared_outputs(
+        &case
+            .outputs
+            .iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>(),
+    );
+    for (i, e) in case.events.iter().enumerate() {
+        let t = (e.t_s * 1e9) as i64;
+        let mut ctx = Ctx::new(t);
+        let msg = match &e.data {
+            Some(data) => {
+                let mut meta = e.meta.clone();
+                let extreme = if i % 2 == 0 { i64::MIN } else { i64::MAX };
+                meta.insert(
+                    feelforce_schemas::meta::keys::STAMP_NS.into(),
+                    feelforce_schemas::MetaValue::Int(extreme),
+                );
+                Message {
+                    data: data.clone(),
+                    meta,
+                    sent_ns: t as u64,
+                }
+            }
+            None => Message::tick(t as u64),
+        };
+        let _ = node.on_input(&mut ctx, e.input, &msg);
+        let _ = node.on_idle(&mut ctx);
+    }
+    let mut ctx = Ctx::new(i64::MAX / 2);
+    let _ = node.finish(&mut ctx);
+}
+
 /// The same node built by the registry and driven in this process, its clock the events'.
 fn in_process(case: &Case, dir: &Path) -> Vec<Out> {
     let env: Env = case
@@ -278,6 +329,7 @@ fn both_runners(case: &Case) -> (tempfile::TempDir, Vec<Out>) {
 /// the CPU's floating point kernels).
 fn check_with(case: Case, golden: bool) -> Vec<Out> {
     let (_dir, dora) = both_runners(&case);
+    hostile_stamps(&case);
     assert!(!dora.is_empty(), "{}: no outputs", case.node);
     if golden {
         against_golden(&case, &dora);

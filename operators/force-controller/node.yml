@@ -31,6 +31,7 @@ env:
   FF_FORCE_MAX_WIDTH_M: {type: float, default: 0.08}
   FF_FORCE_SPEED_M_S: {type: float, default: 0.05}
   FF_FORCE_TRACE: {type: bool, default: false}
+  FF_FORCE_STALE_S: {type: float, default: 0.2, doc: "while closing, hold the gripper (stop + fault event) when no force sample came for this long (the runner's clock)"}
 gripper_model:
   id: ff-gripper-model
   description: A gripper squeezing a spring-like object; sends one grasp, then the fingertip force at 200 Hz; opens and ends after FF_MODEL_SECONDS.

@@ -22,7 +22,7 @@ inputs:
   tick: {type: timer, optional: true, doc: "a dora timer (dora/timer/millis/100 = 10 Hz) or a clock's `tick` messages (ff-sim's clock: the step at the clock's stamp); steps the policy when FF_POLICY_TRIGGER=tick; each tick is answered once, by the action or on step"}
   reset: {type: any, optional: true, doc: new episode - clears history, votes and hysteresis}
 outputs:
-  ee_pose: {type: feelforce-schemas `ee_pose`, doc: target pose base_from_ee (to franka-sink, which applies the safety limits)}
+  ee_pose: {type: feelforce-schemas `ee_pose`, doc: "target pose base_from_ee (to franka-sink, which applies the safety limits), stamped with the robot state it started from; metadata ff.answers_ns: the clock tick it answers"}
   gripper_command: {type: feelforce-schemas `gripper_command`, doc: "ftf: grasp with target_force (sensor units, for ff-force-controller); baselines: grasp with force_n in N, or move to an opening"}
   chunk: {type: feelforce-schemas `action_chunk`, doc: "the raw prediction of this step (step, then point, then xyz); metadata ff.gripper_observed: the gripper observation the step used (+1 closed, -1 open; the opening for the continuous baseline)"}
   step: {type: feelforce-schemas `tick`, doc: "a tick answered without an action (no observation yet, holding), with the tick's stamp; an action's ee_pose answers it otherwise (ff-sim's lockstep, through ff-franka-sink)"}
@@ -38,4 +38,6 @@ env:
   FF_POLICY_BINARY_FORCE_N: {type: float, default: 70, doc: grasp force of the binary-gripper baseline}
   FF_POLICY_KEYPOINT_OFFSETS: {type: "x,y,z;x,y,z;...", default: "the authors' 9 points", doc: must match the training data}
   FF_POLICY_TRIGGER: {type: "robot_state | tick | object_points", default: robot_state}
+  FF_POLICY_MAX_OBSERVATION_AGE_S: {type: float, default: 0.5, doc: "no step on a robot state older than this at the step's time (actions carry the state's stamp)"}
+  FF_POLICY_MAX_POINTS_AGE_S: {type: float, default: 2, doc: "no step when an object point was last seen valid longer ago (inf: never)"}
   ORT_DYLIB_PATH: {type: path, doc: libonnxruntime.so (written to .env.sh by scripts/setup.sh)}

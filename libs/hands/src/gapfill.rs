@@ -89,7 +89,7 @@ pub fn fill_gaps(frames: &mut [Keypoints2d], cfg: &GapFill) -> Result<GapReport>
     }
     let t: Vec<f64> = frames
         .iter()
-        .map(|f| (f.header.stamp_ns - frames[0].header.stamp_ns) as f64 * 1e-9)
+        .map(|f| f.header.stamp_ns.saturating_sub(frames[0].header.stamp_ns) as f64 * 1e-9)
         .collect();
     let mut report = GapReport::default();
     for k in 0..n_points {

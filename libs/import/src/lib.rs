@@ -175,6 +175,10 @@ pub fn read_timestamps(path: &Path) -> Result<Vec<i64>> {
         .collect()
 }
 
+/// The most values read from one HDF5 dataset: 2^28 (1 GiB of f32). A 20-value glove at 100 Hz
+/// makes 7.2 M an hour; the authors' demos are minutes long.
+pub const MAX_H5_VALUES: usize = 1 << 28;
+
 /// The glove frames and their stamps from `reskin_sensor_values.h5`.
 pub fn read_reskin(path: &Path, magnetometers: usize) -> Result<Vec<(i64, Vec<Magnetometer>)>> {
     let bad = |why: String| ImportError::File {
@@ -182,13 +186,27 @@ pub fn read_reskin(path: &Path, magnetometers: usize) -> Result<Vec<(i64, Vec<Ma
         why,
     };
     let file = hdf5::File::open(path).map_err(|e| bad(format!("not an HDF5 file: {e}")))?;
+    // a dataset is read whole, at the size the file declares: checked before it is allocated
+    let sized = |name: &str, d: hdf5::Dataset| -> Result<hdf5::Dataset> {
+        let n = d.size();
+        if n > MAX_H5_VALUES {
+            return Err(bad(format!(
+                "dataset `{name}` declares {n} values (shape {:?}); at most {MAX_H5_VALUES} are read",
+                d.shape()
+            )));
+        }
+        Ok(d)
+    };
     let ts = file
         .dataset("timestamp")
-        .and_then(|d| d.read_raw::<f64>())
+        .map_err(|e| bad(format!("dataset `timestamp` (f64): {e}")))
+        .and_then(|d| sized("timestamp", d))?
+        .read_raw::<f64>()
         .map_err(|e| bad(format!("dataset `timestamp` (f64): {e}")))?;
     let ds = file
         .dataset("sensor_values")
-        .map_err(|e| bad(format!("dataset `sensor_values`: {e}")))?;
+        .map_err(|e| bad(format!("dataset `sensor_values`: {e}")))
+        .and_then(|d| sized("sensor_values", d))?;
     let shape = ds.shape();
     let values = ds
         .read_raw::<f32>()

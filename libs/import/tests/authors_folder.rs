@@ -243,3 +243,25 @@ fn mismatches_are_reported_and_bad_folders_are_clear_errors() {
     let e = import_demo(dir.path(), &out, &ImportOptions::default()).unwrap_err();
     assert!(e.to_string().contains("cam_2_rgb_video.metadata"), "{e}");
 }
+
+/// An HDF5 file whose `sensor_values` declares 2^40 x 20 values (h5py writes no data for it:
+/// the file is small) is an error naming the dataset, read before anything is allocated.
+#[test]
+fn an_hdf5_dataset_that_declares_too_much_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let h5 = dir.path().join("reskin_sensor_values.h5");
+    let script = format!(
+        "import h5py\nwith h5py.File({:?}, 'w') as f:\n    f.create_dataset('timestamp', shape=(1 << 40,), dtype='f8', chunks=(1024,))\n    f.create_dataset('sensor_values', shape=(1 << 40, 20), dtype='f4', chunks=(1024, 20))\n",
+        h5.display().to_string()
+    );
+    let ok = std::process::Command::new(python())
+        .args(["-c", &script])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    assert!(std::fs::metadata(&h5).unwrap().len() < 1 << 20);
+    let e = feelforce_import::read_reskin(&h5, 5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("timestamp") && e.contains("at most"), "{e}");
+}

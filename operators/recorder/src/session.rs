@@ -290,7 +290,7 @@ impl SessionRecorder {
             let all_passed = inputs
                 .iter()
                 .all(|(i, open)| !open || ep.passed.contains(i));
-            if all_passed || now_ns - ep.stop_seen_ns >= settle {
+            if all_passed || now_ns.saturating_sub(ep.stop_seen_ns) >= settle {
                 ep.reported = true;
                 if let Err(e) = ep.rec.flush() {
                     tracing::error!("flushing episode {}: {e}", ep.index);
@@ -474,7 +474,7 @@ impl SessionRecorder {
         let mut reports = Vec::new();
         for mut ep in std::mem::take(&mut self.open) {
             if ep.stop_ns.is_none() {
-                ep.stop_ns = Some(ep.last_ns.map_or(now_ns, |l| l + 1));
+                ep.stop_ns = Some(ep.last_ns.map_or(now_ns, |l| l.saturating_add(1)));
             }
             if !ep.reported {
                 reports.push(ep.report("recorded", now_ns));

@@ -158,6 +158,13 @@ const MAX_PENDING_HANDS: usize = 64;
 impl RetargetNode {
     /// Builds the node core from its configuration.
     pub fn new(cfg: &Config) -> Result<Self, RetargeterError> {
+        if !(cfg.force_max_gap_ms.is_finite() && cfg.force_max_gap_ms >= 0.0) {
+            return Err(RetargeterError::BadVector {
+                var: "FF_RETARGET_FORCE_MAX_GAP_MS",
+                value: cfg.force_max_gap_ms.to_string(),
+                expected: "a number of milliseconds >= 0",
+            });
+        }
         Ok(Self {
             cfg: cfg.retarget_config()?,
             agg: cfg.force_agg,
@@ -202,7 +209,7 @@ impl RetargetNode {
         }
         // Keep only forces that a future frame can still use.
         if let Some(prev) = self.prev_hand_ns {
-            let keep_from = prev - self.max_gap_ns;
+            let keep_from = prev.saturating_sub(self.max_gap_ns);
             while self.forces.len() > 1 && self.forces[0].header.stamp_ns < keep_from {
                 self.forces.pop_front();
             }
@@ -214,13 +221,15 @@ impl RetargetNode {
         let nearest = self
             .forces
             .iter()
-            .min_by_key(|f| (f.header.stamp_ns - t).abs())
-            .filter(|f| (f.header.stamp_ns - t).abs() <= self.max_gap_ns)
+            .min_by_key(|f| f.header.stamp_ns.abs_diff(t))
+            .filter(|f| f.header.stamp_ns.abs_diff(t) <= self.max_gap_ns.unsigned_abs())
             .map(|f| (f.force, f.unit));
         match self.agg {
             ForceAggregation::Nearest => nearest,
             ForceAggregation::Mean => {
-                let from = self.prev_hand_ns.unwrap_or(t - self.max_gap_ns);
+                let from = self
+                    .prev_hand_ns
+                    .unwrap_or(t.saturating_sub(self.max_gap_ns));
                 let window: Vec<_> = self
                     .forces
                     .iter()

@@ -890,7 +890,7 @@ impl Session {
                 e.received = counts(|t| t.received);
                 e.missing = counts(|t| t.missing);
                 e.dropped = counts(|t| t.dropped);
-                e.duration_s = (r.end_ns - r.start_ns).max(0) as f64 / S;
+                e.duration_s = r.end_ns.saturating_sub(r.start_ns).max(0) as f64 / S;
                 if e.ended_by.is_none() {
                     // the recorder closed it first: the streams ended
                     e.ended_by = Some(EndedBy::Stop);

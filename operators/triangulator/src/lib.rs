@@ -140,8 +140,8 @@ impl Triangulator {
             let best = q
                 .iter()
                 .enumerate()
-                .map(|(i, k)| (i, (k.header.stamp_ns - stamp).abs()))
-                .filter(|&(_, d)| d <= self.tolerance_ns)
+                .map(|(i, k)| (i, k.header.stamp_ns.abs_diff(stamp)))
+                .filter(|&(_, d)| d <= self.tolerance_ns.unsigned_abs())
                 .min_by_key(|&(_, d)| d);
             match best {
                 Some((i, _)) => chosen.push((c.clone(), i)),
