@@ -345,8 +345,6 @@ nodes:
 /// training data), not the robot's "open"; the chunks carry what it saw.
 #[test]
 fn the_policy_sees_its_grasp_while_the_franka_reports_open() {
-    use feelforce_geometry::retarget::{default_keypoint_offsets, keypoints_from_pose};
-    use feelforce_policy::config::{Normalization, PolicyConfig, Range};
     use feelforce_schemas::{ForceSample, ForceUnit, Point3dObs, Points3d};
     let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
     let dir = tempfile::tempdir().unwrap();
@@ -359,33 +357,7 @@ fn the_policy_sees_its_grasp_while_the_franka_reports_open() {
     let flow = Flow::from_dataflow(dir, flow);
     // an FTF policy that always grasps with a target of 30 units, 5 cm from home
     let target = Isometry3::from_parts(Translation3::new(0.33, 0.0, 0.45), down());
-    let offsets = default_keypoint_offsets();
-    let kp: Vec<f64> = keypoints_from_pose(&target, &offsets)
-        .iter()
-        .flat_map(|p| [p.x, p.y, p.z])
-        .collect();
-    let cfg = PolicyConfig {
-        history: 2,
-        chunk: 3,
-        robot_points: offsets.len(),
-        object_points: 1,
-        width: 16,
-        layers: 1,
-        heads: 2,
-        projector_hidden: 16,
-        head_hidden: 8,
-        ..PolicyConfig::default()
-    };
-    let norm = Normalization {
-        robot_points: Range::new(kp.clone(), kp.iter().map(|v| v + 1.0).collect()),
-        object_points: Range::new(vec![0.0; 3], vec![1.0; 3]),
-        gripper: Range::new(vec![-1.0], vec![1.0]),
-        force: Range::new(vec![0.0], vec![50.0]),
-    };
-    let model =
-        feelforce_policy::model::PolicyModel::with_constant_heads(cfg, norm, 0.95, 30.0 / 50.0)
-            .unwrap();
-    feelforce_policy::onnx::export(&model, 0, &flow.path("policy.onnx")).unwrap();
+    feelforce_tests::constant_policy(&flow.path("policy.onnx"), &target, 1, 0.95, 30.0 / 50.0);
     // 4 s: the object's point at 10 Hz, the fingertip's force rising 0 -> 40 units at 100 Hz
     let mut w = LogWriter::create(flow.path("inputs.mcap"), WriteOptions::default()).unwrap();
     for i in 0..400i64 {

@@ -186,3 +186,45 @@ pub fn decode_all<M: feelforce_schemas::ArrowMessage>(messages: &[LoggedMessage]
         })
         .collect()
 }
+
+/// Exports to `path` a small FTF policy whose every prediction is `target` (the robot keypoints
+/// of that end-effector pose), with its gripper and force heads set to `gripper_01` and
+/// `force_01` (the model's normalised outputs; the force's range is 0-50), for
+/// `object_points` object points.
+pub fn constant_policy(
+    path: &Path,
+    target: &nalgebra::Isometry3<f64>,
+    object_points: usize,
+    gripper_01: f64,
+    force_01: f64,
+) {
+    use feelforce_geometry::retarget::{default_keypoint_offsets, keypoints_from_pose};
+    use feelforce_policy::config::{Normalization, PolicyConfig, Range};
+    let offsets = default_keypoint_offsets();
+    let kp: Vec<f64> = keypoints_from_pose(target, &offsets)
+        .iter()
+        .flat_map(|p| [p.x, p.y, p.z])
+        .collect();
+    let cfg = PolicyConfig {
+        history: 2,
+        chunk: 3,
+        robot_points: offsets.len(),
+        object_points,
+        width: 16,
+        layers: 1,
+        heads: 2,
+        projector_hidden: 16,
+        head_hidden: 8,
+        ..PolicyConfig::default()
+    };
+    let norm = Normalization {
+        robot_points: Range::new(kp.clone(), kp.iter().map(|v| v + 1.0).collect()),
+        object_points: Range::new(vec![0.0; 3 * object_points], vec![1.0; 3 * object_points]),
+        gripper: Range::new(vec![-1.0], vec![1.0]),
+        force: Range::new(vec![0.0], vec![50.0]),
+    };
+    let model =
+        feelforce_policy::model::PolicyModel::with_constant_heads(cfg, norm, gripper_01, force_01)
+            .expect("a constant policy");
+    feelforce_policy::onnx::export(&model, 0, path).expect("exported");
+}

@@ -11,11 +11,9 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use feelforce_anyskin::emulator::Pty;
-use feelforce_geometry::retarget::{default_keypoint_offsets, keypoints_from_pose};
 use feelforce_graph::{Dataflow, InputDecl, NodeDecl, Registry};
-use feelforce_policy::config::{Normalization, PolicyConfig, Range};
 use feelforce_schemas::{ControllerEvent, ControllerEventKind, RobotState};
-use feelforce_tests::{decode_all, node_bin, read_recording};
+use feelforce_tests::{decode_all, read_recording};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 /// The pid of the process whose environment has `key=value` (the recorder of this test).
@@ -40,38 +38,6 @@ fn signal(pid: i32, sig: libc::c_int) {
     assert_eq!(r, 0, "kill({pid}, {sig})");
 }
 
-/// A constant FTF policy: always 5 cm below home, grasping with a target of 30 units.
-fn constant_policy(path: &std::path::Path) {
-    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-    let target = Isometry3::from_parts(Translation3::new(0.45, 0.0, 0.3), down);
-    let offsets = default_keypoint_offsets();
-    let kp: Vec<f64> = keypoints_from_pose(&target, &offsets)
-        .iter()
-        .flat_map(|p| [p.x, p.y, p.z])
-        .collect();
-    let cfg = PolicyConfig {
-        history: 2,
-        chunk: 3,
-        robot_points: offsets.len(),
-        object_points: 2,
-        width: 16,
-        layers: 1,
-        heads: 2,
-        projector_hidden: 16,
-        head_hidden: 8,
-        ..PolicyConfig::default()
-    };
-    let norm = Normalization {
-        robot_points: Range::new(kp.clone(), kp.iter().map(|v| v + 1.0).collect()),
-        object_points: Range::new(vec![0.0; 6], vec![1.0; 6]),
-        gripper: Range::new(vec![-1.0], vec![1.0]),
-        force: Range::new(vec![0.0], vec![50.0]),
-    };
-    let model =
-        feelforce_policy::model::PolicyModel::with_constant_heads(cfg, norm, -0.95, 0.0).unwrap();
-    feelforce_policy::onnx::export(&model, 0, path).unwrap();
-}
-
 #[test]
 fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
     let dir = tempfile::tempdir().unwrap();
@@ -81,7 +47,10 @@ fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
     let mut flow = Dataflow::load(&root.join("dataflows/deploy-sim.yml")).unwrap();
     flow.resolve_paths(&specs);
     let onnx = dir.path().join("policy.onnx");
-    constant_policy(&onnx);
+    // always toward a point below home, the gripper open
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let target = Isometry3::from_parts(Translation3::new(0.45, 0.0, 0.3), down);
+    feelforce_tests::constant_policy(&onnx, &target, 2, -0.95, 0.0);
     let rec = dir.path().join("deploy-sim.mcap");
     let rec_s = rec.display().to_string();
     flow.set_env("policy", "FF_POLICY_MODEL", onnx.display().to_string())
@@ -104,21 +73,14 @@ fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
         .unwrap();
     flow.set_input("estop", "watch", InputDecl::Short("arm/event".into()))
         .unwrap();
-    for n in &mut flow.nodes {
-        if let Some(b) = n.binary().map(str::to_owned)
-            && n.path.as_deref() == Some(b.as_str())
-        {
-            n.path = Some(node_bin(&b).display().to_string());
-        }
-    }
-    let yml = dir.path().join("flow.yml");
-    flow.save(&yml).unwrap();
+    // this build's binaries, saved as flow.yml in the folder
+    let flow = feelforce_tests::Flow::from_dataflow(dir, flow);
 
     let mut child = feelforce_tests::dora()
         .arg("run")
-        .arg(&yml)
+        .arg(&flow.yaml)
         .args(["--stop-after", "120s"])
-        .current_dir(dir.path())
+        .current_dir(flow.path(""))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
