@@ -114,5 +114,21 @@ pub fn declared_kind(meta: &Meta) -> Option<&str> {
     }
 }
 
+/// The capture stamp declared in `meta` (`stamp_ns`), if any.
+pub fn declared_stamp_ns(meta: &Meta) -> Option<i64> {
+    match meta.get(meta::keys::STAMP_NS) {
+        Some(MetaValue::Int(t)) => Some(*t),
+        _ => None,
+    }
+}
+
+/// The lockstep tick a command answers (`ff.answers_ns`), if it says.
+pub fn declared_answers_ns(meta: &Meta) -> Option<i64> {
+    match meta.get(meta::keys::ANSWERS_NS) {
+        Some(MetaValue::Int(t)) => Some(*t),
+        _ => None,
+    }
+}
+
 #[cfg(test)]
 mod tests;

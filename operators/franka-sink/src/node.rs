@@ -146,14 +146,6 @@ fn step<A: Outbox>(
     Ok(r)
 }
 
-/// The lockstep tick a target answers: its `ff.answers_ns`, or its stamp.
-fn answers_of(msg: &Message, stamp_ns: i64) -> i64 {
-    match msg.meta.get(feelforce_schemas::meta::keys::ANSWERS_NS) {
-        Some(feelforce_schemas::MetaValue::Int(t)) => *t,
-        _ => stamp_ns,
-    }
-}
-
 impl SinkNode {
     /// The simulator's lockstep: the policy's answer to the clock tick at `stamp_ns` goes on
     /// with the target, on sim_pose (the target again, stamped with the answer's time), so
@@ -255,8 +247,7 @@ impl Node for SinkNode {
             Backend::Fci(_) => 0,
         };
         if input == "sim_state"
-            && let Some(feelforce_schemas::MetaValue::Int(t)) =
-                msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS)
+            && let Some(t) = feelforce_schemas::declared_stamp_ns(&msg.meta)
         {
             if self.sim_clock_ns.is_none() && self.clock == SinkClock::Sim {
                 // the simulator's clock starts now: the sink's time is counted from its first
@@ -265,30 +256,28 @@ impl Node for SinkNode {
                 self.t0_ns = None;
                 self.last_ns = 0;
             }
-            self.sim_clock_ns = Some(self.sim_clock_ns.map_or(*t, |c| c.max(*t)));
+            self.sim_clock_ns = Some(self.sim_clock_ns.map_or(t, |c| c.max(t)));
         }
         let mut now = self.now_ns(ctx);
         if self.clock == SinkClock::Sim
             && matches!(input, "pose" | "gripper")
-            && let Some(feelforce_schemas::MetaValue::Int(stamp)) =
-                msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS)
-            && *stamp > now
+            && let Some(stamp) = feelforce_schemas::declared_stamp_ns(&msg.meta)
+            && stamp > now
             && stamp.saturating_sub(now) <= self.max_age_ns
         {
             // on the simulator's clock a command stamped after the latest state that reached
             // the sink (its observation's state overtook this one under dora) shows that the
             // simulator got there: its stamp is the time. Only up to the age limit ahead of
             // the simulator's own stamps, so a flood of commands stamped ahead gains no time.
-            now = *stamp;
+            now = stamp;
         }
         let t = (self.t_s_at(now), now);
         // a target's answer to the lockstep's tick goes on with what it sends
+        // (its `ff.answers_ns`, or its stamp)
         let answers = (input == "pose" && self.lockstep).then(|| {
-            let stamp = match msg.meta.get(feelforce_schemas::meta::keys::STAMP_NS) {
-                Some(feelforce_schemas::MetaValue::Int(t)) => *t,
-                _ => self.stamp_ns,
-            };
-            answers_of(msg, stamp)
+            feelforce_schemas::declared_answers_ns(&msg.meta)
+                .or(feelforce_schemas::declared_stamp_ns(&msg.meta))
+                .unwrap_or(self.stamp_ns)
         });
         let r = match &mut self.backend {
             Backend::Sim(s) => step(s.as_mut(), ctx, t, input, msg, &mut self.stamp_ns, answers)?,

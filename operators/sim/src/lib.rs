@@ -738,10 +738,8 @@ impl Node for SimNode {
                 // lockstep: the arm passes the policy's answer on with the target, on this
                 // input (so that the answer cannot overtake it); the tick it answers is in
                 // its metadata (its stamp is its observation's), or its stamp
-                let answers = match msg.meta.get(feelforce_schemas::meta::keys::ANSWERS_NS) {
-                    Some(feelforce_schemas::MetaValue::Int(t)) => *t,
-                    _ => p.header.stamp_ns,
-                };
+                let answers =
+                    feelforce_schemas::declared_answers_ns(&msg.meta).unwrap_or(p.header.stamp_ns);
                 return self.answered(ctx, answers);
             }
             "sync" => {
