@@ -199,13 +199,18 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
     assert!(problems.is_empty(), "{problems:?}");
     let md = feelforce_tests::metadata_records(&file);
     assert_eq!(md["feelforce.episode"]["from_start"], "true");
-    // Every frame of the episode's 4 s from the first (the episode begins with the streams),
-    // numbered, stamped at capture, decoded exactly as OpenCV does.
+    // Every frame from the streams' first (a `from_start` episode keeps the pre-roll before the
+    // session's start, however long the nodes took to start) to the session's stop 4 s after
+    // its start, numbered, stamped at capture, decoded exactly as OpenCV does.
+    let span_ns = md["feelforce.episode"]["end_ns"].parse::<i64>().unwrap()
+        - md["feelforce.episode"]["start_ns"].parse::<i64>().unwrap();
+    assert!(span_ns >= 3_900_000_000, "episode of {span_ns} ns");
+    let at_30_hz = (span_ns as f64 / 1e9 * 30.0).floor() as usize + 2;
     for cam in ["camera_1", "camera_2"] {
         let images: Vec<feelforce_schemas::Image> = decode_all(&rec[cam]);
         assert!(
-            (110..=121).contains(&images.len()),
-            "{cam}: {}",
+            (110..=at_30_hz).contains(&images.len()),
+            "{cam}: {} frames in an episode of {span_ns} ns",
             images.len()
         );
         let images = &images[..110];
@@ -238,9 +243,10 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
         assert!((3.2..4.5).contains(&span), "{cam}: {span} s");
     }
     let raw: Vec<AnySkinFrame> = decode_all(&rec["glove"]);
+    let at_200_hz = (span_ns as f64 / 1e9 * 200.0).ceil() as usize + 10;
     assert!(
-        (700..=810).contains(&raw.len()),
-        "{} glove frames in 4 s at 200 Hz",
+        (700..=at_200_hz).contains(&raw.len()),
+        "{} glove frames in an episode of {span_ns} ns at 200 Hz",
         raw.len()
     );
     assert!(
