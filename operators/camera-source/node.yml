@@ -14,11 +14,11 @@ outputs:
       frame_id = FF_CAMERA_ID; seq counts frames from 0 (continuing across loops);
       stamp_ns = host monotonic capture time; dropped_frames = running count (live cameras)
 env:
-  FF_CAMERA_SOURCE: {type: string, required: true, doc: "0 | /dev/video2 | file.avi | folder/ (relative to the YAML's folder)"}
-  FF_CAMERA_ID: {type: string, default: camera_1, doc: the calibration's camera name}
-  FF_CAMERA_WIDTH: {type: int, default: 640, doc: requested from a live camera}
-  FF_CAMERA_HEIGHT: {type: int, default: 480, doc: requested from a live camera}
-  FF_CAMERA_FPS: {type: float, default: 0, doc: "live: requested rate; files: playback rate (0 = the file's own, 30 for folders)"}
+  FF_CAMERA_SOURCE: {type: string, required: true, doc: "0 | /dev/video2 | file.avi | folder/ (relative to the YAML's folder)", range: "not empty"}
+  FF_CAMERA_ID: {type: string, default: camera_1, doc: the calibration's camera name, range: "not empty"}
+  FF_CAMERA_WIDTH: {type: int, default: 640, doc: requested from a live camera, range: "0 to 16384"}
+  FF_CAMERA_HEIGHT: {type: int, default: 480, doc: requested from a live camera, range: "0 to 16384"}
+  FF_CAMERA_FPS: {type: float, default: 0, doc: "live: requested rate; files: playback rate (0 = the file's own, 30 for folders)", range: "0, or 0.01 to 1000"}
   FF_CAMERA_PACE: {type: "realtime | unpaced", default: realtime, doc: files and folders}
   FF_CAMERA_LOOP: {type: bool, default: false, doc: "files: start again at the end instead of ending the node"}
   FF_CAMERA_MAX_FRAMES: {type: int, default: 0, doc: 0 = no limit}

@@ -15,5 +15,5 @@ outputs:
 env:
   FF_ESTOP_TERMINAL: {type: path, doc: "the operator's terminal (`tty` names it): any key trips it"}
   FF_ESTOP_BUTTON: {type: path, doc: "a serial/USB button: any byte trips it, its end too"}
-  FF_ESTOP_BUTTON_BAUD: {type: int, default: 9600, doc: "the button's baud rate (1200-115200)"}
-  FF_ESTOP_REPEAT_MS: {type: int, default: 200, doc: "repeat interval once tripped (1-5000)"}
+  FF_ESTOP_BUTTON_BAUD: {type: int, default: 9600, doc: "the button's baud rate", range: "1200, 2400, 4800, 9600, 19200, 38400, 57600 or 115200"}
+  FF_ESTOP_REPEAT_MS: {type: int, default: 200, doc: "repeat interval once tripped", range: "1 to 5000"}

@@ -18,20 +18,20 @@ outputs:
   gripper: {type: feelforce-schemas `gripper_command`, doc: "move to width_m = (1 - g) * FF_FORCE_MAX_WIDTH_M"}
   events: {type: feelforce-schemas `controller_event`, doc: "closing (an episode starts: wire to ff-policy's gripper_events so the arm holds), converged, timeout, iteration_cap, ceiling, saturated (once), opened; trace per iteration with FF_FORCE_TRACE"}
 env:
-  FF_FORCE_KP: {type: float, default: 0.001, doc: "paper, in its units: command (-1 open .. +1 closed) per force unit"}
-  FF_FORCE_KD: {type: float, default: 0, doc: "paper calls it PD; the authors' code is P only"}
-  FF_FORCE_EPS: {type: float, default: 5, doc: paper, sensor units}
-  FF_FORCE_CEILING: {type: float, default: 250}
-  FF_FORCE_BACKOFF: {type: float, default: 0.05}
-  FF_FORCE_MAX_STEP: {type: float, default: 0.02}
-  FF_FORCE_SETTLE_SAMPLES: {type: int, default: 10, doc: "the authors' code averages 200 readings per iteration"}
-  FF_FORCE_MAX_ITERATIONS: {type: int, default: 300}
-  FF_FORCE_TIMEOUT_S: {type: float, default: 8}
-  FF_FORCE_MAX_STIFFNESS: {type: float, default: 15000, doc: "stiffest contact expected, force units per unit of closure: bounds the step before contact"}
-  FF_FORCE_MAX_WIDTH_M: {type: float, default: 0.08}
-  FF_FORCE_SPEED_M_S: {type: float, default: 0.05}
+  FF_FORCE_KP: {type: float, default: 0.001, doc: "paper, in its units: command (-1 open .. +1 closed) per force unit", range: "> 0"}
+  FF_FORCE_KD: {type: float, default: 0, doc: "paper calls it PD; the authors' code is P only", range: ">= 0"}
+  FF_FORCE_EPS: {type: float, default: 5, doc: paper, sensor units, range: "> 0"}
+  FF_FORCE_CEILING: {type: float, default: 250, range: "> 3 x FF_FORCE_EPS"}
+  FF_FORCE_BACKOFF: {type: float, default: 0.05, range: "0 to 1"}
+  FF_FORCE_MAX_STEP: {type: float, default: 0.02, range: "> 0, <= 1"}
+  FF_FORCE_SETTLE_SAMPLES: {type: int, default: 10, doc: "the authors' code averages 200 readings per iteration", range: "1 to 10000"}
+  FF_FORCE_MAX_ITERATIONS: {type: int, default: 300, range: "1 to 1000000"}
+  FF_FORCE_TIMEOUT_S: {type: float, default: 8, range: "> 0, <= 1000000"}
+  FF_FORCE_MAX_STIFFNESS: {type: float, default: 15000, doc: "stiffest contact expected, force units per unit of closure: bounds the step before contact", range: "> 0"}
+  FF_FORCE_MAX_WIDTH_M: {type: float, default: 0.08, range: "> 0, <= 1"}
+  FF_FORCE_SPEED_M_S: {type: float, default: 0.05, range: "> 0, <= 1"}
   FF_FORCE_TRACE: {type: bool, default: false}
-  FF_FORCE_STALE_S: {type: float, default: 0.2, doc: "while closing, hold the gripper (stop + fault event) when no force sample came for this long (the runner's clock)"}
+  FF_FORCE_STALE_S: {type: float, default: 0.2, doc: "while closing, hold the gripper (stop + fault event) when no force sample came for this long (the runner's clock)", range: "> 0, <= 1000000"}
 gripper_model:
   id: ff-gripper-model
   description: A gripper squeezing a spring-like object; sends one grasp, then the fingertip force at 200 Hz; opens and ends after FF_MODEL_SECONDS.

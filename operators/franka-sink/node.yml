@@ -27,20 +27,20 @@ outputs:
   sync: {type: feelforce-schemas `tick`, doc: "the sync input passed on while there is no target yet"}
 env:
   FF_SINK_BACKEND: {type: "sim | fci", default: sim}
-  FF_SINK_CLOCK: {type: "host | sim", default: host, doc: "what time the watchdog and the speed limits count: the host's, or the simulator's (sim_state's stamps; sim backend, for a simulator in lockstep that may run slower than real time)"}
-  FF_SINK_ROBOT_IP: {type: "host or host:port", default: 172.16.0.2}
+  FF_SINK_CLOCK: {type: "host | sim", default: host, doc: "what time the watchdog and the speed limits count: the host's, or the simulator's (sim_state's stamps; sim backend, for a simulator in lockstep that may run slower than real time)", range: "sim only with FF_SINK_BACKEND=sim"}
+  FF_SINK_ROBOT_IP: {type: "host or host:port", default: 172.16.0.2, range: "not empty"}
   FF_SINK_GRIPPER_IP: {type: "host, host:port or none", default: the robot's host, port 1338}
-  FF_SINK_CONNECT_TIMEOUT_S: {type: float, default: 3}
+  FF_SINK_CONNECT_TIMEOUT_S: {type: float, default: 3, range: "> 0, <= 60"}
   FF_SINK_REALTIME: {type: bool, default: true, doc: "require realtime scheduling (PREEMPT_RT kernel), as Franka advises"}
-  FF_SINK_WORKSPACE_MIN: {type: "x,y,z", default: "0.2,-0.4,0.05"}
-  FF_SINK_WORKSPACE_MAX: {type: "x,y,z", default: "0.75,0.4,0.7"}
-  FF_SINK_MAX_STEP_M: {type: float, default: 0.05, doc: "at most 0.2"}
-  FF_SINK_MAX_STEP_RAD: {type: float, default: 0.3, doc: "at most 1.0"}
-  FF_SINK_MAX_SPEED_M_S: {type: float, default: 1.0, doc: "speed over time: a step is at most this times the time since the last command (a flood is slow); at most 1.0"}
-  FF_SINK_MAX_SPEED_RAD_S: {type: float, default: 2.5, doc: "rotational speed over time; at most 2.5"}
-  FF_SINK_MAX_COMMAND_AGE_S: {type: float, default: 0.5, doc: "refuse targets and gripper commands (not stops) stamped further than this from the sink's clock; at most 10"}
-  FF_SINK_WATCHDOG_S: {type: float, default: 0.5, doc: "at most 5"}
-  FF_SINK_MAX_WIDTH_M: {type: float, default: 0.08}
-  FF_SINK_MAX_GRIPPER_SPEED_M_S: {type: float, default: 0.1}
-  FF_SINK_MAX_FORCE_N: {type: float, default: 70}
-  FF_SINK_MAX_VELOCITY_M_S: {type: float, default: 0.3, doc: "Cartesian speed of the 1 kHz interpolation, at most 1.0"}
+  FF_SINK_WORKSPACE_MIN: {type: "x,y,z", default: "0.2,-0.4,0.05", range: "three values in the Panda's reach (x, y -0.855 to 0.855; z -0.36 to 1.19), each below FF_SINK_WORKSPACE_MAX's"}
+  FF_SINK_WORKSPACE_MAX: {type: "x,y,z", default: "0.75,0.4,0.7", range: "three values in the Panda's reach, each above FF_SINK_WORKSPACE_MIN's"}
+  FF_SINK_MAX_STEP_M: {type: float, default: 0.05, range: "> 0, <= 0.2"}
+  FF_SINK_MAX_STEP_RAD: {type: float, default: 0.3, range: "> 0, <= 1"}
+  FF_SINK_MAX_SPEED_M_S: {type: float, default: 1.0, doc: "speed over time: a step is at most this times the time since the last command (a flood is slow)", range: "> 0, <= 1"}
+  FF_SINK_MAX_SPEED_RAD_S: {type: float, default: 2.5, doc: "rotational speed over time", range: "> 0, <= 2.5"}
+  FF_SINK_MAX_COMMAND_AGE_S: {type: float, default: 0.5, doc: "refuse targets and gripper commands (not stops) stamped further than this from the sink's clock", range: "> 0, <= 10"}
+  FF_SINK_WATCHDOG_S: {type: float, default: 0.5, range: "> 0, <= 5"}
+  FF_SINK_MAX_WIDTH_M: {type: float, default: 0.08, range: "> 0, <= 0.08"}
+  FF_SINK_MAX_GRIPPER_SPEED_M_S: {type: float, default: 0.1, range: "> 0, <= 0.1"}
+  FF_SINK_MAX_FORCE_N: {type: float, default: 70, range: "> 0, <= 70"}
+  FF_SINK_MAX_VELOCITY_M_S: {type: float, default: 0.3, doc: "Cartesian speed of the 1 kHz interpolation", range: "> 0, <= 1"}

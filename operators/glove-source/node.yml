@@ -19,20 +19,20 @@ outputs:
     keys: unit raw_norm, or N with FF_GLOVE_CALIBRATION; stamp = frame arrival, or the tick at FF_GLOVE_RATE_HZ
 env:
   FF_GLOVE_PORT: {type: path, required: true, doc: "/dev/ttyACM0, /dev/serial/by-id/..."}
-  FF_GLOVE_BAUD: {type: int, default: 115200}
+  FF_GLOVE_BAUD: {type: int, default: 115200, range: "1 to 4000000"}
   FF_GLOVE_FORMAT: {type: "binary | ascii", default: binary}
-  FF_GLOVE_MAGNETOMETERS: {type: int, default: 5}
-  FF_GLOVE_SENSOR: {type: string, default: glove, doc: frame_id of the messages (glove, robot_finger)}
-  FF_GLOVE_FORCE_MAGNETOMETER: {type: int, default: 0, doc: "0 = centre magnetometer (authors' ordering)"}
-  FF_GLOVE_BASELINE_FRAMES: {type: int, default: 5}
-  FF_GLOVE_RATE_HZ: {type: float, default: 0, doc: 0 = one force sample per frame}
+  FF_GLOVE_MAGNETOMETERS: {type: int, default: 5, range: "1 to 64"}
+  FF_GLOVE_SENSOR: {type: string, default: glove, doc: frame_id of the messages (glove, robot_finger), range: "not empty"}
+  FF_GLOVE_FORCE_MAGNETOMETER: {type: int, default: 0, doc: "0 = centre magnetometer (authors' ordering)", range: "0 to FF_GLOVE_MAGNETOMETERS - 1"}
+  FF_GLOVE_BASELINE_FRAMES: {type: int, default: 5, range: "1 to 100000"}
+  FF_GLOVE_RATE_HZ: {type: float, default: 0, doc: 0 = one force sample per frame, range: "0, or 0.01 to 1000000"}
   FF_GLOVE_AGGREGATE: {type: "average | nearest", default: average, doc: "average = the paper; nearest = the authors' code"}
   FF_GLOVE_CALIBRATION: {type: path, doc: "force calibration YAML (feelforce force-calibration); force in N"}
-  FF_GLOVE_TEMPERATURE_MIN_C: {type: float, default: 0}
-  FF_GLOVE_TEMPERATURE_MAX_C: {type: float, default: 85}
-  FF_GLOVE_OPEN_TIMEOUT_S: {type: float, default: 10, doc: a port that never opens within this is an error naming it}
-  FF_GLOVE_MAX_BACKOFF_S: {type: float, default: 2, doc: longest wait between reopen attempts}
-  FF_GLOVE_END_AFTER_DISCONNECT_S: {type: float, doc: "end cleanly when the port stays away this long (emulated runs); unset = wait forever"}
+  FF_GLOVE_TEMPERATURE_MIN_C: {type: float, default: 0, range: "-273 to 500, below FF_GLOVE_TEMPERATURE_MAX_C"}
+  FF_GLOVE_TEMPERATURE_MAX_C: {type: float, default: 85, range: "-273 to 500"}
+  FF_GLOVE_OPEN_TIMEOUT_S: {type: float, default: 10, doc: a port that never opens within this is an error naming it, range: "0 to 1000000"}
+  FF_GLOVE_MAX_BACKOFF_S: {type: float, default: 2, doc: longest wait between reopen attempts, range: "0 to 60"}
+  FF_GLOVE_END_AFTER_DISCONNECT_S: {type: float, doc: "end cleanly when the port stays away this long (emulated runs); unset = wait forever", range: "0 to 1000000"}
 emulator:
   id: ff-anyskin-emulator
   description: An AnySkin board in software; publishes a pty at FF_EMULATOR_LINK and streams real frames once a reader opens it.

@@ -16,13 +16,13 @@ env:
   FF_DETECTOR_POINT_SET: {type: "mediapipe21 | ftf9", default: mediapipe21, doc: "ftf9: wrist, index MCP..tip, thumb CMC..tip"}
   FF_DETECTOR_COMPLEXITY: {type: "0 | 1", default: "1", doc: "0 = lite models (faster), 1 = full (MediaPipe's default)"}
   FF_DETECTOR_MODE: {type: "tracking | static", default: tracking, doc: "static: palm detection on every frame"}
-  FF_DETECTOR_MIN_DETECTION: {type: float, default: 0.5, doc: palm score threshold}
-  FF_DETECTOR_MIN_PRESENCE: {type: float, default: 0.5, doc: hand presence threshold (tracking)}
+  FF_DETECTOR_MIN_DETECTION: {type: float, default: 0.5, doc: palm score threshold, range: "0 to 1"}
+  FF_DETECTOR_MIN_PRESENCE: {type: float, default: 0.5, doc: hand presence threshold (tracking), range: "0 to 1"}
   FF_DETECTOR_MODELS: {type: path, doc: "the converted models' folder (default: $FF_HAND_MODELS)"}
   FF_DETECTOR_CAMERAS: {type: comma list, default: "", doc: "refuse images of other cameras (empty: any)"}
   FF_DETECTOR_IMAGE_SIZE: {type: WIDTHxHEIGHT, default: "", doc: "refuse frames of another size (empty: any)"}
-  FF_DETECTOR_THREADS: {type: int, default: 1, doc: ONNX Runtime threads per model}
-  FF_DETECTOR_WORKERS: {type: int, default: 2, doc: "detector threads, cameras spread over them; 1 = on the node's own thread (deterministic)"}
+  FF_DETECTOR_THREADS: {type: int, default: 1, doc: ONNX Runtime threads per model, range: "0 (ONNX Runtime chooses) to 64"}
+  FF_DETECTOR_WORKERS: {type: int, default: 2, doc: "detector threads, cameras spread over them; 1 = on the node's own thread (deterministic)", range: "1 to 16"}
   FF_HAND_MODELS: {type: path, doc: "the set-up's models folder (.env.sh; a YAML value wins over the process's): used when FF_DETECTOR_MODELS is not set"}
 example: |
   - id: keypoint-detector

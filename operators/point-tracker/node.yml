@@ -16,11 +16,11 @@ outputs:
 env:
   FF_TRACKER_ANNOTATION: {type: path, required: true, doc: "scene.yml from `feelforce annotate`"}
   FF_TRACKER_BACKEND: {type: "lk | onnx", default: lk}
-  FF_TRACKER_MODEL: {type: path, doc: "the online tracker's ONNX model (backend onnx)"}
+  FF_TRACKER_MODEL: {type: path, doc: "the online tracker's ONNX model (backend onnx)", range: "required with FF_TRACKER_BACKEND=onnx"}
   FF_TRACKER_PROPAGATION_MODEL: {type: path, doc: "optional learned features for propagation (dift.onnx)"}
   FF_TRACKER_PROPAGATE: {type: bool, default: true, doc: "false: the stream is the annotated recording itself"}
-  FF_TRACKER_THREADS: {type: int, default: 1, doc: ONNX Runtime intra-op threads}
-  FF_TRACKER_POINT_SET: {type: string, default: scene}
+  FF_TRACKER_THREADS: {type: int, default: 1, doc: ONNX Runtime intra-op threads, range: "0 (ONNX Runtime chooses) to 64"}
+  FF_TRACKER_POINT_SET: {type: string, default: scene, range: "not empty"}
 example: |
   - id: point-tracker
     path: ff-point-tracker

@@ -28,16 +28,16 @@ outputs:
   step: {type: feelforce-schemas `tick`, doc: "a tick answered without an action (no observation yet, holding), with the tick's stamp; an action's ee_pose answers it otherwise (ff-sim's lockstep, through ff-franka-sink)"}
 env:
   FF_POLICY_MODEL: {type: path, required: true}
-  FF_POLICY_THREADS: {type: int, default: 1}
-  FF_POLICY_TEMPORAL_K: {type: float, default: 0.01, doc: paper}
-  FF_POLICY_CLOSE_ABOVE: {type: float, default: -0.3, doc: paper}
-  FF_POLICY_OPEN_BELOW: {type: float, default: -0.5, doc: paper}
-  FF_POLICY_OPEN_WIDTH_M: {type: float, default: 0.08}
-  FF_POLICY_GRIPPER_SPEED_M_S: {type: float, default: 0.1}
-  FF_POLICY_MAX_FORCE: {type: float, default: 200, doc: "predicted force targets are clamped to [0, this]"}
-  FF_POLICY_BINARY_FORCE_N: {type: float, default: 70, doc: grasp force of the binary-gripper baseline}
-  FF_POLICY_KEYPOINT_OFFSETS: {type: "x,y,z;x,y,z;...", default: "the authors' 9 points", doc: must match the training data}
+  FF_POLICY_THREADS: {type: int, default: 1, range: "0 (ONNX Runtime chooses) to 64"}
+  FF_POLICY_TEMPORAL_K: {type: float, default: 0.01, doc: paper, range: ">= 0"}
+  FF_POLICY_CLOSE_ABOVE: {type: float, default: -0.3, doc: paper, range: "-1 to 1"}
+  FF_POLICY_OPEN_BELOW: {type: float, default: -0.5, doc: paper, range: "-1 to FF_POLICY_CLOSE_ABOVE"}
+  FF_POLICY_OPEN_WIDTH_M: {type: float, default: 0.08, range: "> 0, <= 1"}
+  FF_POLICY_GRIPPER_SPEED_M_S: {type: float, default: 0.1, range: "> 0, <= 1"}
+  FF_POLICY_MAX_FORCE: {type: float, default: 200, doc: "predicted force targets are clamped to [0, this]", range: "> 0"}
+  FF_POLICY_BINARY_FORCE_N: {type: float, default: 70, doc: grasp force of the binary-gripper baseline, range: ">= 0"}
+  FF_POLICY_KEYPOINT_OFFSETS: {type: "x,y,z;x,y,z;...", default: "the authors' 9 points", doc: must match the training data, range: "finite x,y,z triples"}
   FF_POLICY_TRIGGER: {type: "robot_state | tick | object_points", default: robot_state}
-  FF_POLICY_MAX_OBSERVATION_AGE_S: {type: float, default: 0.5, doc: "no step on a robot state older than this at the step's time (actions carry the state's stamp)"}
-  FF_POLICY_MAX_POINTS_AGE_S: {type: float, default: 2, doc: "no step when an object point was last seen valid longer ago (inf: never)"}
+  FF_POLICY_MAX_OBSERVATION_AGE_S: {type: float, default: 0.5, doc: "no step on a robot state older than this at the step's time (actions carry the state's stamp)", range: "> 0, <= 1000000, or inf"}
+  FF_POLICY_MAX_POINTS_AGE_S: {type: float, default: 2, doc: "no step when an object point was last seen valid longer ago (inf: never)", range: "> 0, <= 1000000, or inf"}
   ORT_DYLIB_PATH: {type: path, doc: libonnxruntime.so (written to .env.sh by scripts/setup.sh)}

@@ -15,8 +15,8 @@ outputs:
       retargeted are skipped with a warning.
 env:
   FF_RETARGET_GRIPPER_POINT: {type: "midpoint | closest-pair", default: midpoint, doc: paper midpoint; closest-pair is the authors' code}
-  FF_RETARGET_CLOSE_M: {type: float, default: 0.07, doc: paper 7 cm; authors' code 9 cm}
-  FF_RETARGET_TOOL_OFFSET_M: {type: "x,y,z", default: "0,0,-0.127", doc: authors' code tool shift}
-  FF_RETARGET_KEYPOINTS_M: {type: "x,y,z;...", default: "authors' 9 points, wrist first"}
+  FF_RETARGET_CLOSE_M: {type: float, default: 0.07, doc: paper 7 cm; authors' code 9 cm, range: "> 0, <= 1"}
+  FF_RETARGET_TOOL_OFFSET_M: {type: "x,y,z", default: "0,0,-0.127", doc: authors' code tool shift, range: "three finite numbers"}
+  FF_RETARGET_KEYPOINTS_M: {type: "x,y,z;...", default: "authors' 9 points, wrist first", range: "finite x,y,z triples"}
   FF_RETARGET_FORCE_AGG: {type: "mean | nearest", default: mean, doc: paper averages; the code takes the nearest}
-  FF_RETARGET_FORCE_MAX_GAP_MS: {type: float, default: 100}
+  FF_RETARGET_FORCE_MAX_GAP_MS: {type: float, default: 100, range: "0 to 60000"}

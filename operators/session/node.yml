@@ -22,14 +22,14 @@ outputs:
   stop: {type: feelforce-schemas `tick`, doc: "to the sources' stop: the session is over"}
   status: {type: Utf8 array, doc: "every cue and line printed (to ff-view's status)"}
 env:
-  FF_SESSION_TASK: {type: string, default: demonstration, doc: "names the files (<task>_<NNNN>.mcap) and goes into their metadata"}
+  FF_SESSION_TASK: {type: string, default: demonstration, doc: "names the files (<task>_<NNNN>.mcap) and goes into their metadata", range: "not empty"}
   FF_SESSION_OUT: {type: path, default: out/session, doc: "folder of the episodes and session.yml; numbering continues after episodes already there"}
-  FF_SESSION_EPISODES: {type: int, default: 10, doc: episodes to keep (not marked failed)}
-  FF_SESSION_EPISODE_S: {type: float, default: 30, doc: "0 = until next, or until the streams end"}
-  FF_SESSION_RESET_S: {type: float, default: 10}
-  FF_SESSION_COUNTDOWN_S: {type: float, default: 3, doc: "0 = the first episode begins with the streams"}
+  FF_SESSION_EPISODES: {type: int, default: 10, doc: episodes to keep (not marked failed), range: "1 to 100000"}
+  FF_SESSION_EPISODE_S: {type: float, default: 30, doc: "0 = until next, or until the streams end", range: "0 to 1000000"}
+  FF_SESSION_RESET_S: {type: float, default: 10, range: "0 to 1000000"}
+  FF_SESSION_COUNTDOWN_S: {type: float, default: 3, doc: "0 = the first episode begins with the streams", range: "0 to 1000000"}
   FF_SESSION_TERMINAL: {type: path, doc: "a terminal for keys and feedback (feelforce collect passes its own)"}
   FF_SESSION_PEDAL: {type: path, doc: "a serial foot pedal or button; its bytes are keys"}
-  FF_SESSION_PEDAL_BAUD: {type: int, default: 9600}
+  FF_SESSION_PEDAL_BAUD: {type: int, default: 9600, range: "1200, 2400, 4800, 9600, 19200, 38400, 57600 or 115200"}
   FF_SESSION_SPEAK: {type: "auto | on | off", default: auto, doc: spoken cues with espeak-ng}
   FF_SESSION_CALIBRATION: {type: path, doc: "the camera calibration: its SHA-256 goes into every episode's metadata"}

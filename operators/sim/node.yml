@@ -21,23 +21,23 @@ outputs:
   clock: {type: feelforce-schemas `tick`, doc: "simulated time at FF_SIM_CLOCK_HZ (the stamp of the last simulated tick), sent at the next timer tick before it is simulated, so what the last tick sent has been handled: a policy's tick"}
 env:
   FF_PANDA_ASSETS: {type: path, doc: "the Panda model folder (written to .env.sh by scripts/setup.sh)"}
-  FF_SIM_TICK_S: {type: float, default: 0.01}
-  FF_SIM_CAMERA_HZ: {type: float, default: 30, doc: "0 = no images"}
-  FF_SIM_DURATION_S: {type: float, default: 0, doc: "end after this many simulated seconds (0 = until stopped)"}
-  FF_SIM_SKIN_ID: {type: string, default: robot_finger}
-  FF_SIM_SKIN_GAIN: {type: float, default: 12, doc: raw units per newton on the pad}
-  FF_SIM_SKIN_NOISE: {type: float, default: 0.4, doc: per axis, standard deviation}
-  FF_SIM_SKIN_DRIFT: {type: float, default: 0.05, doc: raw units per second}
+  FF_SIM_TICK_S: {type: float, default: 0.01, range: "> 0, <= 0.1"}
+  FF_SIM_CAMERA_HZ: {type: float, default: 30, doc: "0 = no images", range: "0 to 120"}
+  FF_SIM_DURATION_S: {type: float, default: 0, doc: "end after this many simulated seconds (0 = until stopped)", range: "0 to 1000000"}
+  FF_SIM_SKIN_ID: {type: string, default: robot_finger, range: "not empty"}
+  FF_SIM_SKIN_GAIN: {type: float, default: 12, doc: raw units per newton on the pad, range: "0 to 10000"}
+  FF_SIM_SKIN_NOISE: {type: float, default: 0.4, doc: per axis, standard deviation, range: "0 to 10000"}
+  FF_SIM_SKIN_DRIFT: {type: float, default: 0.05, doc: raw units per second, range: "-10000 to 10000"}
   FF_SIM_SEED: {type: int, default: 1}
   FF_SIM_TASK: {type: "bread | cups | egg | chips | cap", doc: "a task scene (layout seeded by FF_SIM_SEED); unset: a cube on the table"}
-  FF_SIM_MODE: {type: "robot | human", default: robot, doc: "human: the synthetic demonstrator (needs FF_SIM_TASK)"}
-  FF_SIM_KEYPOINT_HZ: {type: float, default: 30}
-  FF_SIM_KEYPOINT_NOISE_PX: {type: float, default: 1}
-  FF_SIM_KEYPOINT_DROPOUT: {type: float, default: 0.02, doc: chance per camera and frame that the hand is missed}
-  FF_SIM_CLOCK_HZ: {type: float, default: 10, doc: "rate of the clock output in simulated time (0 = none)"}
+  FF_SIM_MODE: {type: "robot | human", default: robot, doc: "human: the synthetic demonstrator (needs FF_SIM_TASK)", range: "human needs FF_SIM_TASK"}
+  FF_SIM_KEYPOINT_HZ: {type: float, default: 30, range: "> 0, <= 120"}
+  FF_SIM_KEYPOINT_NOISE_PX: {type: float, default: 1, range: "0 to 100"}
+  FF_SIM_KEYPOINT_DROPOUT: {type: float, default: 0.02, doc: chance per camera and frame that the hand is missed, range: "0 to below 1"}
+  FF_SIM_CLOCK_HZ: {type: float, default: 10, doc: "rate of the clock output in simulated time (0 = none)", range: "0 to 1000"}
   FF_SIM_CLOCK: {type: "host | sim", default: host, doc: "what stamps count: the graph's clock, or the node's start plus simulated time"}
   FF_SIM_OUTCOME_FILE: {type: path, doc: "the task's outcome at the end (JSON)"}
-  FF_SIM_DISTURBANCE: {type: "hold | press | reorient", doc: "a person's hand on the object (needs a task, robot mode): hold 3 N down for 1 s once the hand starts closing, press 4 N down for 1 s 0.5 s after the lift, reorient 25 degrees before the start"}
+  FF_SIM_DISTURBANCE: {type: "hold | press | reorient", doc: "a person's hand on the object (needs a task, robot mode): hold 3 N down for 1 s once the hand starts closing, press 4 N down for 1 s 0.5 s after the lift, reorient 25 degrees before the start", range: "needs FF_SIM_TASK and FF_SIM_MODE=robot"}
   FF_SIM_TRACE_FILE: {type: path, doc: "the physics of every tick at the end (CSV: t_s, force_measured, object_force_n, width_m, tcp_z_m, tcp_yaw_rad)"}
 errors: >
   Missing Panda model files name FF_PANDA_ASSETS and the set-up command; a failed EGL context

@@ -12,8 +12,8 @@ outputs:
     note: a point seen by fewer than two cameras (or failing triangulation) has valid=false and NaN coordinates
 env:
   FF_TRIANGULATOR_CALIBRATION: {type: path, required: true, doc: calibration YAML (libs/geometry/src/calibration.rs documents the format)}
-  FF_TRIANGULATOR_CAMERAS: {type: comma list, default: all cameras of the calibration}
-  FF_TRIANGULATOR_SYNC_MS: {type: float, default: 20}
-  FF_TRIANGULATOR_MIN_CONFIDENCE: {type: float, default: 0.5}
+  FF_TRIANGULATOR_CAMERAS: {type: comma list, default: all cameras of the calibration, range: "two or more, each once"}
+  FF_TRIANGULATOR_SYNC_MS: {type: float, default: 20, range: "0 to 1000"}
+  FF_TRIANGULATOR_MIN_CONFIDENCE: {type: float, default: 0.5, range: "0 to 1"}
   FF_TRIANGULATOR_REFINE: {type: bool, default: true, doc: Gauss-Newton on the pixel reprojection error}
   FF_TRIANGULATOR_WEIGHTED: {type: bool, default: true, doc: weight views by detector confidence}

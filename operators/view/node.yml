@@ -15,9 +15,9 @@ inputs:
 outputs: {}
 env:
   FF_VIEW_PORT: {type: int, default: 0, doc: "port on 127.0.0.1 (0 = any free one)"}
-  FF_VIEW_TOKEN: {type: string, doc: "the URL's token (default: random per start)"}
+  FF_VIEW_TOKEN: {type: string, doc: "the URL's token (default: random per start)", range: "16 to 256 of A-Z a-z 0-9 - _ . ~"}
   FF_VIEW_URL_FILE: {type: path, doc: "write the URL into this file once serving (feelforce collect prints it)"}
-  FF_VIEW_FORCE_S: {type: float, default: 10, doc: seconds of force plotted}
+  FF_VIEW_FORCE_S: {type: float, default: 10, doc: seconds of force plotted, range: "> 0, <= 3600"}
 http:
   "GET /?token=T": the page
   "GET /state.json?token=T": "cameras, sizes, hands (u, v, visible per camera), force ([t_s, value]), unit, status"

@@ -55,6 +55,10 @@ pub enum ControlError {
         /// What is allowed.
         why: String,
     },
+    /// A setting of the node that runs the controller is out of range; the message names its
+    /// variable, the value given and the allowed range.
+    #[error("{0}")]
+    Setting(String),
 }
 
 /// Controller settings (paper defaults where the paper gives them).

@@ -9,7 +9,8 @@
 //! The configuration is a clap `Parser` whose arguments name their environment variables
 //! (`FF_<NODE>_*`); [`config_from_env`] parses it from an explicit map of the YAML's `env:`
 //! (the process environment is never read by it), with paths resolved against the dataflow's
-//! folder as dora does by running the node there.
+//! folder as dora does by running the node there. Each node then validates the whole
+//! configuration in its `build`, before any work, with the messages of [`check`].
 #![warn(missing_docs)]
 
 use std::collections::BTreeMap;
@@ -17,6 +18,8 @@ use std::path::{Path, PathBuf};
 
 use arrow::array::{Array, ArrayRef, NullArray};
 use feelforce_schemas::{ArrowMessage, Meta, SchemaError, declared_kind};
+
+pub mod check;
 
 /// Environment of a node: the YAML's `env:` (values as strings).
 pub type Env = BTreeMap<String, String>;

@@ -53,6 +53,43 @@ pub struct Config {
     pub encoding: String,
 }
 
+impl Config {
+    /// Checks every value before the source is opened: an error names the variable, the
+    /// value given and the allowed range (an `FF_CAMERA_FPS` of NaN or 1e-300 panicked at
+    /// the first frame: a Duration of 1/fps).
+    pub fn validate(&self) -> Result<()> {
+        use feelforce_node::check;
+        check::non_empty("FF_CAMERA_SOURCE", &self.source)
+            .and(check::non_empty("FF_CAMERA_ID", &self.camera_id))
+            .and(check::int_in_range(
+                "FF_CAMERA_WIDTH",
+                self.width,
+                0,
+                16_384,
+            ))
+            .and(check::int_in_range(
+                "FF_CAMERA_HEIGHT",
+                self.height,
+                0,
+                16_384,
+            ))
+            .and(check::zero_or_in_range(
+                "FF_CAMERA_FPS",
+                self.fps,
+                0.01,
+                1000.0,
+            ))
+            .map_err(VisionError::Capture)?;
+        if !matches!(self.encoding.as_str(), "bgr8" | "rgb8" | "jpeg") {
+            return Err(VisionError::Capture(format!(
+                "FF_CAMERA_ENCODING `{}` (expected bgr8, rgb8 or jpeg)",
+                self.encoding
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// File playback pacing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Pace {
@@ -100,12 +137,7 @@ pub struct CameraSource {
 impl CameraSource {
     /// Open the configured source.
     pub fn open(cfg: Config) -> Result<Self> {
-        if !matches!(cfg.encoding.as_str(), "bgr8" | "rgb8" | "jpeg") {
-            return Err(VisionError::Capture(format!(
-                "FF_CAMERA_ENCODING `{}` (expected bgr8, rgb8 or jpeg)",
-                cfg.encoding
-            )));
-        }
+        cfg.validate()?;
         let spec = SourceSpec::parse(&cfg.source)?;
         let capture = Capture::open(
             &spec,
@@ -352,6 +384,33 @@ mod tests {
         }
         assert_eq!(seqs, (0..12).collect::<Vec<_>>());
         assert_eq!(src.loops(), 2);
+    }
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable, before
+    /// the source is opened.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (flag, value, var) in [
+            ("--source", "", "FF_CAMERA_SOURCE"),
+            ("--camera-id", "", "FF_CAMERA_ID"),
+            ("--width", "100000", "FF_CAMERA_WIDTH"),
+            ("--height", "100000", "FF_CAMERA_HEIGHT"),
+            ("--fps", "nan", "FF_CAMERA_FPS"),
+            ("--fps", "1e-300", "FF_CAMERA_FPS"),
+            ("--fps", "-30", "FF_CAMERA_FPS"),
+            ("--encoding", "yuv", "FF_CAMERA_ENCODING"),
+        ] {
+            let arg = format!("{flag}={value}");
+            let mut args = vec!["x", &arg];
+            if flag != "--source" {
+                args.extend(["--source", "/nonexistent.avi"]);
+            }
+            let c = Config::parse_from(args);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.starts_with(var), "{flag} {value}: {e}");
+            let e = CameraSource::open(c).err().unwrap().to_string();
+            assert!(e.starts_with(var), "checked before opening: {e}");
+        }
     }
 
     #[test]

@@ -40,6 +40,25 @@ pub struct Config {
     pub repeat_ms: u64,
 }
 
+impl Config {
+    /// Checks every value before a device is opened: an error names the variable, the value
+    /// given and the allowed range.
+    pub fn validate(&self) -> feelforce_node::Result<()> {
+        use feelforce_node::check;
+        let baud = feelforce_console::baud_constant(self.button_baud)
+            .map(|_| ())
+            .map_err(|_| {
+                format!(
+                    "FF_ESTOP_BUTTON_BAUD={}: use one of 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200",
+                    self.button_baud
+                )
+            });
+        check::int_in_range("FF_ESTOP_REPEAT_MS", self.repeat_ms, 1, 5000)
+            .and(baud)
+            .map_err(|e| NodeError::config(EStopNode::NAME, e))
+    }
+}
+
 /// What tripped it.
 #[derive(Debug)]
 enum Event {
@@ -206,12 +225,7 @@ impl NodeDef for EStopNode {
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        if !(1..=5000).contains(&cfg.repeat_ms) {
-            return Err(NodeError::config(
-                Self::NAME,
-                format!("FF_ESTOP_REPEAT_MS={}: use 1 to 5000", cfg.repeat_ms),
-            ));
-        }
+        cfg.validate()?;
         let (tx, rx) = mpsc::channel();
         let mut devices = Vec::new();
         if let Some(p) = &cfg.terminal {

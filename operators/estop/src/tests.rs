@@ -131,3 +131,28 @@ fn a_button_that_goes_away_trips_it_and_bad_settings_are_errors() {
     assert!(e.contains("1234"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// [`Config::validate`] refuses every value out of range, naming its variable, before a
+/// device is opened.
+#[test]
+fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+    for (flag, value, var) in [
+        ("--repeat-ms", "0", "FF_ESTOP_REPEAT_MS"),
+        ("--repeat-ms", "10000", "FF_ESTOP_REPEAT_MS"),
+        ("--button-baud", "1234", "FF_ESTOP_BUTTON_BAUD"),
+    ] {
+        let c = cfg(&[
+            "--button",
+            "/dev/no-such-button",
+            &format!("{flag}={value}"),
+        ]);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains(&format!("{var}={value}")), "{e}");
+        let e = EStopNode::build(c).err().unwrap().to_string();
+        assert!(
+            e.contains(var) && !e.contains("no-such"),
+            "checked first: {e}"
+        );
+    }
+    assert!(cfg(&[]).validate().is_ok());
+}

@@ -71,6 +71,68 @@ pub struct Config {
     pub stale_s: f64,
 }
 
+impl Config {
+    /// Checks every value, before the node starts: an error names the variable, the value
+    /// given and the allowed range. (A ceiling too close to eps, `FF_FORCE_EPS=5
+    /// FF_FORCE_CEILING=8`, left no room for a target: a clamp with min > max at the first
+    /// grasp.)
+    pub fn validate(&self) -> Result<(), ControlError> {
+        use feelforce_node::check;
+        check::above("FF_FORCE_KP", self.kp, 0.0)
+            .and(check::at_least("FF_FORCE_KD", self.kd, 0.0))
+            .and(check::above("FF_FORCE_EPS", self.eps, 0.0))
+            .and(check::above("FF_FORCE_CEILING", self.ceiling, 0.0))
+            .and(check::in_range("FF_FORCE_BACKOFF", self.backoff, 0.0, 1.0))
+            .and(check::above_up_to(
+                "FF_FORCE_MAX_STEP",
+                self.max_step,
+                0.0,
+                1.0,
+            ))
+            .and(check::int_in_range(
+                "FF_FORCE_SETTLE_SAMPLES",
+                self.settle_samples,
+                1,
+                10_000,
+            ))
+            .and(check::int_in_range(
+                "FF_FORCE_MAX_ITERATIONS",
+                self.max_iterations,
+                1,
+                1_000_000,
+            ))
+            .and(check::seconds("FF_FORCE_TIMEOUT_S", self.timeout_s))
+            .and(check::above(
+                "FF_FORCE_MAX_STIFFNESS",
+                self.max_stiffness,
+                0.0,
+            ))
+            .and(check::above_up_to(
+                "FF_FORCE_MAX_WIDTH_M",
+                self.max_width_m,
+                0.0,
+                1.0,
+            ))
+            .and(check::above_up_to(
+                "FF_FORCE_SPEED_M_S",
+                self.speed_m_s,
+                0.0,
+                1.0,
+            ))
+            .and(check::seconds("FF_FORCE_STALE_S", self.stale_s))
+            .map_err(ControlError::Setting)?;
+        if self.ceiling <= 3.0 * self.eps {
+            return Err(ControlError::Setting(format!(
+                "FF_FORCE_CEILING={} is not above 3 x FF_FORCE_EPS={} ({}): the ceiling must leave room for a target band of +-eps below it",
+                self.ceiling,
+                self.eps,
+                3.0 * self.eps
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// What the node sends.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
@@ -100,22 +162,7 @@ pub struct ForceController {
 impl ForceController {
     /// Build from the configuration.
     pub fn new(cfg: Config) -> Result<Self, ControlError> {
-        if !(cfg.stale_s.is_finite() && cfg.stale_s > 0.0) {
-            return Err(ControlError::Config {
-                name: "FF_FORCE_STALE_S",
-                why: format!("{}: must be a number of seconds > 0", cfg.stale_s),
-            });
-        }
-        if !(cfg.max_width_m.is_finite()
-            && cfg.max_width_m > 0.0
-            && cfg.speed_m_s.is_finite()
-            && cfg.speed_m_s > 0.0)
-        {
-            return Err(ControlError::Config {
-                name: "max_width_m",
-                why: "max_width_m and speed_m_s must be > 0".into(),
-            });
-        }
+        cfg.validate()?;
         let ctrl = Controller::new(ControllerConfig {
             kp: cfg.kp,
             kd: cfg.kd,
@@ -551,13 +598,43 @@ mod tests {
         c.ceiling = 1.0;
         assert!(ForceController::new(c).is_err());
         // a ceiling too close to eps left no room for a target (a clamp with min > max at the
-        // first grasp): refused at start, naming the setting
+        // first grasp): refused at start, naming both variables
         let c = Config::parse_from(["ff-force-controller", "--eps", "5", "--ceiling", "8"]);
         let e = ForceController::new(c).unwrap_err().to_string();
-        assert!(e.contains("ceiling"), "{e}");
-        let c = Config::parse_from(["ff-force-controller", "--max-stiffness", "0"]);
-        let e = ForceController::new(c).unwrap_err().to_string();
-        assert!(e.contains("max_stiffness"), "{e}");
+        assert!(
+            e.contains("FF_FORCE_CEILING=8") && e.contains("FF_FORCE_EPS=5"),
+            "{e}"
+        );
+    }
+
+    /// Each value that would panic later (a clamp with min > max, a Duration of NaN) or never
+    /// act (a NaN threshold) is refused at start by [`Config::validate`], naming its variable.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (flag, value, var) in [
+            ("--kp", "0", "FF_FORCE_KP"),
+            ("--kp", "nan", "FF_FORCE_KP"),
+            ("--kd", "-1", "FF_FORCE_KD"),
+            ("--eps", "nan", "FF_FORCE_EPS"),
+            ("--eps", "0", "FF_FORCE_EPS"),
+            ("--ceiling", "inf", "FF_FORCE_CEILING"),
+            ("--backoff", "2", "FF_FORCE_BACKOFF"),
+            ("--max-step", "0", "FF_FORCE_MAX_STEP"),
+            ("--settle-samples", "0", "FF_FORCE_SETTLE_SAMPLES"),
+            ("--max-iterations", "0", "FF_FORCE_MAX_ITERATIONS"),
+            ("--timeout-s", "nan", "FF_FORCE_TIMEOUT_S"),
+            ("--timeout-s", "1e300", "FF_FORCE_TIMEOUT_S"),
+            ("--max-stiffness", "0", "FF_FORCE_MAX_STIFFNESS"),
+            ("--max-width-m", "-0.08", "FF_FORCE_MAX_WIDTH_M"),
+            ("--speed-m-s", "nan", "FF_FORCE_SPEED_M_S"),
+            ("--stale-s", "0", "FF_FORCE_STALE_S"),
+        ] {
+            let c = Config::parse_from(["ff-force-controller", &format!("{flag}={value}")]);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.starts_with(var), "{flag} {value}: {e}");
+            assert!(ForceController::new(c).is_err());
+        }
+        assert!(cfg().validate().is_ok());
     }
 
     /// Through the node's inputs: force samples stop while closing (an unplugged sensor):

@@ -182,67 +182,109 @@ impl GripperLimits {
 }
 
 impl Config {
+    /// Checks every value against the hard ceilings, before the node connects to anything:
+    /// an error names the variable, the value given and the allowed range.
+    pub fn validate(&self) -> Result<(), SinkError> {
+        self.limits().map(|_| ())?;
+        if self.clock == SinkClock::Sim && self.backend != BackendKind::Sim {
+            return Err(SinkError::Config(
+                "FF_SINK_CLOCK=sim needs FF_SINK_BACKEND=sim: a real arm runs on the host's clock"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks every value against the hard ceilings; returns the arm and gripper limits.
     pub fn limits(&self) -> Result<(ArmLimits, GripperLimits), SinkError> {
+        use feelforce_node::check;
         let bad = |m: String| Err(SinkError::Config(m));
         if self.workspace_min.len() != 3 || self.workspace_max.len() != 3 {
-            return bad("FF_SINK_WORKSPACE_MIN/MAX take three values x,y,z".into());
+            return bad(format!(
+                "FF_SINK_WORKSPACE_MIN={:?} / FF_SINK_WORKSPACE_MAX={:?}: each takes three values x,y,z (metres, base frame)",
+                self.workspace_min, self.workspace_max
+            ));
         }
-        for a in 0..3 {
+        for (a, ax) in ["x", "y", "z"].into_iter().enumerate() {
             let (lo, hi) = (self.workspace_min[a], self.workspace_max[a]);
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            let (rlo, rhi) = (ceilings::REACH_MIN_M[a], ceilings::REACH_MAX_M[a]);
+            check::in_range(&format!("FF_SINK_WORKSPACE_MIN ({ax})"), lo, rlo, rhi)
+                .and(check::in_range(
+                    &format!("FF_SINK_WORKSPACE_MAX ({ax})"),
+                    hi,
+                    rlo,
+                    rhi,
+                ))
+                .map_err(|e| SinkError::Config(format!("{e} m (the Panda's reach)")))?;
+            if lo >= hi {
                 return bad(format!(
-                    "workspace axis {a}: min {lo} must be below max {hi}"
-                ));
-            }
-            if lo < ceilings::REACH_MIN_M[a] || hi > ceilings::REACH_MAX_M[a] {
-                return bad(format!(
-                    "workspace axis {a}: [{lo}, {hi}] leaves the Panda's reach [{}, {}]",
-                    ceilings::REACH_MIN_M[a],
-                    ceilings::REACH_MAX_M[a]
+                    "FF_SINK_WORKSPACE_MIN ({ax})={lo} is not below FF_SINK_WORKSPACE_MAX ({ax})={hi}: the box's min must be below its max"
                 ));
             }
         }
-        let positive = |name: &str, v: f64, max: f64| -> Result<(), SinkError> {
-            if v.is_finite() && v > 0.0 && v <= max {
-                Ok(())
-            } else {
-                Err(SinkError::Config(format!(
-                    "{name} = {v} must be in (0, {max}]"
-                )))
-            }
-        };
-        positive("max_step_m", self.max_step_m, 0.2)?;
-        positive("max_step_rad", self.max_step_rad, 1.0)?;
-        positive("watchdog_s", self.watchdog_s, 5.0)?;
-        positive(
-            "max_speed_m_s (FF_SINK_MAX_SPEED_M_S)",
-            self.max_speed_m_s,
-            ceilings::MAX_VELOCITY_M_S,
-        )?;
-        positive(
-            "max_speed_rad_s (FF_SINK_MAX_SPEED_RAD_S)",
-            self.max_speed_rad_s,
-            ceilings::MAX_SPEED_RAD_S,
-        )?;
-        positive(
-            "max_command_age_s (FF_SINK_MAX_COMMAND_AGE_S)",
-            self.max_command_age_s,
-            10.0,
-        )?;
-        positive("max_width_m", self.max_width_m, ceilings::MAX_WIDTH_M)?;
-        positive(
-            "max_gripper_speed_m_s",
-            self.max_gripper_speed_m_s,
-            ceilings::MAX_GRIPPER_SPEED_M_S,
-        )?;
-        positive("max_force_n", self.max_force_n, ceilings::MAX_FORCE_N)?;
-        positive(
-            "max_velocity_m_s",
-            self.max_velocity_m_s,
-            ceilings::MAX_VELOCITY_M_S,
-        )?;
-        positive("connect_timeout_s", self.connect_timeout_s, 60.0)?;
+        check::above_up_to("FF_SINK_MAX_STEP_M", self.max_step_m, 0.0, 0.2)
+            .and(check::above_up_to(
+                "FF_SINK_MAX_STEP_RAD",
+                self.max_step_rad,
+                0.0,
+                1.0,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_WATCHDOG_S",
+                self.watchdog_s,
+                0.0,
+                5.0,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_MAX_SPEED_M_S",
+                self.max_speed_m_s,
+                0.0,
+                ceilings::MAX_VELOCITY_M_S,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_MAX_SPEED_RAD_S",
+                self.max_speed_rad_s,
+                0.0,
+                ceilings::MAX_SPEED_RAD_S,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_MAX_COMMAND_AGE_S",
+                self.max_command_age_s,
+                0.0,
+                10.0,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_MAX_WIDTH_M",
+                self.max_width_m,
+                0.0,
+                ceilings::MAX_WIDTH_M,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_MAX_GRIPPER_SPEED_M_S",
+                self.max_gripper_speed_m_s,
+                0.0,
+                ceilings::MAX_GRIPPER_SPEED_M_S,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_MAX_FORCE_N",
+                self.max_force_n,
+                0.0,
+                ceilings::MAX_FORCE_N,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_MAX_VELOCITY_M_S",
+                self.max_velocity_m_s,
+                0.0,
+                ceilings::MAX_VELOCITY_M_S,
+            ))
+            .and(check::above_up_to(
+                "FF_SINK_CONNECT_TIMEOUT_S",
+                self.connect_timeout_s,
+                0.0,
+                60.0,
+            ))
+            .and(check::non_empty("FF_SINK_ROBOT_IP", &self.robot_ip))
+            .map_err(SinkError::Config)?;
         Ok((
             ArmLimits {
                 min_m: [

@@ -371,13 +371,8 @@ impl NodeDef for SinkNode {
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
         let config = |e: SinkError| NodeError::config(Self::NAME, e);
+        cfg.validate().map_err(config)?;
         let (arm_limits, gripper_limits) = cfg.limits().map_err(config)?;
-        if cfg.clock == SinkClock::Sim && cfg.backend != BackendKind::Sim {
-            return Err(NodeError::config(
-                Self::NAME,
-                "FF_SINK_CLOCK=sim needs FF_SINK_BACKEND=sim: a real arm runs on the host's clock",
-            ));
-        }
         let backend = match cfg.backend {
             BackendKind::Sim => {
                 let sink = Sink::new(SimArm::default(), arm_limits, gripper_limits, 0.0)

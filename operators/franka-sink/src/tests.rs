@@ -158,22 +158,52 @@ fn gripper_commands_are_clamped_to_the_hand() {
 
 #[test]
 fn configuration_cannot_exceed_the_ceilings() {
-    let cases: [(&[&str], &str); 9] = [
-        (&["--workspace-max", "2.0,0.4,0.7"], "reach"),
-        (&["--workspace-min", "0.8,-0.4,0.05"], "below max"),
-        (&["--max-force-n", "200"], "max_force_n"),
-        (&["--watchdog-s", "0"], "watchdog_s"),
-        (&["--max-step-m", "NaN"], "max_step_m"),
-        (&["--max-speed-m-s", "3"], "FF_SINK_MAX_SPEED_M_S"),
-        (&["--max-speed-rad-s=-1"], "FF_SINK_MAX_SPEED_RAD_S"),
-        (&["--max-command-age-s", "0"], "FF_SINK_MAX_COMMAND_AGE_S"),
-        (&["--max-command-age-s", "inf"], "FF_SINK_MAX_COMMAND_AGE_S"),
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--workspace-max", "2.0,0.4,0.7"],
+            "FF_SINK_WORKSPACE_MAX (x)=2",
+        ),
+        (
+            &["--workspace-min", "0.8,-0.4,0.05"],
+            "FF_SINK_WORKSPACE_MIN (x)=0.8 is not below",
+        ),
+        (&["--workspace-min", "0.2,-0.4"], "FF_SINK_WORKSPACE_MIN"),
+        (
+            &["--workspace-min", "NaN,-0.4,0.05"],
+            "FF_SINK_WORKSPACE_MIN (x)=NaN",
+        ),
+        (&["--max-force-n", "200"], "FF_SINK_MAX_FORCE_N=200"),
+        (&["--watchdog-s", "0"], "FF_SINK_WATCHDOG_S=0"),
+        (&["--max-step-m", "NaN"], "FF_SINK_MAX_STEP_M=NaN"),
+        (&["--max-step-rad", "2"], "FF_SINK_MAX_STEP_RAD=2"),
+        (&["--max-speed-m-s", "3"], "FF_SINK_MAX_SPEED_M_S=3"),
+        (&["--max-speed-rad-s=-1"], "FF_SINK_MAX_SPEED_RAD_S=-1"),
+        (&["--max-command-age-s", "0"], "FF_SINK_MAX_COMMAND_AGE_S=0"),
+        (
+            &["--max-command-age-s", "inf"],
+            "FF_SINK_MAX_COMMAND_AGE_S=inf",
+        ),
+        (&["--max-width-m=-0.08"], "FF_SINK_MAX_WIDTH_M=-0.08"),
+        (
+            &["--max-gripper-speed-m-s", "nan"],
+            "FF_SINK_MAX_GRIPPER_SPEED_M_S=NaN",
+        ),
+        (&["--max-velocity-m-s", "0"], "FF_SINK_MAX_VELOCITY_M_S=0"),
+        (
+            &["--connect-timeout-s", "nan"],
+            "FF_SINK_CONNECT_TIMEOUT_S=NaN",
+        ),
+        (&["--robot-ip", ""], "FF_SINK_ROBOT_IP"),
     ];
     for (args, want) in cases {
         let c = Config::parse_from(std::iter::once("ff-franka-sink").chain(args.iter().copied()));
-        let e = c.limits().expect_err(want).to_string();
+        let e = c.validate().expect_err(want).to_string();
         assert!(e.contains(want), "{e} lacks {want}");
     }
+    let c = Config::parse_from(["ff-franka-sink", "--clock", "sim", "--backend", "fci"]);
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("FF_SINK_CLOCK=sim"), "{e}");
+    assert!(cfg().validate().is_ok());
 }
 
 #[test]

@@ -37,6 +37,29 @@ pub struct Config {
 }
 
 impl Config {
+    /// Checks every value before any data arrives: an error names the variable, the value
+    /// given and the allowed range.
+    pub fn validate(&self) -> Result<(), HandsError> {
+        use feelforce_node::check;
+        check::int_in_range("FF_GAPFILL_WINDOW", self.window, 3, 10_000)
+            .and(check::above("FF_GAPFILL_Z", self.z_max, 0.0))
+            .and(check::at_least(
+                "FF_GAPFILL_MIN_RESIDUAL_PX",
+                self.min_residual_px,
+                0.0,
+            ))
+            .and(check::int_in_range(
+                "FF_GAPFILL_MAX_MESSAGES",
+                self.max_messages,
+                1,
+                100_000_000,
+            ))
+            .map_err(HandsError::Config)?;
+        // the library's own check too (a window it cannot use)
+        feelforce_hands::fill_gaps(&mut [], &self.gap_fill())?;
+        Ok(())
+    }
+
     /// The library's parameters.
     pub fn gap_fill(&self) -> GapFill {
         GapFill {
@@ -154,8 +177,7 @@ impl NodeDef for GapFillerNode {
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        // check the parameters before any data arrives
-        feelforce_hands::fill_gaps(&mut [], &cfg.gap_fill())
+        cfg.validate()
             .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         Ok(GapFillerNode {
             cfg,
@@ -219,5 +241,28 @@ mod tests {
                 .unwrap_err()
                 .contains("FF_GAPFILL_MAX_MESSAGES")
         );
+    }
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (flag, value, var) in [
+            ("--window", "2", "FF_GAPFILL_WINDOW"),
+            ("--z-max", "nan", "FF_GAPFILL_Z"),
+            ("--z-max", "0", "FF_GAPFILL_Z"),
+            ("--min-residual-px=-1", "", "FF_GAPFILL_MIN_RESIDUAL_PX"),
+            ("--max-messages", "0", "FF_GAPFILL_MAX_MESSAGES"),
+        ] {
+            let arg = if value.is_empty() {
+                flag.to_owned()
+            } else {
+                format!("{flag}={value}")
+            };
+            let c = Config::parse_from(["x", &arg]);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.starts_with(var), "{arg}: {e}");
+            assert!(GapFillerNode::build(c).is_err());
+        }
+        assert!(Config::parse_from(["x"]).validate().is_ok());
     }
 }

@@ -87,6 +87,81 @@ pub enum GloveError {
     /// The port never opened.
     #[error("{0}")]
     Port(String),
+    /// A configuration value is out of range (the message names its variable).
+    #[error("{0}")]
+    Config(String),
+}
+
+impl Config {
+    /// Checks every value, before the node opens the port or reads the calibration: an error
+    /// names the variable, the value given and the allowed range (a NaN backoff panicked the
+    /// port thread: a Duration of NaN).
+    pub fn validate(&self) -> Result<(), GloveError> {
+        use feelforce_anyskin::parser::MAX_MAGNETOMETERS;
+        use feelforce_node::check;
+        check::int_in_range("FF_GLOVE_BAUD", self.baud, 1, 4_000_000)
+            .and(check::int_in_range(
+                "FF_GLOVE_MAGNETOMETERS",
+                self.magnetometers,
+                1,
+                MAX_MAGNETOMETERS,
+            ))
+            .and(check::non_empty("FF_GLOVE_SENSOR", &self.sensor))
+            .and(check::int_in_range(
+                "FF_GLOVE_BASELINE_FRAMES",
+                self.baseline_frames,
+                1,
+                100_000,
+            ))
+            .and(check::zero_or_in_range(
+                "FF_GLOVE_RATE_HZ",
+                self.rate_hz,
+                0.01,
+                1.0e6,
+            ))
+            .and(check::in_range(
+                "FF_GLOVE_TEMPERATURE_MIN_C",
+                self.temperature_min_c,
+                -273.0,
+                500.0,
+            ))
+            .and(check::in_range(
+                "FF_GLOVE_TEMPERATURE_MAX_C",
+                self.temperature_max_c,
+                -273.0,
+                500.0,
+            ))
+            .and(check::seconds_or_zero(
+                "FF_GLOVE_OPEN_TIMEOUT_S",
+                self.open_timeout_s,
+            ))
+            .and(check::in_range(
+                "FF_GLOVE_MAX_BACKOFF_S",
+                self.max_backoff_s,
+                0.0,
+                60.0,
+            ))
+            .and(match self.end_after_disconnect_s {
+                Some(v) => check::seconds_or_zero("FF_GLOVE_END_AFTER_DISCONNECT_S", v),
+                None => Ok(()),
+            })
+            .map_err(GloveError::Config)?;
+        if self.force_magnetometer >= self.magnetometers {
+            return Err(GloveError::Config(format!(
+                "FF_GLOVE_FORCE_MAGNETOMETER={} but FF_GLOVE_MAGNETOMETERS={}: use 0 to {}",
+                self.force_magnetometer,
+                self.magnetometers,
+                self.magnetometers - 1
+            )));
+        }
+        if self.temperature_min_c >= self.temperature_max_c {
+            return Err(GloveError::Config(format!(
+                "FF_GLOVE_TEMPERATURE_MIN_C={} is not below FF_GLOVE_TEMPERATURE_MAX_C={}: the plausible range must be ordered",
+                self.temperature_min_c, self.temperature_max_c
+            )));
+        }
+        Ok(())
+    }
 }
 
 /// What one batch of bytes produced.
@@ -115,6 +190,7 @@ pub struct GloveProcessor {
 impl GloveProcessor {
     /// Build from the configuration (reads the calibration file if one is named).
     pub fn new(cfg: &Config) -> Result<Self, GloveError> {
+        cfg.validate()?;
         let parser = FrameParser::new(ParserConfig {
             format: cfg.format,
             magnetometers: cfg.magnetometers,
@@ -124,36 +200,6 @@ impl GloveProcessor {
                 ..Plausibility::default()
             },
         })?;
-        // times that would panic the port thread (Duration of NaN) or never elapse
-        let times = [
-            ("FF_GLOVE_OPEN_TIMEOUT_S", Some(cfg.open_timeout_s)),
-            ("FF_GLOVE_MAX_BACKOFF_S", Some(cfg.max_backoff_s)),
-            (
-                "FF_GLOVE_END_AFTER_DISCONNECT_S",
-                cfg.end_after_disconnect_s,
-            ),
-        ];
-        for (name, v) in times {
-            if let Some(v) = v
-                && !(v.is_finite() && v >= 0.0)
-            {
-                return Err(AnySkinError::Config {
-                    name,
-                    why: format!("{v}: must be a finite number of seconds >= 0"),
-                }
-                .into());
-            }
-        }
-        if cfg.force_magnetometer >= cfg.magnetometers {
-            return Err(AnySkinError::Config {
-                name: "FF_GLOVE_FORCE_MAGNETOMETER",
-                why: format!(
-                    "{} but the board has {} magnetometers",
-                    cfg.force_magnetometer, cfg.magnetometers
-                ),
-            }
-            .into());
-        }
         let aggregator = (cfg.rate_hz != 0.0)
             .then(|| RateAggregator::new(cfg.rate_hz, cfg.aggregate))
             .transpose()?;
@@ -518,6 +564,49 @@ mod tests {
         c.end_after_disconnect_s = Some(-1.0);
         let e = GloveProcessor::new(&c).err().unwrap().to_string();
         assert!(e.contains("FF_GLOVE_END_AFTER_DISCONNECT_S"), "{e}");
+    }
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable, before
+    /// the port or the calibration is touched.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (flag, value, var) in [
+            ("--baud", "0", "FF_GLOVE_BAUD"),
+            ("--magnetometers", "0", "FF_GLOVE_MAGNETOMETERS"),
+            ("--magnetometers", "65", "FF_GLOVE_MAGNETOMETERS"),
+            ("--sensor", "", "FF_GLOVE_SENSOR"),
+            ("--force-magnetometer", "5", "FF_GLOVE_FORCE_MAGNETOMETER"),
+            ("--baseline-frames", "0", "FF_GLOVE_BASELINE_FRAMES"),
+            ("--rate-hz", "nan", "FF_GLOVE_RATE_HZ"),
+            ("--rate-hz", "-3", "FF_GLOVE_RATE_HZ"),
+            ("--rate-hz", "1e-300", "FF_GLOVE_RATE_HZ"),
+            ("--temperature-min-c", "nan", "FF_GLOVE_TEMPERATURE_MIN_C"),
+            ("--temperature-max-c", "-10", "FF_GLOVE_TEMPERATURE_MIN_C"),
+            ("--open-timeout-s", "inf", "FF_GLOVE_OPEN_TIMEOUT_S"),
+            ("--max-backoff-s", "nan", "FF_GLOVE_MAX_BACKOFF_S"),
+            ("--max-backoff-s", "-1", "FF_GLOVE_MAX_BACKOFF_S"),
+            (
+                "--end-after-disconnect-s",
+                "nan",
+                "FF_GLOVE_END_AFTER_DISCONNECT_S",
+            ),
+        ] {
+            let c = Config::parse_from([
+                "x",
+                "--port",
+                "/nonexistent",
+                "--calibration",
+                "/nonexistent.yml",
+                &format!("{flag}={value}"),
+            ]);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.starts_with(var), "{flag} {value}: {e}");
+            let e = GloveProcessor::new(&c).err().unwrap().to_string();
+            assert!(
+                e.starts_with(var),
+                "checked before the calibration is read: {e}"
+            );
+        }
     }
 
     #[test]

@@ -65,6 +65,58 @@ pub struct Config {
     pub workers: usize,
 }
 
+impl Config {
+    /// Checks every value before a model is opened: an error names the variable, the value
+    /// given and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        use feelforce_node::check;
+        HandLayout::parse(&self.point_set).ok_or_else(|| {
+            KeypointDetectorError::Config(format!(
+                "FF_DETECTOR_POINT_SET {:?}: use mediapipe21 or ftf9",
+                self.point_set
+            ))
+        })?;
+        parse_mode(&self.mode)?;
+        Complexity::parse(&self.complexity).map_err(|_| {
+            KeypointDetectorError::Config(format!(
+                "FF_DETECTOR_COMPLEXITY {:?}: use 0 (lite) or 1 (full)",
+                self.complexity
+            ))
+        })?;
+        parse_size(&self.image_size)?;
+        check::in_range("FF_DETECTOR_MIN_DETECTION", self.min_detection, 0.0, 1.0)
+            .and(check::in_range(
+                "FF_DETECTOR_MIN_PRESENCE",
+                self.min_presence,
+                0.0,
+                1.0,
+            ))
+            .and(check::int_in_range(
+                "FF_DETECTOR_THREADS",
+                self.threads,
+                0,
+                64,
+            ))
+            .and(check::int_in_range(
+                "FF_DETECTOR_WORKERS",
+                self.workers,
+                1,
+                16,
+            ))
+            .map_err(KeypointDetectorError::Config)
+    }
+}
+
+fn parse_mode(mode: &str) -> Result<Mode> {
+    match mode.trim() {
+        "tracking" => Ok(Mode::Tracking),
+        "static" => Ok(Mode::Static),
+        m => Err(KeypointDetectorError::Config(format!(
+            "FF_DETECTOR_MODE {m:?}: use tracking or static"
+        ))),
+    }
+}
+
 /// Errors of the node.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -158,27 +210,10 @@ pub struct KeypointDetector {
 impl KeypointDetector {
     /// Checks the configuration and opens the models.
     pub fn new(cfg: &Config) -> Result<Self> {
-        if cfg.workers == 0 || cfg.workers > 16 {
-            return Err(KeypointDetectorError::Config(format!(
-                "FF_DETECTOR_WORKERS = {}: use 1 to 16",
-                cfg.workers
-            )));
-        }
-        let layout = HandLayout::parse(&cfg.point_set).ok_or_else(|| {
-            KeypointDetectorError::Config(format!(
-                "FF_DETECTOR_POINT_SET {:?}: use mediapipe21 or ftf9",
-                cfg.point_set
-            ))
-        })?;
-        let mode = match cfg.mode.trim() {
-            "tracking" => Mode::Tracking,
-            "static" => Mode::Static,
-            m => {
-                return Err(KeypointDetectorError::Config(format!(
-                    "FF_DETECTOR_MODE {m:?}: use tracking or static"
-                )));
-            }
-        };
+        cfg.validate()?;
+        let layout = HandLayout::parse(&cfg.point_set)
+            .ok_or_else(|| KeypointDetectorError::Config("FF_DETECTOR_POINT_SET".into()))?;
+        let mode = parse_mode(&cfg.mode)?;
         let complexity = Complexity::parse(&cfg.complexity)?;
         let settings = Settings {
             layout,

@@ -22,16 +22,27 @@ fn configuration_errors_name_the_setting() {
     for (args, want) in [
         (&["--point-set", "hand"][..], "FF_DETECTOR_POINT_SET"),
         (&["--mode", "video"][..], "FF_DETECTOR_MODE"),
-        (&["--complexity", "3"][..], "model complexity"),
+        (&["--complexity", "3"][..], "FF_DETECTOR_COMPLEXITY"),
         (&["--image-size", "640"][..], "WIDTHxHEIGHT"),
         (&["--image-size", "0x480"][..], "WIDTHxHEIGHT"),
         (&["--workers", "0"][..], "FF_DETECTOR_WORKERS"),
-        (&["--min-detection=-1"][..], "min_detection"),
+        (&["--workers", "17"][..], "FF_DETECTOR_WORKERS=17"),
+        (&["--threads", "65"][..], "FF_DETECTOR_THREADS=65"),
+        (&["--min-detection=-1"][..], "FF_DETECTOR_MIN_DETECTION=-1"),
+        (
+            &["--min-presence", "nan"][..],
+            "FF_DETECTOR_MIN_PRESENCE=NaN",
+        ),
     ] {
-        let e = KeypointDetector::new(&cfg(args)).err().unwrap();
+        // checked before the models are looked for
+        let c = cfg(&[args, &["--models", "/nonexistent"]].concat());
+        let e = c.validate().unwrap_err();
+        assert!(e.to_string().contains(want), "{args:?}: {e}");
+        let e = KeypointDetector::new(&c).err().unwrap();
         assert!(e.to_string().contains(want), "{args:?}: {e}");
         assert!(e.is_fatal(), "{args:?}");
     }
+    assert!(cfg(&[]).validate().is_ok());
     assert_eq!(parse_size(" 640x480 ").unwrap(), Some((640, 480)));
 }
 

@@ -61,6 +61,23 @@ pub struct Config {
     pub point_set: String,
 }
 
+impl Config {
+    /// Checks every value before the annotation or a model is read: an error names the
+    /// variable, the value given and the allowed range.
+    pub fn validate(&self) -> Result<(), PointTrackerError> {
+        use feelforce_node::check;
+        if self.backend == Backend::Onnx && self.model.is_none() {
+            return Err(PointTrackerError::Config(
+                "FF_TRACKER_BACKEND=onnx needs a model: set FF_TRACKER_MODEL (or use backend lk)"
+                    .into(),
+            ));
+        }
+        check::int_in_range("FF_TRACKER_THREADS", self.threads, 0, 64)
+            .and(check::non_empty("FF_TRACKER_POINT_SET", &self.point_set))
+            .map_err(PointTrackerError::Config)
+    }
+}
+
 /// Errors of the node.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -130,12 +147,8 @@ pub struct SceneTracker {
 impl SceneTracker {
     /// Loads the annotation and checks the configuration.
     pub fn new(cfg: Config) -> Result<Self, PointTrackerError> {
+        cfg.validate()?;
         let annotation = Annotation::load(&cfg.annotation)?;
-        if cfg.backend == Backend::Onnx && cfg.model.is_none() {
-            return Err(PointTrackerError::Config(
-                "backend onnx needs a model: set FF_TRACKER_MODEL (or use backend lk)".into(),
-            ));
-        }
         let names = annotation.point_names();
         if names.is_empty() {
             return Err(PointTrackerError::Config(format!(
@@ -378,5 +391,33 @@ impl NodeDef for TrackerNode {
             .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         tracing::info!(annotation = %cfg.annotation.display(), points = ?tracker.names(), backend = ?cfg.backend, "tracking scene points");
         Ok(TrackerNode { tracker, frames: 0 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable, before
+    /// the annotation is read.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (args, var) in [
+            (&["--threads", "65"][..], "FF_TRACKER_THREADS=65"),
+            (&["--point-set", ""][..], "FF_TRACKER_POINT_SET"),
+            (&["--backend", "onnx"][..], "FF_TRACKER_MODEL"),
+        ] {
+            let c = Config::parse_from(
+                ["x", "--annotation", "/nonexistent.yml"]
+                    .into_iter()
+                    .chain(args.iter().copied()),
+            );
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(var), "{args:?}: {e}");
+            let e = SceneTracker::new(c).err().unwrap().to_string();
+            assert!(e.contains(var), "checked before the annotation: {e}");
+        }
+        let c = Config::parse_from(["x", "--annotation", "a.yml"]);
+        assert!(c.validate().is_ok());
     }
 }

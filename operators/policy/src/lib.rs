@@ -82,6 +82,80 @@ pub enum NodeError {
     Observation(String),
 }
 
+impl Config {
+    /// Checks every value before the model is loaded: an error names the variable, the value
+    /// given and the allowed range (a NaN or negative bound of the gripper commands panicked
+    /// at the first command: a clamp with min > max).
+    pub fn validate(&self) -> Result<(), NodeError> {
+        use feelforce_node::check;
+        if !["robot_state", "tick", "object_points"].contains(&self.trigger.as_str()) {
+            return Err(NodeError::Config(format!(
+                "FF_POLICY_TRIGGER={:?}: use robot_state, tick or object_points",
+                self.trigger
+            )));
+        }
+        let age = |var: &str, v: f64| {
+            if v == f64::INFINITY {
+                Ok(())
+            } else {
+                check::seconds(var, v).map_err(|e| format!("{e} (or inf: no limit)"))
+            }
+        };
+        check::int_in_range("FF_POLICY_THREADS", self.threads, 0, 64)
+            .and(check::at_least(
+                "FF_POLICY_TEMPORAL_K",
+                self.temporal_k,
+                0.0,
+            ))
+            .and(check::in_range(
+                "FF_POLICY_CLOSE_ABOVE",
+                self.close_above,
+                -1.0,
+                1.0,
+            ))
+            .and(check::in_range(
+                "FF_POLICY_OPEN_BELOW",
+                self.open_below,
+                -1.0,
+                1.0,
+            ))
+            .and(check::above_up_to(
+                "FF_POLICY_OPEN_WIDTH_M",
+                self.open_width_m,
+                0.0,
+                1.0,
+            ))
+            .and(check::above_up_to(
+                "FF_POLICY_GRIPPER_SPEED_M_S",
+                self.gripper_speed_m_s,
+                0.0,
+                1.0,
+            ))
+            .and(check::above("FF_POLICY_MAX_FORCE", self.max_force, 0.0))
+            .and(check::at_least(
+                "FF_POLICY_BINARY_FORCE_N",
+                self.binary_force_n,
+                0.0,
+            ))
+            .and(age(
+                "FF_POLICY_MAX_OBSERVATION_AGE_S",
+                self.max_observation_age_s,
+            ))
+            .and(age("FF_POLICY_MAX_POINTS_AGE_S", self.max_points_age_s))
+            .map_err(NodeError::Config)?;
+        if self.open_below > self.close_above {
+            return Err(NodeError::Config(format!(
+                "FF_POLICY_OPEN_BELOW={} is above FF_POLICY_CLOSE_ABOVE={}: the hysteresis needs open_below <= close_above",
+                self.open_below, self.close_above
+            )));
+        }
+        if let Some(s) = &self.keypoint_offsets {
+            parse_offsets(s)?;
+        }
+        Ok(())
+    }
+}
+
 /// What one step emits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Action {
@@ -105,11 +179,13 @@ fn parse_offsets(s: &str) -> Result<Vec<Vector3<f64>>, NodeError> {
                 .split(',')
                 .map(|x| x.trim().parse::<f64>())
                 .collect::<Result<_, _>>()
-                .map_err(|e| NodeError::Config(format!("keypoint offset {p:?}: {e}")))?;
+                .map_err(|e| {
+                    NodeError::Config(format!("FF_POLICY_KEYPOINT_OFFSETS: offset {p:?}: {e}"))
+                })?;
             match v.as_slice() {
                 [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(*x, *y, *z)),
                 _ => Err(NodeError::Config(format!(
-                    "keypoint offset {p:?}: need three finite numbers x,y,z"
+                    "FF_POLICY_KEYPOINT_OFFSETS: offset {p:?}: need three finite numbers x,y,z (metres)"
                 ))),
             }
         })
@@ -145,45 +221,7 @@ pub struct PolicyNode {
 
 impl PolicyNode {
     pub fn new(cfg: Config) -> Result<Self, NodeError> {
-        if !["robot_state", "tick", "object_points"].contains(&cfg.trigger.as_str()) {
-            return Err(NodeError::Config(format!(
-                "trigger {:?}: use robot_state, tick or object_points",
-                cfg.trigger
-            )));
-        }
-        let ordered = cfg.open_below <= cfg.close_above;
-        if !ordered || !cfg.open_below.is_finite() || !cfg.close_above.is_finite() {
-            return Err(NodeError::Config(format!(
-                "open_below ({}) must be finite and not exceed close_above ({})",
-                cfg.open_below, cfg.close_above
-            )));
-        }
-        // values the gripper commands are clamped to: a NaN or a negative bound would panic at
-        // the first command (clamp with min > max), so they are refused here
-        for (name, v, positive) in [
-            ("FF_POLICY_OPEN_WIDTH_M", cfg.open_width_m, true),
-            ("FF_POLICY_MAX_FORCE", cfg.max_force, true),
-            ("FF_POLICY_GRIPPER_SPEED_M_S", cfg.gripper_speed_m_s, true),
-            ("FF_POLICY_BINARY_FORCE_N", cfg.binary_force_n, false),
-            ("FF_POLICY_TEMPORAL_K", cfg.temporal_k, false),
-        ] {
-            if !(v.is_finite() && (v > 0.0 || (!positive && v == 0.0))) {
-                return Err(NodeError::Config(format!(
-                    "{name}={v}: must be a finite number {}",
-                    if positive { "> 0" } else { ">= 0" }
-                )));
-            }
-        }
-        for (name, v) in [
-            ("FF_POLICY_MAX_OBSERVATION_AGE_S", cfg.max_observation_age_s),
-            ("FF_POLICY_MAX_POINTS_AGE_S", cfg.max_points_age_s),
-        ] {
-            if v.is_nan() || v <= 0.0 {
-                return Err(NodeError::Config(format!(
-                    "{name}={v}: must be a number of seconds > 0 (inf: no limit)"
-                )));
-            }
-        }
+        cfg.validate()?;
         let policy = OrtPolicy::load(&cfg.model, cfg.threads)?;
         let card = policy.card().clone();
         let offsets = match &cfg.keypoint_offsets {

@@ -194,12 +194,51 @@ fn config_errors_name_the_problem() {
             "FF_POLICY_MAX_FORCE",
         ),
         (|c: &mut Config| c.temporal_k = -1.0, "FF_POLICY_TEMPORAL_K"),
+        (|c: &mut Config| c.threads = 100, "FF_POLICY_THREADS=100"),
+        (
+            |c: &mut Config| c.close_above = f64::NAN,
+            "FF_POLICY_CLOSE_ABOVE=NaN",
+        ),
+        (
+            |c: &mut Config| c.open_below = 0.0,
+            "FF_POLICY_OPEN_BELOW=0 is above",
+        ),
+        (
+            |c: &mut Config| c.gripper_speed_m_s = 0.0,
+            "FF_POLICY_GRIPPER_SPEED_M_S=0",
+        ),
+        (
+            |c: &mut Config| c.binary_force_n = f64::INFINITY,
+            "FF_POLICY_BINARY_FORCE_N=inf",
+        ),
+        (
+            |c: &mut Config| c.max_observation_age_s = 0.0,
+            "FF_POLICY_MAX_OBSERVATION_AGE_S=0",
+        ),
+        (
+            |c: &mut Config| c.max_points_age_s = f64::NAN,
+            "FF_POLICY_MAX_POINTS_AGE_S=NaN",
+        ),
+        (
+            |c: &mut Config| c.trigger = "camera".into(),
+            "FF_POLICY_TRIGGER",
+        ),
+        (
+            |c: &mut Config| c.keypoint_offsets = Some("0,0".into()),
+            "FF_POLICY_KEYPOINT_OFFSETS",
+        ),
     ] {
+        // checked before the model is loaded (this one does not exist)
         let mut c = config(dir.path().join("nope.onnx"));
         set(&mut c);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains(name), "{e}");
         let e = PolicyNode::new(c).err().unwrap().to_string();
         assert!(e.contains(name), "{e}");
     }
+    let mut c = config(dir.path().join("nope.onnx"));
+    c.max_points_age_s = f64::INFINITY;
+    assert!(c.validate().is_ok(), "inf: no limit");
 }
 
 #[test]

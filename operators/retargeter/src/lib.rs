@@ -80,6 +80,9 @@ pub enum RetargeterError {
     /// The geometry refused the configuration.
     #[error(transparent)]
     Geometry(#[from] GeometryError),
+    /// A number setting is out of range (the message names its variable).
+    #[error("{0}")]
+    Config(String),
 }
 
 fn parse_vec3(var: &'static str, s: &str) -> Result<Vector3<f64>, RetargeterError> {
@@ -103,6 +106,22 @@ fn parse_vec3(var: &'static str, s: &str) -> Result<Vector3<f64>, RetargeterErro
 }
 
 impl Config {
+    /// Checks every value before the node starts: an error names the variable, the value
+    /// given and the allowed range.
+    pub fn validate(&self) -> Result<(), RetargeterError> {
+        use feelforce_node::check;
+        check::above_up_to("FF_RETARGET_CLOSE_M", self.close_m, 0.0, 1.0)
+            .and(check::in_range(
+                "FF_RETARGET_FORCE_MAX_GAP_MS",
+                self.force_max_gap_ms,
+                0.0,
+                60_000.0,
+            ))
+            .map_err(RetargeterError::Config)?;
+        // the vectors parse, and the geometry accepts them
+        self.retarget_config().map(|_| ())
+    }
+
     /// The geometry configuration this node config describes.
     pub fn retarget_config(&self) -> Result<RetargetConfig, RetargeterError> {
         let keypoints = match &self.keypoints_m {
@@ -158,13 +177,7 @@ const MAX_PENDING_HANDS: usize = 64;
 impl RetargetNode {
     /// Builds the node core from its configuration.
     pub fn new(cfg: &Config) -> Result<Self, RetargeterError> {
-        if !(cfg.force_max_gap_ms.is_finite() && cfg.force_max_gap_ms >= 0.0) {
-            return Err(RetargeterError::BadVector {
-                var: "FF_RETARGET_FORCE_MAX_GAP_MS",
-                value: cfg.force_max_gap_ms.to_string(),
-                expected: "a number of milliseconds >= 0",
-            });
-        }
+        cfg.validate()?;
         Ok(Self {
             cfg: cfg.retarget_config()?,
             agg: cfg.force_agg,
@@ -474,5 +487,36 @@ mod tests {
         assert!(err.contains("FF_RETARGET_TOOL_OFFSET_M"), "{err}");
         let c = cfg(&["--keypoints-m", "0,0,0;1,2,x"]);
         assert!(RetargetNode::new(&c).is_err());
+    }
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (args, var) in [
+            (&["--close-m", "nan"][..], "FF_RETARGET_CLOSE_M=NaN"),
+            (&["--close-m", "0"][..], "FF_RETARGET_CLOSE_M=0"),
+            (
+                &["--force-max-gap-ms=-1"][..],
+                "FF_RETARGET_FORCE_MAX_GAP_MS=-1",
+            ),
+            (
+                &["--force-max-gap-ms", "nan"][..],
+                "FF_RETARGET_FORCE_MAX_GAP_MS=NaN",
+            ),
+            (
+                &["--force-max-gap-ms", "1e300"][..],
+                "FF_RETARGET_FORCE_MAX_GAP_MS",
+            ),
+            (
+                &["--tool-offset-m", "0,0,inf"][..],
+                "FF_RETARGET_TOOL_OFFSET_M",
+            ),
+            (&["--keypoints-m", "0,0"][..], "FF_RETARGET_KEYPOINTS_M"),
+        ] {
+            let e = cfg(args).validate().unwrap_err().to_string();
+            assert!(e.contains(var), "{args:?}: {e}");
+            assert!(RetargetNode::new(&cfg(args)).is_err());
+        }
+        assert!(cfg(&[]).validate().is_ok());
     }
 }

@@ -82,6 +82,40 @@ pub enum Speak {
     Off,
 }
 
+impl Config {
+    /// Checks every value before the session folder or a device is touched: an error names
+    /// the variable, the value given and the allowed range (times up to
+    /// [`feelforce_node::check::MAX_SECONDS`]: a longer one overflowed the stamps).
+    pub fn validate(&self) -> Result<(), SessionError> {
+        use feelforce_node::check;
+        if task_stem(&self.task).is_empty() {
+            return Err(SessionError::Config(
+                "FF_SESSION_TASK is empty: name the task (it names the files)".into(),
+            ));
+        }
+        let baud = feelforce_console::baud_constant(self.pedal_baud)
+            .map(|_| ())
+            .map_err(|_| {
+                format!(
+                    "FF_SESSION_PEDAL_BAUD={}: use one of 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200",
+                    self.pedal_baud
+                )
+            });
+        check::int_in_range("FF_SESSION_EPISODES", self.episodes, 1, 100_000)
+            .and(check::seconds_or_zero(
+                "FF_SESSION_EPISODE_S",
+                self.episode_s,
+            ))
+            .and(check::seconds_or_zero("FF_SESSION_RESET_S", self.reset_s))
+            .and(check::seconds_or_zero(
+                "FF_SESSION_COUNTDOWN_S",
+                self.countdown_s,
+            ))
+            .and(baud)
+            .map_err(SessionError::Config)
+    }
+}
+
 /// Errors of the session.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -448,27 +482,7 @@ impl Session {
     /// A session: checks the settings, creates the folder, reads its `session.yml`, hashes
     /// the calibration. `started_unix_s` is written into the summary.
     pub fn new(cfg: &Config, started_unix_s: f64) -> Result<Self, SessionError> {
-        for (name, v) in [
-            ("FF_SESSION_EPISODE_S", cfg.episode_s),
-            ("FF_SESSION_RESET_S", cfg.reset_s),
-            ("FF_SESSION_COUNTDOWN_S", cfg.countdown_s),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(SessionError::Config(format!(
-                    "{name}={v}: must be a finite number of seconds >= 0"
-                )));
-            }
-        }
-        if cfg.episodes == 0 {
-            return Err(SessionError::Config(
-                "FF_SESSION_EPISODES=0: a session records at least one episode".into(),
-            ));
-        }
-        if task_stem(&cfg.task).is_empty() {
-            return Err(SessionError::Config(
-                "FF_SESSION_TASK is empty: name the task (it names the files)".into(),
-            ));
-        }
+        cfg.validate()?;
         std::fs::create_dir_all(&cfg.out).map_err(|source| SessionError::Io {
             what: "creating the session folder",
             path: cfg.out.clone(),

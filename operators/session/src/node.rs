@@ -271,6 +271,8 @@ impl NodeDef for SessionNode {
         ]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        cfg.validate()
+            .map_err(|e| NodeError::config(Self::NAME, e))?;
         let speak = match cfg.speak {
             Speak::Off => false,
             Speak::Auto => on_path("espeak-ng"),
@@ -282,15 +284,6 @@ impl NodeDef for SessionNode {
                 ));
             }
         };
-        if cfg.pedal.is_some() && feelforce_console::baud_constant(cfg.pedal_baud).is_err() {
-            return Err(NodeError::config(
-                Self::NAME,
-                format!(
-                    "FF_SESSION_PEDAL_BAUD={}: use one of 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200",
-                    cfg.pedal_baud
-                ),
-            ));
-        }
         let session =
             Session::new(&cfg, unix_now_s()).map_err(|e| NodeError::config(Self::NAME, e))?;
         let (tx, rx) = mpsc::channel();

@@ -381,3 +381,43 @@ fn keys_from_bytes_arrows_included() {
     assert_eq!(Key::parse("rerecord"), Some(Key::Rerecord));
     assert_eq!(Key::parse("explode"), None);
 }
+
+/// [`Config::validate`] refuses every value out of range, naming its variable, before the
+/// session folder is created.
+#[test]
+fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("never-created");
+    for (set, var) in [
+        (
+            (|c: &mut Config| c.task = " ".into()) as fn(&mut Config),
+            "FF_SESSION_TASK",
+        ),
+        (|c: &mut Config| c.episodes = 0, "FF_SESSION_EPISODES=0"),
+        (
+            |c: &mut Config| c.episode_s = -1.0,
+            "FF_SESSION_EPISODE_S=-1",
+        ),
+        (
+            |c: &mut Config| c.reset_s = f64::NAN,
+            "FF_SESSION_RESET_S=NaN",
+        ),
+        (
+            |c: &mut Config| c.countdown_s = 1e300,
+            "FF_SESSION_COUNTDOWN_S",
+        ),
+        (
+            |c: &mut Config| c.pedal_baud = 1234,
+            "FF_SESSION_PEDAL_BAUD=1234",
+        ),
+    ] {
+        let mut c = cfg(&out, 1);
+        set(&mut c);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains(var), "{e}");
+        let e = Session::new(&c, 0.0).err().unwrap().to_string();
+        assert!(e.contains(var), "{e}");
+        assert!(!out.exists(), "checked before the folder is made");
+    }
+    assert!(cfg(&out, 1).validate().is_ok());
+}

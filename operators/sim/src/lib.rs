@@ -216,35 +216,85 @@ const BASELINE: [[f64; 3]; 5] = [
 /// Direction of the centre magnetometer's change under pressure (mostly along z).
 const PRESS_DIR: [f64; 3] = [0.18, -0.1, 0.98];
 
+impl Config {
+    /// Checks every value before the model is loaded: an error names the variable, the value
+    /// given and the allowed range.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        use feelforce_node::check;
+        check::above_up_to("FF_SIM_TICK_S", self.tick_s, 0.0, 0.1)
+            .and(check::in_range(
+                "FF_SIM_CAMERA_HZ",
+                self.camera_hz,
+                0.0,
+                120.0,
+            ))
+            .and(check::seconds_or_zero("FF_SIM_DURATION_S", self.duration_s))
+            .and(check::non_empty("FF_SIM_SKIN_ID", &self.skin_id))
+            .and(check::in_range(
+                "FF_SIM_SKIN_GAIN",
+                self.skin_gain,
+                0.0,
+                1.0e4,
+            ))
+            .and(check::in_range(
+                "FF_SIM_SKIN_NOISE",
+                self.skin_noise,
+                0.0,
+                1.0e4,
+            ))
+            .and(check::in_range(
+                "FF_SIM_SKIN_DRIFT",
+                self.skin_drift,
+                -1.0e4,
+                1.0e4,
+            ))
+            .and(check::above_up_to(
+                "FF_SIM_KEYPOINT_HZ",
+                self.keypoint_hz,
+                0.0,
+                120.0,
+            ))
+            .and(check::in_range(
+                "FF_SIM_KEYPOINT_NOISE_PX",
+                self.keypoint_noise_px,
+                0.0,
+                100.0,
+            ))
+            .and(check::in_range(
+                "FF_SIM_CLOCK_HZ",
+                self.clock_hz,
+                0.0,
+                1000.0,
+            ))
+            .map_err(anyhow::Error::msg)?;
+        anyhow::ensure!(
+            (0.0..1.0).contains(&self.keypoint_dropout),
+            "FF_SIM_KEYPOINT_DROPOUT={}: must be a probability from 0 to below 1",
+            self.keypoint_dropout
+        );
+        let task = self
+            .task
+            .as_deref()
+            .map(Task::parse)
+            .transpose()
+            .map_err(|e| anyhow::anyhow!("FF_SIM_TASK: {e}"))?;
+        let human = self.mode == Mode::Human;
+        anyhow::ensure!(
+            task.is_some() || !human,
+            "FF_SIM_MODE=human needs a task: set FF_SIM_TASK (bread, cups, egg, chips, cap)"
+        );
+        anyhow::ensure!(
+            self.disturbance.is_none() || (task.is_some() && !human),
+            "FF_SIM_DISTURBANCE needs a task (FF_SIM_TASK) and the robot (FF_SIM_MODE=robot)"
+        );
+        Ok(())
+    }
+}
+
 impl SimNode {
     /// Builds the scene (the Panda model from `$FF_PANDA_ASSETS`).
     pub fn new(cfg: Config) -> anyhow::Result<Self> {
-        anyhow::ensure!(
-            cfg.tick_s > 0.0 && cfg.tick_s <= 0.1,
-            "FF_SIM_TICK_S = {}: use a tick in (0, 0.1] s",
-            cfg.tick_s
-        );
-        anyhow::ensure!(
-            (0.0..=120.0).contains(&cfg.camera_hz),
-            "FF_SIM_CAMERA_HZ = {}: use 0 to 120",
-            cfg.camera_hz
-        );
-        anyhow::ensure!(
-            (0.0..=1000.0).contains(&cfg.clock_hz),
-            "FF_SIM_CLOCK_HZ = {}: use 0 (no clock) to 1000",
-            cfg.clock_hz
-        );
-        anyhow::ensure!(
-            cfg.keypoint_hz > 0.0 && cfg.keypoint_hz <= 120.0,
-            "FF_SIM_KEYPOINT_HZ = {}: use (0, 120]",
-            cfg.keypoint_hz
-        );
-        anyhow::ensure!(
-            cfg.keypoint_noise_px.is_finite()
-                && cfg.keypoint_noise_px >= 0.0
-                && (0.0..1.0).contains(&cfg.keypoint_dropout),
-            "FF_SIM_KEYPOINT_NOISE_PX must be >= 0 and FF_SIM_KEYPOINT_DROPOUT in [0, 1)"
-        );
+        cfg.validate()?;
         let setup = cfg
             .task
             .as_deref()
@@ -252,18 +302,10 @@ impl SimNode {
             .transpose()
             .map_err(|e| anyhow::anyhow!("FF_SIM_TASK: {e}"))?;
         let human = cfg.mode == Mode::Human;
-        anyhow::ensure!(
-            setup.is_some() || !human,
-            "FF_SIM_MODE=human needs a task: set FF_SIM_TASK (bread, cups, egg, chips, cap)"
-        );
         let spec = match &setup {
             Some(s) => s.scene(human),
             None => SceneSpec::default(),
         };
-        anyhow::ensure!(
-            cfg.disturbance.is_none() || (setup.is_some() && !human),
-            "FF_SIM_DISTURBANCE needs a task (FF_SIM_TASK) and the robot (FF_SIM_MODE=robot)"
-        );
         let assets = match &cfg.panda_assets {
             Some(dir) => PandaAssets::new(dir)?,
             // in-process runs see the YAML's env only: the process's (.env.sh) then
@@ -830,5 +872,50 @@ impl NodeDef for SimNode {
             node: Self::NAME.into(),
             reason: format!("{e:#}"),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable, before
+    /// the model is loaded.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (args, var) in [
+            (&["--tick-s", "0"][..], "FF_SIM_TICK_S=0"),
+            (&["--tick-s", "nan"][..], "FF_SIM_TICK_S=NaN"),
+            (&["--camera-hz", "500"][..], "FF_SIM_CAMERA_HZ=500"),
+            (&["--duration-s=-1"][..], "FF_SIM_DURATION_S=-1"),
+            (&["--duration-s", "nan"][..], "FF_SIM_DURATION_S=NaN"),
+            (&["--skin-id", ""][..], "FF_SIM_SKIN_ID"),
+            (&["--skin-gain", "nan"][..], "FF_SIM_SKIN_GAIN=NaN"),
+            (&["--skin-noise=-1"][..], "FF_SIM_SKIN_NOISE=-1"),
+            (&["--skin-drift", "inf"][..], "FF_SIM_SKIN_DRIFT=inf"),
+            (&["--keypoint-hz", "0"][..], "FF_SIM_KEYPOINT_HZ=0"),
+            (
+                &["--keypoint-noise-px", "nan"][..],
+                "FF_SIM_KEYPOINT_NOISE_PX=NaN",
+            ),
+            (
+                &["--keypoint-dropout", "1"][..],
+                "FF_SIM_KEYPOINT_DROPOUT=1",
+            ),
+            (&["--clock-hz=-10"][..], "FF_SIM_CLOCK_HZ=-10"),
+            (&["--task", "soup"][..], "FF_SIM_TASK"),
+            (&["--mode", "human"][..], "FF_SIM_MODE=human"),
+        ] {
+            let c = Config::parse_from(
+                ["ff-sim", "--panda-assets", "/nonexistent"]
+                    .into_iter()
+                    .chain(args.iter().copied()),
+            );
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(var), "{args:?}: {e}");
+            let e = format!("{:#}", SimNode::new(c).err().unwrap());
+            assert!(e.contains(var), "checked before the model: {e}");
+        }
+        assert!(Config::parse_from(["ff-sim"]).validate().is_ok());
     }
 }

@@ -42,6 +42,20 @@ pub struct Config {
     pub frame_id: String,
 }
 
+impl Config {
+    /// Checks every value before a frame is made: an error names the variable, the value
+    /// given and the allowed range (a frame under 8 bytes, which carry the seq, panicked; a
+    /// rate of 1e-300 overflowed the stamps).
+    pub fn validate(&self) -> Result<(), NodeError> {
+        use feelforce_node::check;
+        check::zero_or_in_range("FF_SYNTH_HZ", self.hz, 0.001, 1.0e6)
+            .and(check::int_in_range("FF_SYNTH_WIDTH", self.width, 2, 8192))
+            .and(check::int_in_range("FF_SYNTH_HEIGHT", self.height, 2, 8192))
+            .and(check::non_empty("FF_SYNTH_FRAME_ID", &self.frame_id))
+            .map_err(|e| NodeError::config(SyntheticSource::NAME, e))
+    }
+}
+
 /// Builds the messages and their schedule.
 pub struct Source {
     cfg: Config,
@@ -53,12 +67,7 @@ pub struct Source {
 impl Source {
     /// Prepares a few frames up front so emitting costs no rendering.
     pub fn new(cfg: Config) -> Result<Self, NodeError> {
-        if !(cfg.hz >= 0.0 && cfg.hz.is_finite()) {
-            return Err(NodeError::config(
-                SyntheticSource::NAME,
-                format!("FF_SYNTH_HZ must be >= 0, got {}", cfg.hz),
-            ));
-        }
+        cfg.validate()?;
         let frames = match cfg.kind {
             Kind::Image => (0..4)
                 .map(|i| feelforce_synth::camera_frame(0, i * 8, cfg.width, cfg.height))
@@ -192,5 +201,23 @@ mod tests {
         s.next_message(6).unwrap();
         s.next_message(7).unwrap();
         assert!(s.done());
+    }
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (args, var) in [
+            (&["--hz", "nan"][..], "FF_SYNTH_HZ=NaN"),
+            (&["--hz=-1"][..], "FF_SYNTH_HZ=-1"),
+            (&["--hz", "1e-300"][..], "FF_SYNTH_HZ"),
+            (&["--width", "0"][..], "FF_SYNTH_WIDTH=0"),
+            (&["--height", "100000"][..], "FF_SYNTH_HEIGHT=100000"),
+            (&["--frame-id", ""][..], "FF_SYNTH_FRAME_ID"),
+        ] {
+            let c = Config::parse_from(std::iter::once("x").chain(args.iter().copied()));
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(var), "{args:?}: {e}");
+            assert!(Source::new(c).is_err());
+        }
     }
 }

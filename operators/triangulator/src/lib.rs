@@ -44,6 +44,40 @@ pub struct Config {
     pub weighted: bool,
 }
 
+impl Config {
+    /// Checks every value before the calibration is read: an error names the variable, the
+    /// value given and the allowed range (a NaN confidence ignored every point).
+    pub fn validate(&self) -> Result<(), TriangulatorError> {
+        use feelforce_node::check;
+        check::in_range("FF_TRIANGULATOR_SYNC_MS", self.sync_ms, 0.0, 1000.0)
+            .and(check::in_range(
+                "FF_TRIANGULATOR_MIN_CONFIDENCE",
+                self.min_confidence,
+                0.0,
+                1.0,
+            ))
+            .map_err(TriangulatorError::Config)?;
+        if let Some(cams) = &self.cameras {
+            let mut seen = std::collections::BTreeSet::new();
+            for c in cams {
+                if c.trim().is_empty() || !seen.insert(c.as_str()) {
+                    return Err(TriangulatorError::Config(format!(
+                        "FF_TRIANGULATOR_CAMERAS={}: each camera once, none empty",
+                        cams.join(",")
+                    )));
+                }
+            }
+            if cams.len() < 2 {
+                return Err(TriangulatorError::Config(format!(
+                    "FF_TRIANGULATOR_CAMERAS={}: triangulation needs at least two cameras",
+                    cams.join(",")
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Errors of the triangulator.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -72,8 +106,9 @@ pub struct Triangulator {
 const PENDING_PER_CAMERA: usize = 64;
 
 impl Triangulator {
-    /// Loads the calibration and checks the configuration.
+    /// Checks the configuration and loads the calibration.
     pub fn new(cfg: &Config) -> Result<Self, TriangulatorError> {
+        cfg.validate()?;
         let calibration = Calibration::load(&cfg.calibration)?;
         Self::with_calibration(calibration, cfg)
     }
@@ -95,12 +130,7 @@ impl Triangulator {
                 "triangulation needs at least two cameras; FF_TRIANGULATOR_CAMERAS / the calibration give {cameras:?}"
             )));
         }
-        if !(cfg.sync_ms >= 0.0 && cfg.sync_ms.is_finite()) {
-            return Err(TriangulatorError::Config(format!(
-                "FF_TRIANGULATOR_SYNC_MS must be >= 0, got {}",
-                cfg.sync_ms
-            )));
-        }
+        cfg.validate()?;
         Ok(Self {
             calibration,
             cameras,
@@ -363,5 +393,42 @@ mod tests {
         let cfg = Config::parse_from(["x", "--calibration", "/nonexistent/cal.yml"]);
         let err = Triangulator::new(&cfg).err().unwrap().to_string();
         assert!(err.contains("/nonexistent/cal.yml"), "{err}");
+    }
+
+    /// [`Config::validate`] refuses every value out of range, naming its variable, before
+    /// the calibration is read.
+    #[test]
+    fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+        for (args, var) in [
+            (&["--sync-ms", "nan"][..], "FF_TRIANGULATOR_SYNC_MS=NaN"),
+            (&["--sync-ms=-1"][..], "FF_TRIANGULATOR_SYNC_MS=-1"),
+            (&["--sync-ms", "1e300"][..], "FF_TRIANGULATOR_SYNC_MS"),
+            (
+                &["--min-confidence", "nan"][..],
+                "FF_TRIANGULATOR_MIN_CONFIDENCE=NaN",
+            ),
+            (
+                &["--min-confidence", "2"][..],
+                "FF_TRIANGULATOR_MIN_CONFIDENCE=2",
+            ),
+            (
+                &["--cameras", "camera_1"][..],
+                "FF_TRIANGULATOR_CAMERAS=camera_1",
+            ),
+            (
+                &["--cameras", "camera_1,camera_1"][..],
+                "FF_TRIANGULATOR_CAMERAS",
+            ),
+        ] {
+            let c = Config::parse_from(
+                ["x", "--calibration", "/nonexistent/cal.yml"]
+                    .into_iter()
+                    .chain(args.iter().copied()),
+            );
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(var), "{args:?}: {e}");
+            let e = Triangulator::new(&c).err().unwrap().to_string();
+            assert!(e.contains(var), "checked before the calibration: {e}");
+        }
     }
 }

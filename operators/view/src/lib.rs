@@ -205,6 +205,32 @@ impl Node for ViewNode {
     }
 }
 
+impl Config {
+    /// Checks every value before the server starts: an error names the variable, the value
+    /// given and the allowed range. A token given must be at least 16 characters (a short one
+    /// can be guessed by a page that tries) and URL-safe (it is printed in the URL).
+    pub fn validate(&self) -> feelforce_node::Result<()> {
+        use feelforce_node::check;
+        let token = match &self.token {
+            Some(t)
+                if !(16..=256).contains(&t.len())
+                    || !t
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || "-_.~".contains(c)) =>
+            {
+                Err(format!(
+                    "FF_VIEW_TOKEN ({} characters): use 16 to 256 of A-Z a-z 0-9 - _ . ~ (unset: a random one)",
+                    t.len()
+                ))
+            }
+            _ => Ok(()),
+        };
+        check::above_up_to("FF_VIEW_FORCE_S", self.force_s, 0.0, 3600.0)
+            .and(token)
+            .map_err(|e| NodeError::config(ViewNode::NAME, e))
+    }
+}
+
 impl NodeDef for ViewNode {
     type Config = Config;
     const NAME: &'static str = "ff-view";
@@ -227,15 +253,7 @@ impl NodeDef for ViewNode {
         Vec::new()
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
-        if !(cfg.force_s.is_finite() && cfg.force_s > 0.0) {
-            return Err(NodeError::config(
-                Self::NAME,
-                format!(
-                    "FF_VIEW_FORCE_S={}: must be a number of seconds > 0",
-                    cfg.force_s
-                ),
-            ));
-        }
+        cfg.validate()?;
         let state = Arc::new(Mutex::new(State::default()));
         let token = cfg
             .token

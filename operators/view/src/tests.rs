@@ -39,7 +39,7 @@ fn the_page_serves_its_holder_only() {
     let mut n = ViewNode::build(Config::parse_from([
         "x",
         "--token",
-        "s3cret",
+        "s3cret-0123456789",
         "--url-file",
         url_file.to_str().unwrap(),
     ]))
@@ -98,10 +98,13 @@ fn the_page_serves_its_holder_only() {
     )
     .unwrap();
 
-    let (code, page) = get(port, &req("GET", "/?token=s3cret", &host, ""));
+    let (code, page) = get(port, &req("GET", "/?token=s3cret-0123456789", &host, ""));
     assert_eq!(code, 200);
     assert!(String::from_utf8_lossy(&page).contains("textContent"));
-    let (code, body) = get(port, &req("GET", "/state.json?token=s3cret", &host, ""));
+    let (code, body) = get(
+        port,
+        &req("GET", "/state.json?token=s3cret-0123456789", &host, ""),
+    );
     assert_eq!(code, 200);
     let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
     assert_eq!(v["cameras"][0], "camera_1");
@@ -113,13 +116,23 @@ fn the_page_serves_its_holder_only() {
     assert_eq!(v["status"][0], ">> Go: episode 1 <script>");
     let (code, jpg) = get(
         port,
-        &req("GET", "/frame/camera_1.jpg?token=s3cret", &host, ""),
+        &req(
+            "GET",
+            "/frame/camera_1.jpg?token=s3cret-0123456789",
+            &host,
+            "",
+        ),
     );
     assert_eq!(code, 200);
     assert_eq!(&jpg[..2], [0xff, 0xd8], "a JPEG");
     let (code, _) = get(
         port,
-        &req("GET", "/frame/camera_9.jpg?token=s3cret", &host, ""),
+        &req(
+            "GET",
+            "/frame/camera_9.jpg?token=s3cret-0123456789",
+            &host,
+            "",
+        ),
     );
     assert_eq!(code, 404);
 
@@ -131,13 +144,18 @@ fn the_page_serves_its_holder_only() {
         ),
         (
             "another host",
-            req("GET", "/state.json?token=s3cret", "evil.example:80", ""),
+            req(
+                "GET",
+                "/state.json?token=s3cret-0123456789",
+                "evil.example:80",
+                "",
+            ),
         ),
         (
             "another origin",
             req(
                 "GET",
-                "/state.json?token=s3cret",
+                "/state.json?token=s3cret-0123456789",
                 &host,
                 "Origin: http://evil.example\r\n",
             ),
@@ -150,7 +168,7 @@ fn the_page_serves_its_holder_only() {
         port,
         &req(
             "POST",
-            "/state.json?token=s3cret",
+            "/state.json?token=s3cret-0123456789",
             &host,
             "Content-Length: 0\r\n",
         ),
@@ -171,4 +189,26 @@ fn a_busy_port_turns_the_view_off_not_the_node() {
         .unwrap()
         .to_string();
     assert!(e.contains("FF_VIEW_FORCE_S"), "{e}");
+}
+
+/// [`Config::validate`] refuses every value out of range, naming its variable, before the
+/// server starts.
+#[test]
+fn every_setting_out_of_range_is_an_error_naming_its_variable() {
+    for (args, var) in [
+        (&["--force-s", "nan"][..], "FF_VIEW_FORCE_S=NaN"),
+        (&["--force-s", "0"][..], "FF_VIEW_FORCE_S=0"),
+        (&["--force-s", "1e9"][..], "FF_VIEW_FORCE_S"),
+        (&["--token", "short"][..], "FF_VIEW_TOKEN"),
+        (
+            &["--token", "0123456789abcdef<script>"][..],
+            "FF_VIEW_TOKEN",
+        ),
+    ] {
+        let c = Config::parse_from(std::iter::once("x").chain(args.iter().copied()));
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains(var), "{args:?}: {e}");
+        assert!(ViewNode::build(c).is_err());
+    }
+    assert!(Config::parse_from(["x"]).validate().is_ok());
 }
