@@ -118,3 +118,4 @@ nodes:
       decision: { source: policy/gripper_command, queue_size: 1000, queue_policy: backpressure }
       chunk: { source: policy/chunk, queue_size: 1000, queue_policy: backpressure }   # ff.gripper_observed: what it saw
       arm_events: { source: arm/event, queue_size: 1000, queue_policy: backpressure }
+    outputs: [report]                  # `recording` at each sync, `kept` once closed

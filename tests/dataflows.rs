@@ -160,9 +160,9 @@ nodes:
         "gap-free prefix"
     );
     assert!(
-        problems
-            .iter()
-            .all(|p| p.what.contains("without a footer") || p.what.contains("truncated")),
+        problems.iter().all(|p| p.what.contains("without a footer")
+            || p.what.contains("truncated")
+            || p.what.contains("cut short")),
         "{problems:?}"
     );
     // The mcap crate's own streaming reader agrees on the complete chunks.

@@ -1010,15 +1010,26 @@ fn recorder() {
             ("FF_RECORDER_PATH", "out.mcap".into()),
             ("FF_RECORDER_OVERWRITE", "true".into()),
         ],
-        outputs: vec![],
+        outputs: vec!["report"],
         events,
     };
     let dir = tempfile::tempdir().unwrap();
     let (dora_dir, local_dir) = (dir.path().join("dora"), dir.path().join("local"));
     std::fs::create_dir_all(&dora_dir).unwrap();
     std::fs::create_dir_all(&local_dir).unwrap();
-    assert!(through_dora(&case, &dora_dir).is_empty());
-    assert!(in_process(&case, &local_dir).is_empty());
+    // one report, once the file is closed (the 50 ms of log time hold no sync)
+    for (runner, outs) in [
+        ("dora", through_dora(&case, &dora_dir)),
+        ("in-process", in_process(&case, &local_dir)),
+    ] {
+        assert_eq!(outs.len(), 1, "{runner}: {outs:?}");
+        assert_eq!(outs[0].id, "report", "{runner}");
+        let text = outs[0].data.to_string();
+        assert!(
+            text.contains("robot_state") && text.contains("force"),
+            "{runner}: {text}"
+        );
+    }
     let messages = |d: &Path| {
         let (channels, problems) = feelforce_tests::read_recording(&d.join("out.mcap"));
         assert!(problems.is_empty(), "{}: {problems:?}", d.display());

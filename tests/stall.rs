@@ -38,9 +38,24 @@ fn signal(pid: i32, sig: libc::c_int) {
     assert_eq!(r, 0, "kill({pid}, {sig})");
 }
 
-#[test]
-fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
-    let dir = tempfile::tempdir().unwrap();
+type Lines = std::sync::mpsc::Receiver<(Instant, String)>;
+
+/// One deploy-sim at a time: two on 2 cores would time each other's e-stop.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// `dataflows/deploy-sim.yml` with a constant policy and the e-stop on a pty (its `recorder`
+/// input wired to the recorder's report when `watch_recorder`), started under dora: the
+/// process, its output lines, the pty, the recording's path.
+fn start(
+    dir: tempfile::TempDir,
+    watch_recorder: bool,
+) -> (
+    feelforce_tests::Flow,
+    std::process::Child,
+    Lines,
+    Pty,
+    std::path::PathBuf,
+) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let registry = feelforce_nodes::Nodes;
     let specs = |n: &str| registry.spec(n);
@@ -73,6 +88,14 @@ fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
         .unwrap();
     flow.set_input("estop", "watch", InputDecl::Short("arm/event".into()))
         .unwrap();
+    if watch_recorder {
+        flow.set_input(
+            "estop",
+            "recorder",
+            InputDecl::Short("recorder/report".into()),
+        )
+        .unwrap();
+    }
     // this build's binaries, saved as flow.yml in the folder
     let flow = feelforce_tests::Flow::from_dataflow(dir, flow);
 
@@ -99,42 +122,64 @@ fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
         });
     }
     drop(tx);
-    let mut lines: Vec<(Instant, String)> = Vec::new();
-    let wait_for = |what: &str, until: Instant, lines: &mut Vec<(Instant, String)>| {
-        loop {
-            if let Some((t, _)) = lines.iter().find(|(_, l)| l.contains(what)) {
-                return Some(*t);
-            }
-            let left = until.saturating_duration_since(Instant::now());
-            match rx.recv_timeout(left.min(Duration::from_millis(100))) {
-                Ok(l) => lines.push(l),
-                Err(std::sync::mpsc::RecvTimeoutError::Timeout) if Instant::now() < until => {}
-                Err(_) => return None,
-            }
+    (flow, child, rx, pty, rec)
+}
+
+/// Collects lines until one contains `what` (or `until`): when it was read.
+fn wait_for(
+    rx: &Lines,
+    what: &str,
+    until: Instant,
+    lines: &mut Vec<(Instant, String)>,
+) -> Option<Instant> {
+    loop {
+        if let Some((t, _)) = lines.iter().find(|(_, l)| l.contains(what)) {
+            return Some(*t);
         }
-    };
-    let all = |lines: &[(Instant, String)]| {
-        lines
-            .iter()
-            .map(|(_, l)| l.as_str())
-            .collect::<Vec<_>>()
-            .join("\n")
-    };
+        let left = until.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left.min(Duration::from_millis(100))) {
+            Ok(l) => lines.push(l),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) if Instant::now() < until => {}
+            Err(_) => return None,
+        }
+    }
+}
+
+fn all(lines: &[(Instant, String)]) -> String {
+    lines
+        .iter()
+        .map(|(_, l)| l.as_str())
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The recorder's pid, once it runs.
+fn recorder_pid(rec: &std::path::Path) -> i32 {
+    let rec_s = rec.display().to_string();
+    let t = Instant::now();
+    loop {
+        if let Some(p) = pid_with_env("FF_RECORDER_PATH", &rec_s) {
+            return p;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "no recorder process");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (_flow, mut child, rx, pty, rec) = start(tempfile::tempdir().unwrap(), false);
+    let mut lines: Vec<(Instant, String)> = Vec::new();
     // the e-stop armed, the recorder running: stop it
     wait_for(
+        &rx,
         "e-stop armed",
         Instant::now() + Duration::from_secs(60),
         &mut lines,
     )
     .unwrap_or_else(|| panic!("ff-estop did not start:\n{}", all(&lines)));
-    let t = Instant::now();
-    let recorder = loop {
-        if let Some(p) = pid_with_env("FF_RECORDER_PATH", &rec_s) {
-            break p;
-        }
-        assert!(t.elapsed() < Duration::from_secs(30), "no recorder process");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let recorder = recorder_pid(&rec);
     std::thread::sleep(Duration::from_millis(1500));
     signal(recorder, libc::SIGSTOP);
     let stopped_at = Instant::now();
@@ -143,6 +188,7 @@ fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
     let pressed = Instant::now();
     pty.try_clone_master().unwrap().write_all(b" ").unwrap();
     let latched = wait_for(
+        &rx,
         "e-stop: arm and gripper stopped",
         pressed + Duration::from_secs(5),
         &mut lines,
@@ -151,6 +197,7 @@ fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
     signal(recorder, libc::SIGCONT);
     // the trial runs on to its end
     let over = wait_for(
+        &rx,
         "the trial is over",
         Instant::now() + Duration::from_secs(90),
         &mut lines,
@@ -194,4 +241,57 @@ fn a_stalled_recorder_holds_up_neither_the_estop_nor_the_simulator() {
         - tail[0].base_from_ee.translation.vector)
         .norm();
     assert!(moved < 0.005, "the arm moved {moved} m after the e-stop");
+}
+
+/// A recorder that dies (SIGKILL: nothing closes its file) trips the e-stop through its
+/// `report` (deploy.yml's wiring): the sink latches its stop, naming the recorder; the file it
+/// left reads back up to its last sync. A recorder that ends normally (the trial's end, `kept`)
+/// trips nothing: the first test's run, where `recorder` is not wired, and this one's reason.
+#[test]
+fn a_recorder_that_dies_trips_the_estop() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (_flow, mut child, rx, _pty, rec) = start(tempfile::tempdir().unwrap(), true);
+    let mut lines: Vec<(Instant, String)> = Vec::new();
+    wait_for(
+        &rx,
+        "e-stop armed",
+        Instant::now() + Duration::from_secs(60),
+        &mut lines,
+    )
+    .unwrap_or_else(|| panic!("ff-estop did not start:\n{}", all(&lines)));
+    let recorder = recorder_pid(&rec);
+    // past its first sync (2 s of log time)
+    std::thread::sleep(Duration::from_millis(3000));
+    signal(recorder, libc::SIGKILL);
+    let killed = Instant::now();
+    let latched = wait_for(
+        &rx,
+        "e-stop: arm and gripper stopped",
+        killed + Duration::from_secs(10),
+        &mut lines,
+    );
+    let _ = child.wait();
+    while let Ok(l) = rx.recv_timeout(Duration::from_secs(2)) {
+        lines.push(l);
+    }
+    let log = all(&lines);
+    let latched = latched.unwrap_or_else(|| panic!("the sink never latched the e-stop:\n{log}"));
+    assert!(
+        log.contains("the recorder ended without closing"),
+        "the e-stop's reason:\n{log}"
+    );
+    eprintln!(
+        "e-stop latched {:?} after the recorder was killed",
+        latched.duration_since(killed)
+    );
+    // the file it left: readable, cut short (no footer), with what came before the kill
+    let (channels, problems) = read_recording(&rec);
+    assert!(
+        problems
+            .iter()
+            .any(|p| p.what.contains("without a footer") || p.what.contains("cut short")),
+        "{problems:?}"
+    );
+    let states: Vec<RobotState> = decode_all(&channels["robot_state"]);
+    assert!(states.len() > 20, "{} states before the kill", states.len());
 }

@@ -409,13 +409,11 @@ struct ChannelSummary {
 }
 
 fn inspect(file: &PathBuf, show_meta: usize) -> anyhow::Result<ExitCode> {
-    let f = std::fs::File::open(file).with_context(|| format!("opening {}", file.display()))?;
-    // SAFETY: read-only map of a file we do not modify.
-    let map =
-        unsafe { memmap2::Mmap::map(&f) }.with_context(|| format!("mapping {}", file.display()))?;
     let mut channels: BTreeMap<String, ChannelSummary> = BTreeMap::new();
     let mut problems = Vec::new();
-    for item in LogReader::new(&map)? {
+    // read from disk record by record: never mapped (a recording truncated under a map
+    // faults the process)
+    for item in LogReader::open(file)? {
         match item {
             ReadItem::Problem(p) => problems.push(p),
             ReadItem::Message(m) => {
@@ -444,7 +442,7 @@ fn inspect(file: &PathBuf, show_meta: usize) -> anyhow::Result<ExitCode> {
     println!(
         "{}: {} bytes, {} channels",
         file.display(),
-        map.len(),
+        std::fs::metadata(file).map_or(0, |m| m.len()),
         channels.len()
     );
     println!("| topic | encoding | type | messages | MB | rate (Hz) |");

@@ -55,9 +55,21 @@ struct FileBuffer {
 }
 
 /// Writes a dataset; nothing is readable by LeRobot until [`DatasetWriter::finish`].
+///
+/// Durable and exclusive: the files go into a staging folder beside the root
+/// (`.<name>.partial`), each `fsync`ed; `finish` writes `meta/info.json` last and renames the
+/// folder into place, so the root holds a complete dataset or none (a writer killed at any
+/// point leaves no dataset, and its staging folder is removed by the next writer). A lock
+/// (`.<name>.lock`, `flock`, released when the process ends however it ends) keeps a second
+/// writer off the same root.
 #[derive(Debug)]
 pub struct DatasetWriter {
     root: PathBuf,
+    /// Where the files are written until `finish`.
+    stage: PathBuf,
+    /// The lock file and its open, locked handle.
+    lock: Option<(PathBuf, File)>,
+    finished: bool,
     fps: u32,
     robot_type: Option<String>,
     features: Vec<(String, Feature)>,
@@ -109,6 +121,41 @@ impl DatasetWriter {
                 )));
             }
         }
+        let name = root.file_name().ok_or_else(|| {
+            LeRobotError::file(
+                root,
+                "the dataset's root must name a folder (not `.` or `..`)",
+            )
+        })?;
+        let name = name.to_string_lossy();
+        let parent = match root.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::create_dir_all(&parent)
+            .map_err(|e| io_err(&parent, "cannot create the dataset's parent folder", e))?;
+        let lock_path = parent.join(format!(".{name}.lock"));
+        let lock = File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(|e| io_err(&lock_path, "cannot create the dataset's lock file", e))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(LeRobotError::file(
+                    root,
+                    format!(
+                        "another writer is writing this dataset now (it holds {}): wait for it, or choose another output",
+                        lock_path.display()
+                    ),
+                ));
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(io_err(&lock_path, "cannot lock", e));
+            }
+        }
         let info = root.join("meta/info.json");
         if info.exists() {
             return Err(LeRobotError::file(
@@ -116,10 +163,28 @@ impl DatasetWriter {
                 "a dataset already exists here: remove the folder or choose another output",
             ));
         }
-        std::fs::create_dir_all(root)
-            .map_err(|e| io_err(root, "cannot create the dataset folder", e))?;
+        if let Ok(mut entries) = std::fs::read_dir(root)
+            && entries.next().is_some()
+        {
+            return Err(LeRobotError::file(
+                root,
+                "the folder is not empty and holds no dataset (no meta/info.json): remove it or choose another output",
+            ));
+        }
+        let stage = parent.join(format!(".{name}.partial"));
+        if stage.exists() {
+            // left by a writer that did not finish (killed): it holds no dataset
+            tracing::warn!(path = %stage.display(), "removing an unfinished dataset's staging folder");
+            std::fs::remove_dir_all(&stage)
+                .map_err(|e| io_err(&stage, "cannot remove an unfinished staging folder", e))?;
+        }
+        std::fs::create_dir_all(&stage)
+            .map_err(|e| io_err(&stage, "cannot create the dataset's staging folder", e))?;
         Ok(DatasetWriter {
             root: root.to_path_buf(),
+            stage,
+            lock: Some((lock_path, lock)),
+            finished: false,
             fps,
             robot_type: robot_type.map(String::from),
             features,
@@ -311,7 +376,7 @@ impl DatasetWriter {
             columns.push(Arc::new(Int64Array::from(values)));
         }
         let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)?;
-        write_parquet(&self.root.join(data_file(self.chunk, self.file)), &batch)
+        write_parquet(&self.stage.join(data_file(self.chunk, self.file)), &batch)
     }
 
     /// Writes the last data file and all metadata. Returns the dataset root.
@@ -356,10 +421,6 @@ impl DatasetWriter {
             video_path: None,
             features: OrderedFeatures(features),
         };
-        write_json(
-            &self.root.join("meta/info.json"),
-            &serde_json::to_value(&info).map_err(|e| LeRobotError::Invalid(e.to_string()))?,
-        )?;
         let mut stats = serde_json::Map::new();
         for (name, f) in &info.features.0 {
             if let Some(values) = self.totals.get(name) {
@@ -370,8 +431,39 @@ impl DatasetWriter {
                 );
             }
         }
-        write_json(&self.root.join("meta/stats.json"), &Value::Object(stats))?;
-        Ok(self.root)
+        write_json(&self.stage.join("meta/stats.json"), &Value::Object(stats))?;
+        // info.json last: a folder with it is a finished dataset
+        write_json(
+            &self.stage.join("meta/info.json"),
+            &serde_json::to_value(&info).map_err(|e| LeRobotError::Invalid(e.to_string()))?,
+        )?;
+        self.publish()?;
+        Ok(self.root.clone())
+    }
+
+    /// Makes the staging folder durable and renames it into place (over an empty root
+    /// folder, if one was made), then makes the rename durable and drops the lock.
+    fn publish(&mut self) -> Result<()> {
+        sync_tree(&self.stage)?;
+        std::fs::rename(&self.stage, &self.root).map_err(|e| {
+            io_err(
+                &self.root,
+                &format!(
+                    "cannot move the finished dataset from {} into place",
+                    self.stage.display()
+                ),
+                e,
+            )
+        })?;
+        if let Some(parent) = self.stage.parent() {
+            sync_dir(parent)?;
+        }
+        self.finished = true;
+        if let Some((path, lock)) = self.lock.take() {
+            let _ = std::fs::remove_file(&path);
+            drop(lock);
+        }
+        Ok(())
     }
 
     fn write_tasks(&self) -> Result<()> {
@@ -399,7 +491,7 @@ impl DatasetWriter {
                 Arc::new(StringArray::from(self.tasks.clone())),
             ],
         )?;
-        write_parquet(&self.root.join("meta/tasks.parquet"), &batch)
+        write_parquet(&self.stage.join("meta/tasks.parquet"), &batch)
     }
 
     fn write_episodes(&self) -> Result<()> {
@@ -473,7 +565,7 @@ impl DatasetWriter {
             cols.push(int_col(&|_| 0));
         }
         let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?;
-        write_parquet(&self.root.join(episodes_file(0, 0)), &batch)
+        write_parquet(&self.stage.join(episodes_file(0, 0)), &batch)
     }
 }
 
@@ -508,8 +600,41 @@ fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<()> {
     };
     let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(perr)?;
     w.write(batch).map_err(perr)?;
-    w.close().map_err(perr)?;
+    let file = w.into_inner().map_err(perr)?;
+    file.sync_all()
+        .map_err(|e| io_err(&tmp, "cannot sync", e))?;
     std::fs::rename(&tmp, path).map_err(|e| io_err(path, "cannot write", e))
+}
+
+/// `fsync` of a folder (its entries: new names and renames).
+fn sync_dir(dir: &Path) -> Result<()> {
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| io_err(dir, "cannot sync the folder", e))
+}
+
+/// `fsync` of a folder and every folder below it (the files were synced as written).
+fn sync_tree(dir: &Path) -> Result<()> {
+    for e in std::fs::read_dir(dir).map_err(|e| io_err(dir, "cannot list", e))? {
+        let e = e.map_err(|e| io_err(dir, "cannot list", e))?;
+        if e.file_type().is_ok_and(|t| t.is_dir()) {
+            sync_tree(&e.path())?;
+        }
+    }
+    sync_dir(dir)
+}
+
+impl Drop for DatasetWriter {
+    /// An unfinished writer (an error, or dropped) removes its staging folder and lock: no
+    /// partial dataset is left behind.
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_dir_all(&self.stage);
+            if let Some((path, _lock)) = self.lock.take() {
+                let _ = std::fs::remove_file(&path);
+            }
+        }
+    }
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<()> {
@@ -517,5 +642,8 @@ fn write_json(path: &Path, v: &Value) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| io_err(dir, "cannot create", e))?;
     }
     let text = serde_json::to_string_pretty(v).map_err(|e| LeRobotError::Invalid(e.to_string()))?;
-    std::fs::write(path, text + "\n").map_err(|e| io_err(path, "cannot write", e))
+    let mut f = File::create(path).map_err(|e| io_err(path, "cannot create", e))?;
+    std::io::Write::write_all(&mut f, (text + "\n").as_bytes())
+        .and_then(|()| f.sync_all())
+        .map_err(|e| io_err(path, "cannot write", e))
 }

@@ -6,6 +6,7 @@
 //! runs past the end of the file (truncation) is reported and the reader then looks for the next
 //! intact chunk after it. Everything readable is yielded, in file order.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -197,9 +198,48 @@ pub enum ReadItem {
     Problem(Problem),
 }
 
-/// Iterates over the messages of an MCAP file held in memory (or memory-mapped).
+/// Where a [`LogReader`] reads from: bytes in memory, or a file read record by record (never
+/// memory-mapped: a file truncated under a map faults the process with SIGBUS; read with
+/// `pread`, a truncation is a short read, reported as a problem).
+enum Source<'a> {
+    Mem(&'a [u8]),
+    File { file: std::fs::File, len: usize },
+}
+
+impl<'a> Source<'a> {
+    fn len(&self) -> usize {
+        match self {
+            Source::Mem(b) => b.len(),
+            Source::File { len, .. } => *len,
+        }
+    }
+
+    /// `n` bytes at `pos` (the caller checked that they lie within `len`).
+    fn read(&self, pos: usize, n: usize) -> Result<Cow<'a, [u8]>, String> {
+        match self {
+            Source::Mem(b) => b
+                .get(pos..pos.saturating_add(n))
+                .map(Cow::Borrowed)
+                .ok_or_else(|| format!("{n} bytes at {pos} lie past the end")),
+            Source::File { file, .. } => {
+                use std::os::unix::fs::FileExt;
+                let mut v = Vec::new();
+                v.try_reserve_exact(n)
+                    .map_err(|e| format!("cannot hold a record of {n} bytes: {e}"))?;
+                v.resize(n, 0);
+                file.read_exact_at(&mut v, pos as u64).map_err(|e| {
+                    format!("reading {n} bytes at {pos}: {e} (was the file truncated while it was read?)")
+                })?;
+                Ok(Cow::Owned(v))
+            }
+        }
+    }
+}
+
+/// Iterates over the messages of an MCAP file, held in memory ([`LogReader::new`]) or read
+/// from disk as it goes ([`LogReader::open`]).
 pub struct LogReader<'a> {
-    buf: &'a [u8],
+    src: Source<'a>,
     pos: usize,
     done: bool,
     schemas: HashMap<u16, (String, String)>,
@@ -218,13 +258,91 @@ impl<'a> LogReader<'a> {
             )));
         }
         Ok(Self {
-            buf,
+            src: Source::Mem(buf),
             pos: MAGIC.len(),
             done: false,
             schemas: HashMap::new(),
             channels: HashMap::new(),
             pending: Default::default(),
         })
+    }
+
+    /// Reads the file at `path` record by record from disk (the length it has now: what is
+    /// appended later is not read; a truncation while reading is a problem, never a fault).
+    pub fn open(path: &std::path::Path) -> crate::Result<LogReader<'static>> {
+        let io = |source| crate::LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        let len = usize::try_from(len).map_err(|_| {
+            crate::LogError::NotMcap(format!("{}: {len} bytes is too large", path.display()))
+        })?;
+        let src = Source::File { file, len };
+        let head = src
+            .read(0, MAGIC.len().min(len))
+            .map_err(|e| crate::LogError::NotMcap(format!("{}: {e}", path.display())))?;
+        if head.as_ref() != MAGIC {
+            return Err(crate::LogError::NotMcap(format!(
+                "{}: the first bytes are {:02x?}, expected the MCAP magic {:02x?}",
+                path.display(),
+                head.as_ref(),
+                MAGIC
+            )));
+        }
+        Ok(LogReader {
+            src,
+            pos: MAGIC.len(),
+            done: false,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            pending: Default::default(),
+        })
+    }
+
+    /// Log time of the first and last message, ns, from the statistics in the file's summary
+    /// section (`None` for a file without one, e.g. one cut short by a crash, or with no
+    /// messages).
+    pub fn time_range_ns(&self) -> Option<(u64, u64)> {
+        const FOOTER: usize = 1 + 8 + 20 + 8;
+        const OP_STATISTICS: u8 = 0x0B;
+        let total = self.src.len();
+        let tail = self.src.read(total.checked_sub(FOOTER)?, FOOTER).ok()?;
+        if &tail[29..] != MAGIC || tail[0] != OP_FOOTER {
+            return None;
+        }
+        let summary_start =
+            usize::try_from(u64::from_le_bytes(tail[9..17].try_into().ok()?)).ok()?;
+        let summary_end = total - FOOTER;
+        if summary_start == 0
+            || summary_start > summary_end
+            || summary_end - summary_start > 64 << 20
+        {
+            return None;
+        }
+        let summary = self
+            .src
+            .read(summary_start, summary_end - summary_start)
+            .ok()?;
+        let mut pos = 0usize;
+        while pos + 9 <= summary.len() {
+            let op = summary[pos];
+            let len = usize::try_from(u64::from_le_bytes(
+                summary[pos + 1..pos + 9].try_into().ok()?,
+            ))
+            .ok()?;
+            let body = summary.get(pos + 9..(pos + 9).checked_add(len)?)?;
+            if op == OP_STATISTICS {
+                let mut b = Body { b: body };
+                let count = b.u64().ok()?;
+                b.take(2 + 4 + 4 + 4 + 4).ok()?;
+                let (first, last) = (b.u64().ok()?, b.u64().ok()?);
+                return (count > 0).then_some((first, last));
+            }
+            pos += 9 + len;
+        }
+        None
     }
 
     /// Channels seen so far.
@@ -241,20 +359,39 @@ impl<'a> LogReader<'a> {
 
     /// Looks for the next offset after `from` that holds a complete, parseable chunk record.
     fn resync(&self, from: usize) -> Option<usize> {
-        let buf = self.buf;
-        (from..buf.len().saturating_sub(9)).find(|&p| {
-            if buf[p] != OP_CHUNK {
-                return false;
+        const BLOCK: usize = 1 << 20;
+        let total = self.src.len();
+        let mut at = from;
+        while at + 9 <= total {
+            // a block plus the 8 length bytes of a candidate at its end
+            let n = (BLOCK + 8).min(total - at);
+            let block = self.src.read(at, n).ok()?;
+            let scan = n - 8;
+            for k in 0..scan {
+                if block[k] != OP_CHUNK {
+                    continue;
+                }
+                let len = u64::from_le_bytes(block[k + 1..k + 9].try_into().unwrap_or([0xff; 8]));
+                let p = at + k;
+                let Some(end) = usize::try_from(len)
+                    .ok()
+                    .and_then(|l| (p + 9).checked_add(l))
+                else {
+                    continue;
+                };
+                // A chunk header is at least 8+8+8+4+4+8 bytes.
+                if len < 40 || end > total {
+                    continue;
+                }
+                if let Ok(body) = self.src.read(p + 9, end - p - 9)
+                    && matches!(parse(OP_CHUNK, &body), Ok(Rec::Chunk { .. }))
+                {
+                    return Some(p);
+                }
             }
-            let len = u64::from_le_bytes(buf[p + 1..p + 9].try_into().unwrap_or([0xff; 8]));
-            let Some(end) = (p + 9).checked_add(len as usize) else {
-                return false;
-            };
-            // A chunk header is at least 8+8+8+4+4+8 bytes.
-            len >= 40
-                && end <= buf.len()
-                && matches!(parse(OP_CHUNK, &buf[p + 9..end]), Ok(Rec::Chunk { .. }))
-        })
+            at += scan;
+        }
+        None
     }
 
     fn handle(&mut self, offset: usize, record: Rec<'_>) {
@@ -343,10 +480,10 @@ impl<'a> LogReader<'a> {
         }
         // decompressed here, into at most the declared size (the mcap crate's chunk reader
         // reserves what a record inside claims, unbounded)
-        let raw: std::borrow::Cow<'_, [u8]> = match compression {
-            "" => std::borrow::Cow::Borrowed(data),
+        let raw: Cow<'_, [u8]> = match compression {
+            "" => Cow::Borrowed(data),
             "zstd" => match zstd::bulk::decompress(data, uncompressed_size as usize) {
-                Ok(v) => std::borrow::Cow::Owned(v),
+                Ok(v) => Cow::Owned(v),
                 Err(e) => {
                     return self.problem(
                         offset,
@@ -431,9 +568,9 @@ impl<'a> LogReader<'a> {
     }
 
     fn step(&mut self) {
-        let buf = self.buf;
+        let total = self.src.len();
         let start = self.pos;
-        let rest = buf.len() - start;
+        let rest = total - start;
         if rest == 0 {
             self.problem(
                 start,
@@ -447,17 +584,33 @@ impl<'a> LogReader<'a> {
             self.done = true;
             return;
         }
-        let op = buf[start];
-        let len = u64::from_le_bytes(buf[start + 1..start + 9].try_into().unwrap_or([0; 8]));
+        let head = match self.src.read(start, 9) {
+            Ok(h) => h,
+            Err(e) => {
+                self.problem(start, e);
+                self.done = true;
+                return;
+            }
+        };
+        let op = head[0];
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
         let body_start = start + 9;
         let end = body_start.checked_add(usize::try_from(len).unwrap_or(usize::MAX));
-        let Some(end) = end.filter(|&e| e <= buf.len()) else {
+        let Some(end) = end.filter(|&e| e <= total) else {
             self.problem(
                 start,
-                format!(
-                    "record (opcode 0x{op:02x}) claims {len} bytes but only {} remain: file truncated or corrupt",
-                    buf.len() - body_start
-                ),
+                if op == OP_CHUNK && len == u64::MAX {
+                    // the writer fills a chunk's length in when it closes the chunk
+                    format!(
+                        "file cut short: the chunk being written when the recording stopped ({} bytes) was never closed; its messages are lost",
+                        total - body_start
+                    )
+                } else {
+                    format!(
+                        "record (opcode 0x{op:02x}) claims {len} bytes but only {} remain: file truncated or corrupt",
+                        total - body_start
+                    )
+                },
             );
             match self.resync(start + 1) {
                 Some(p) => {
@@ -479,12 +632,24 @@ impl<'a> LogReader<'a> {
             OP_DATA_END | OP_FOOTER => {
                 self.done = true;
             }
-            _ => match parse(op, &buf[body_start..end]) {
-                Ok(record) => self.handle(start, record),
-                Err(e) => {
-                    self.problem(start, format!("record (opcode 0x{op:02x}) unreadable: {e}"))
+            OP_SCHEMA | OP_CHANNEL | OP_MESSAGE | OP_CHUNK => {
+                let body = match self.src.read(body_start, end - body_start) {
+                    Ok(b) => b,
+                    Err(e) => {
+                        self.problem(start, e);
+                        self.done = true;
+                        return;
+                    }
+                };
+                match parse(op, &body) {
+                    Ok(record) => self.handle(start, record),
+                    Err(e) => {
+                        self.problem(start, format!("record (opcode 0x{op:02x}) unreadable: {e}"))
+                    }
                 }
-            },
+            }
+            // the records this reader does not use are skipped unread
+            _ => {}
         }
     }
 }

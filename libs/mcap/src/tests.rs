@@ -35,15 +35,33 @@ fn write_file(path: &std::path::Path, n: u64, finish: bool) -> Vec<u8> {
     std::fs::read(path).unwrap()
 }
 
-fn messages(bytes: &[u8]) -> (Vec<LoggedMessage>, Vec<Problem>) {
+fn collect(reader: LogReader<'_>) -> (Vec<LoggedMessage>, Vec<Problem>) {
     let mut m = Vec::new();
     let mut p = Vec::new();
-    for item in LogReader::new(bytes).unwrap() {
+    for item in reader {
         match item {
             ReadItem::Message(x) => m.push(x),
             ReadItem::Problem(x) => p.push(x),
         }
     }
+    (m, p)
+}
+
+/// The messages and problems of `bytes`, read in memory; read from a file with the same bytes
+/// (record by record from disk) gives the same.
+fn messages(bytes: &[u8]) -> (Vec<LoggedMessage>, Vec<Problem>) {
+    let (m, p) = collect(LogReader::new(bytes).unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("same.mcap");
+    std::fs::write(&path, bytes).unwrap();
+    let (fm, fp) = collect(LogReader::open(&path).unwrap());
+    assert_eq!(fp, p, "problems read from the file");
+    assert_eq!(fm.len(), m.len(), "messages read from the file");
+    assert!(
+        fm.iter()
+            .zip(&m)
+            .all(|(a, b)| a.data == b.data && a.offset == b.offset && a.channel == b.channel)
+    );
     (m, p)
 }
 
@@ -120,6 +138,66 @@ fn a_damaged_chunk_is_skipped_and_reading_goes_on() {
     // What is read is in order, and includes messages after the damage.
     assert!(got.windows(2).all(|w| w[0] < w[1]));
     assert_eq!(*got.last().unwrap(), 199);
+}
+
+#[test]
+fn the_summarys_time_range_is_read_from_its_statistics() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.mcap");
+    let bytes = write_file(&path, 200, true);
+    let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
+    let want = Some((stats.message_start_time, stats.message_end_time));
+    assert_eq!(want, Some((1000, 1199)));
+    assert_eq!(LogReader::new(&bytes).unwrap().time_range_ns(), want);
+    assert_eq!(LogReader::open(&path).unwrap().time_range_ns(), want);
+    // an unfinished file has none
+    let path = dir.path().join("b.mcap");
+    write_file(&path, 20, false);
+    assert_eq!(LogReader::open(&path).unwrap().time_range_ns(), None);
+}
+
+/// A file cut short while it is being read (a recorder overwriting it, a user's `truncate`) is
+/// a reported problem: a memory map would have faulted the reader with SIGBUS.
+#[test]
+fn a_file_truncated_while_it_is_read_is_a_problem_not_a_fault() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.mcap");
+    let bytes = write_file(&path, 400, true);
+    let mut reader = LogReader::open(&path).unwrap();
+    let mut got = 0;
+    for item in reader.by_ref() {
+        if let ReadItem::Message(_) = item {
+            got += 1;
+            break;
+        }
+    }
+    assert_eq!(got, 1);
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&path)
+        .unwrap()
+        .set_len(bytes.len() as u64 / 3)
+        .unwrap();
+    let (rest, problems) = collect(reader);
+    assert!(rest.len() < 399, "{}", rest.len());
+    assert!(
+        problems
+            .iter()
+            .any(|p| p.what.contains("truncated while it was read")),
+        "{problems:?}"
+    );
+}
+
+#[test]
+fn a_missing_file_and_a_short_file_are_errors_naming_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.mcap");
+    let e = LogReader::open(&missing).err().unwrap().to_string();
+    assert!(e.contains("nope.mcap"), "{e}");
+    let short = dir.path().join("short.mcap");
+    std::fs::write(&short, b"\x89MC").unwrap();
+    let e = LogReader::open(&short).err().unwrap().to_string();
+    assert!(e.contains("short.mcap") && e.contains("magic"), "{e}");
 }
 
 #[test]

@@ -35,6 +35,9 @@ pub struct WriteOptions {
     /// bounding what a crash loses (log time, not the host's clock: the same messages give the
     /// same file).
     pub flush_interval: Duration,
+    /// Make the file durable (`fsync`) at least this often (default 2 s) in the messages' log
+    /// time, when [`LogWriter::sync_due`] says so: the most a power loss can lose.
+    pub sync_interval: Duration,
     /// Also write image payloads as `foxglove.RawImage` / `foxglove.CompressedImage` JSON
     /// channels named `<topic>/foxglove` (off by default; it doubles the size of image data).
     pub foxglove_images: bool,
@@ -46,6 +49,7 @@ impl Default for WriteOptions {
             zstd: true,
             chunk_bytes: 4 << 20,
             flush_interval: Duration::from_millis(500),
+            sync_interval: Duration::from_secs(2),
             foxglove_images: false,
         }
     }
@@ -63,6 +67,8 @@ pub struct TopicStats {
 /// Writes feelforce messages into one MCAP file.
 pub struct LogWriter {
     inner: Option<mcap::Writer<BufWriter<File>>>,
+    /// The same open file, for `fsync`.
+    sync_file: File,
     path: PathBuf,
     opts: WriteOptions,
     channels: HashMap<(String, DataType), u16>,
@@ -72,19 +78,32 @@ pub struct LogWriter {
     bytes_in_chunk: u64,
     /// Log time of the last chunk close (the first message's, before any).
     last_flush_ns: Option<u64>,
+    /// Log time of the last `fsync` (the first check's, before any).
+    last_sync_ns: Option<u64>,
 }
 
 const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"encoding":{"type":"string"},"step":{"type":"integer"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
 const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"},"format":{"type":"string"}}}"#;
 
 impl LogWriter {
-    /// Creates (truncates) `path` and writes the MCAP header.
+    /// Creates `path` and writes the MCAP header. A regular file already there is replaced,
+    /// not truncated: it is unlinked first, so a reader of the old file keeps its bytes.
     pub fn create(path: impl AsRef<Path>, opts: WriteOptions) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
-        let file = File::create(&path).map_err(|source| LogError::Io {
+        let io = |source| LogError::Io {
             path: path.clone(),
             source,
-        })?;
+        };
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_file()) {
+            std::fs::remove_file(&path).map_err(io)?;
+        }
+        let file = File::options()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&path)
+            .map_err(io)?;
+        let sync_file = file.try_clone().map_err(io)?;
         let mcap_opts = mcap::WriteOptions::new()
             .compression(if opts.zstd {
                 Some(mcap::Compression::Zstd)
@@ -98,6 +117,7 @@ impl LogWriter {
         let inner = mcap::Writer::with_options(BufWriter::with_capacity(1 << 20, file), mcap_opts)?;
         Ok(Self {
             inner: Some(inner),
+            sync_file,
             path,
             opts,
             channels: HashMap::new(),
@@ -106,6 +126,7 @@ impl LogWriter {
             stats: BTreeMap::new(),
             bytes_in_chunk: 0,
             last_flush_ns: None,
+            last_sync_ns: None,
         })
     }
 
@@ -276,6 +297,27 @@ impl LogWriter {
             self.writer().flush()?;
         }
         self.bytes_in_chunk = 0;
+        Ok(())
+    }
+
+    /// Whether a [`LogWriter::sync`] is due at log time `now_ns` (the sync interval passed
+    /// since the last one; the first call starts the count).
+    pub fn sync_due(&mut self, now_ns: u64) -> bool {
+        let since = *self.last_sync_ns.get_or_insert(now_ns);
+        now_ns.saturating_sub(since) >= self.opts.sync_interval.as_nanos() as u64
+    }
+
+    /// Closes the chunk, hands everything to the OS and waits until it is on the disk
+    /// (`fsync`), at log time `now_ns`.
+    pub fn sync(&mut self, now_ns: u64) -> Result<()> {
+        self.writer().flush()?;
+        self.bytes_in_chunk = 0;
+        self.last_flush_ns = Some(now_ns);
+        self.sync_file.sync_data().map_err(|source| LogError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        self.last_sync_ns = Some(now_ns);
         Ok(())
     }
 

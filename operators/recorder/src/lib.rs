@@ -23,7 +23,7 @@ use clap::Parser;
 use feelforce_mcap::{LogWriter, WriteOptions};
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_schemas::meta::keys;
-use feelforce_schemas::{EpisodeControl, EpisodeReport, Meta, MetaValue};
+use feelforce_schemas::{EpisodeControl, EpisodeReport, Header, InputTally, Meta, MetaValue};
 
 use crate::session::SessionRecorder;
 
@@ -50,6 +50,10 @@ pub struct Config {
     /// Close a chunk at least this often (ms): the most a crash can lose.
     #[arg(long, env = "FF_RECORDER_FLUSH_MS", default_value_t = 500)]
     pub flush_ms: u64,
+    /// Make the file durable (fsync, with the counters as metadata) at least this often (ms):
+    /// the most a power loss can lose.
+    #[arg(long, env = "FF_RECORDER_SYNC_MS", default_value_t = 2000)]
+    pub sync_ms: u64,
     /// Disable zstd compression (faster, larger files).
     #[arg(long, env = "FF_RECORDER_NO_COMPRESSION", default_value_t = false)]
     pub no_compression: bool,
@@ -107,6 +111,9 @@ pub struct InputCounts {
 pub struct Recorder {
     writer: LogWriter,
     counts: BTreeMap<String, InputCounts>,
+    syncs: u64,
+    /// Log time of the first and the last message, ns.
+    span_ns: Option<(u64, u64)>,
 }
 
 impl Recorder {
@@ -140,11 +147,14 @@ impl Recorder {
             zstd: !cfg.no_compression,
             chunk_bytes: cfg.chunk_mb.max(1) << 20,
             flush_interval: Duration::from_millis(cfg.flush_ms.max(1)),
+            sync_interval: Duration::from_millis(cfg.sync_ms.max(1)),
             foxglove_images: cfg.foxglove,
         };
         Ok(Self {
             writer: LogWriter::create(path, opts)?,
             counts: BTreeMap::new(),
+            syncs: 0,
+            span_ns: None,
         })
     }
 
@@ -160,6 +170,8 @@ impl Recorder {
     ) -> Result<u64, RecorderError> {
         self.writer
             .write(input, array, meta, log_time_ns, publish_time_ns)?;
+        let (first, _) = self.span_ns.unwrap_or((log_time_ns, log_time_ns));
+        self.span_ns = Some((first.min(log_time_ns), log_time_ns.max(first)));
         let c = self.counts.entry(input.to_owned()).or_default();
         c.received += 1;
         let mut gap = 0;
@@ -183,7 +195,72 @@ impl Recorder {
     /// Flushes when the chunk is due at log time `now_ns` (call on idle ticks too, so a quiet
     /// input still lands).
     pub fn tick(&mut self, now_ns: u64) -> Result<(), RecorderError> {
-        Ok(self.writer.maybe_flush_at(now_ns)?)
+        self.writer.maybe_flush_at(now_ns)?;
+        if self.writer.sync_due(now_ns) {
+            self.sync(now_ns)?;
+        }
+        Ok(())
+    }
+
+    /// Writes the counters so far (metadata `feelforce.recorder`, `final` false) and makes
+    /// the file durable: a crash after it loses at most what came since, and the file says how
+    /// much it had received until then.
+    pub fn sync(&mut self, now_ns: u64) -> Result<(), RecorderError> {
+        let mut entries = self.counter_entries();
+        entries.insert("final".into(), "false".into());
+        entries.insert("synced_log_ns".into(), now_ns.to_string());
+        self.writer.write_metadata("feelforce.recorder", entries)?;
+        self.syncs += 1;
+        Ok(self.writer.sync(now_ns)?)
+    }
+
+    /// The counters as a report's tallies (saturated at u32::MAX).
+    pub fn tallies(&self) -> BTreeMap<String, InputTally> {
+        let n = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
+        self.counts
+            .iter()
+            .map(|(k, c)| {
+                (
+                    k.clone(),
+                    InputTally {
+                        received: n(c.received),
+                        missing: n(c.missing),
+                        dropped: n(c.dropped),
+                    },
+                )
+            })
+            .collect()
+    }
+
+    /// The one-file recording's report (`recording` at each sync, `kept` once finished):
+    /// episode 0, the first and last message's log time.
+    pub fn report(&self, status: &str, now_ns: i64) -> EpisodeReport {
+        let (start, end) = self.span_ns.unwrap_or((0, 0));
+        let ns = |v: u64| i64::try_from(v).unwrap_or(i64::MAX);
+        EpisodeReport {
+            header: Header::new(now_ns, "recorder"),
+            episode: 0,
+            path: self.writer.path().display().to_string(),
+            status: status.into(),
+            start_ns: ns(start),
+            end_ns: ns(end),
+            inputs: self.tallies(),
+        }
+    }
+
+    /// How many times the file was made durable so far.
+    pub fn syncs(&self) -> u64 {
+        self.syncs
+    }
+
+    fn counter_entries(&self) -> BTreeMap<String, String> {
+        let mut entries = BTreeMap::new();
+        for (input, c) in &self.counts {
+            entries.insert(format!("{input}.received"), c.received.to_string());
+            entries.insert(format!("{input}.missing"), c.missing.to_string());
+            entries.insert(format!("{input}.dropped"), c.dropped.to_string());
+        }
+        entries
     }
 
     /// Hands what is written to the OS (closes the chunk).
@@ -205,15 +282,14 @@ impl Recorder {
         Ok(self.writer.write_metadata(name, entries)?)
     }
 
-    /// Writes the counters as metadata, the summary and the index; closes the file.
+    /// Writes the counters as metadata (`final` true: the last `feelforce.recorder` record),
+    /// the summary and the index; closes the file (synced).
     pub fn finish(self) -> Result<BTreeMap<String, InputCounts>, RecorderError> {
-        let Self { mut writer, counts } = self;
-        let mut entries = BTreeMap::new();
-        for (input, c) in &counts {
-            entries.insert(format!("{input}.received"), c.received.to_string());
-            entries.insert(format!("{input}.missing"), c.missing.to_string());
-            entries.insert(format!("{input}.dropped"), c.dropped.to_string());
-        }
+        let mut entries = self.counter_entries();
+        entries.insert("final".into(), "true".into());
+        let Self {
+            mut writer, counts, ..
+        } = self;
         writer.write_metadata("feelforce.recorder", entries)?;
         writer.finish()?;
         Ok(counts)
@@ -247,6 +323,17 @@ fn send_reports(ctx: &mut Ctx, reports: Vec<EpisodeReport>) -> feelforce_node::R
 }
 
 impl RecorderNode {
+    /// Flushes and syncs what is due; each sync is reported (`recording`, the counts so far):
+    /// a node that watches `report` knows the recording goes on.
+    fn tick_file(ctx: &mut Ctx, rec: &mut Recorder, log_ns: u64) -> feelforce_node::Result<()> {
+        let before = rec.syncs();
+        rec.tick(log_ns).map_err(fatal)?;
+        if rec.syncs() != before {
+            ctx.send("report", &rec.report("recording", ctx.now_ns()))?;
+        }
+        Ok(())
+    }
+
     fn rec(&mut self) -> feelforce_node::Result<&mut Recorder> {
         match &mut self.mode {
             Mode::File(Some(rec)) => Ok(rec),
@@ -313,7 +400,7 @@ impl Node for RecorderNode {
         if gap > 0 {
             tracing::warn!(input, missing = gap, "gap in the sender's seq numbers");
         }
-        rec.tick(log_ns).map_err(fatal)?;
+        Self::tick_file(ctx, rec, log_ns)?;
         Ok(Flow::Continue)
     }
 
@@ -359,7 +446,8 @@ impl Node for RecorderNode {
             send_reports(ctx, reports)?;
             return Ok(s.flow());
         }
-        self.rec()?.tick(now).map_err(fatal)?;
+        let rec = self.rec()?;
+        Self::tick_file(ctx, rec, now)?;
         Ok(Flow::Continue)
     }
 
@@ -371,7 +459,12 @@ impl Node for RecorderNode {
         match &mut self.mode {
             Mode::File(rec) => {
                 if let Some(rec) = rec.take() {
+                    let mut report = rec.report("kept", ctx.now_ns());
                     let counts = rec.finish().map_err(fatal)?;
+                    report.header.stamp_ns = ctx.now_ns();
+                    // the file is closed and synced: a node watching `report` may let the
+                    // recording's end pass
+                    ctx.send("report", &report)?;
                     for (input, c) in &counts {
                         tracing::info!(%input, received = c.received, missing = c.missing, dropped = c.dropped, "recorded");
                     }
@@ -409,7 +502,7 @@ impl NodeDef for RecorderNode {
     fn outputs() -> Vec<Port> {
         vec![Port::of::<EpisodeReport>(
             "report",
-            "sessions: each episode's counts once recorded, then kept or discarded",
+            "each episode's counts once recorded, then kept or discarded (sessions); with FF_RECORDER_PATH, `recording` with the counts at each sync and `kept` once the file is closed (a watcher that sees it close without `kept` knows the recorder failed)",
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
@@ -477,6 +570,131 @@ mod tests {
             .unwrap();
         assert_eq!(md["force.missing"], "2");
         assert_eq!(md["force.dropped"], "3");
+    }
+
+    /// The last `feelforce.recorder` record of a file (finished or not).
+    fn last_counters(path: &std::path::Path) -> Option<BTreeMap<String, String>> {
+        let bytes = std::fs::read(path).unwrap();
+        mcap::read::LinearReader::new(&bytes)
+            .unwrap()
+            .map_while(Result::ok)
+            .filter_map(|r| match r {
+                mcap::records::Record::Metadata(m) if m.name == "feelforce.recorder" => {
+                    Some(m.metadata)
+                }
+                _ => None,
+            })
+            .last()
+    }
+
+    /// The child of [`a_recorder_killed_at_any_point_leaves_a_readable_file`]: records numbered
+    /// messages at about 2 kHz, syncing every 100 ms, and prints the count at each sync.
+    fn record_until_killed(path: &std::path::Path) {
+        let cfg = Config::parse_from([
+            "x",
+            "--path",
+            path.to_str().unwrap(),
+            "--sync-ms",
+            "100",
+            "--flush-ms",
+            "50",
+        ]);
+        let mut rec = Recorder::open(&cfg).unwrap();
+        let t0 = std::time::Instant::now();
+        for seq in 0i64.. {
+            let a: ArrayRef = Arc::new(Float64Array::from(vec![seq as f64; 64]));
+            let mut meta = Meta::new();
+            meta.insert(keys::SEQ.into(), MetaValue::Int(seq));
+            let now = t0.elapsed().as_nanos() as u64;
+            rec.record("force", &a, &meta, now, now).unwrap();
+            let before = rec.syncs();
+            rec.tick(now).unwrap();
+            if rec.syncs() != before {
+                println!("synced {}", seq + 1);
+            }
+            std::thread::sleep(std::time::Duration::from_micros(500));
+        }
+    }
+
+    /// SIGKILL at 20 points of a recording (a child process): the file reads back without
+    /// fault, its messages are a gap-free prefix holding at least everything up to the last
+    /// sync, and its last counters record (written with each sync) counts no more than it holds.
+    #[test]
+    fn a_recorder_killed_at_any_point_leaves_a_readable_file() {
+        if let Ok(path) = std::env::var("FF_TEST_RECORDER_PATH") {
+            record_until_killed(std::path::Path::new(&path));
+            return;
+        }
+        use std::io::BufRead;
+        let dir = tempfile::tempdir().unwrap();
+        let mut x = 0x2545_f491_u64;
+        for k in 0..20 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let at_ms = 150 + (x >> 33) % 900;
+            let path = dir.path().join(format!("r{k}.mcap"));
+            let mut c = std::process::Command::new(std::env::current_exe().unwrap())
+                .args([
+                    "tests::a_recorder_killed_at_any_point_leaves_a_readable_file",
+                    "--exact",
+                    "--nocapture",
+                    "--test-threads=1",
+                ])
+                .env("FF_TEST_RECORDER_PATH", &path)
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            let out = c.stdout.take().unwrap();
+            let synced = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+            let s = synced.clone();
+            let reader = std::thread::spawn(move || {
+                for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+                    if let Some(n) = line.strip_prefix("synced ") {
+                        s.store(n.parse().unwrap(), std::sync::atomic::Ordering::SeqCst);
+                    }
+                }
+            });
+            std::thread::sleep(std::time::Duration::from_millis(at_ms));
+            // what was synced before the kill (a line read after it only raises the bound)
+            let before = synced.load(std::sync::atomic::Ordering::SeqCst);
+            c.kill().unwrap();
+            c.wait().unwrap();
+            reader.join().unwrap();
+            let mut seqs = Vec::new();
+            for item in feelforce_mcap::LogReader::open(&path).unwrap() {
+                if let feelforce_mcap::ReadItem::Message(m) = item {
+                    let (_, meta) = feelforce_mcap::codec::decode("force", &m.data).unwrap();
+                    let Some(MetaValue::Int(s)) = meta.get(keys::SEQ) else {
+                        panic!("no seq")
+                    };
+                    seqs.push(*s);
+                }
+            }
+            assert_eq!(
+                seqs,
+                (0..seqs.len() as i64).collect::<Vec<_>>(),
+                "kill {k} at {at_ms} ms: not a gap-free prefix"
+            );
+            assert!(
+                seqs.len() as u64 >= before,
+                "kill {k} at {at_ms} ms: {} messages, {before} were synced",
+                seqs.len()
+            );
+            if let Some(c) = last_counters(&path) {
+                assert_eq!(c["final"], "false");
+                let n: usize = c["force.received"].parse().unwrap();
+                assert!(
+                    n <= seqs.len(),
+                    "kill {k}: counters say {n}, file holds {}",
+                    seqs.len()
+                );
+            }
+            eprintln!(
+                "kill {k} at {at_ms} ms: {} messages, {before} synced",
+                seqs.len()
+            );
+        }
     }
 
     #[test]

@@ -21,9 +21,7 @@ use std::path::PathBuf;
 
 use arrow::array::ArrayRef;
 use feelforce_schemas::meta::keys;
-use feelforce_schemas::{
-    EpisodeCommand, EpisodeControl, EpisodeReport, Header, InputTally, Meta, MetaValue,
-};
+use feelforce_schemas::{EpisodeCommand, EpisodeControl, EpisodeReport, Header, Meta, MetaValue};
 
 use crate::{Config, Recorder, RecorderError};
 
@@ -69,22 +67,7 @@ impl Episode {
                 self.start_ns
             },
             end_ns: self.stop_ns.or(self.last_ns).unwrap_or(self.start_ns),
-            inputs: self
-                .rec
-                .counts()
-                .iter()
-                .map(|(k, c)| {
-                    let n = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
-                    (
-                        k.clone(),
-                        InputTally {
-                            received: n(c.received),
-                            missing: n(c.missing),
-                            dropped: n(c.dropped),
-                        },
-                    )
-                })
-                .collect(),
+            inputs: self.rec.tallies(),
         }
     }
 

@@ -81,43 +81,41 @@ impl Config {
     }
 }
 
-/// A memory-mapped recording.
+/// A recording on disk, read record by record as it replays (never memory-mapped: a file
+/// truncated while it is read is a reported problem, not a SIGBUS).
 pub struct Recording {
     path: PathBuf,
-    map: memmap2::Mmap,
 }
 
 impl Recording {
-    /// Maps the file.
+    /// Checks that the file opens and is an MCAP file.
     pub fn open(path: &Path) -> Result<Self, ReplayError> {
-        let err = |source| ReplayError::Open {
+        File::open(path).map_err(|source| ReplayError::Open {
             path: path.to_path_buf(),
             source,
-        };
-        let file = File::open(path).map_err(err)?;
-        // SAFETY: the map is read-only; a recording that another process truncates while we
-        // read it could fault, which is why recordings are replayed after the recorder is done.
-        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(err)?;
+        })?;
+        Self::reader(path)?;
         Ok(Self {
             path: path.to_path_buf(),
-            map,
+        })
+    }
+
+    fn reader(path: &Path) -> Result<LogReader<'static>, ReplayError> {
+        LogReader::open(path).map_err(|source| ReplayError::NotMcap {
+            path: path.to_path_buf(),
+            source,
         })
     }
 
     /// Log time of the first and last message, ns, from the file's summary (a file without
     /// a summary, e.g. one cut short by a crash, has none).
     pub fn time_range_ns(&self) -> Option<(u64, u64)> {
-        let summary = mcap::Summary::read(&self.map).ok()??;
-        let stats = summary.stats?;
-        (stats.message_count > 0).then_some((stats.message_start_time, stats.message_end_time))
+        Self::reader(&self.path).ok()?.time_range_ns()
     }
 
     /// Starts iterating.
-    pub fn replay(&self, topics: Option<&[String]>) -> Result<Replay<'_>, ReplayError> {
-        let reader = LogReader::new(&self.map).map_err(|source| ReplayError::NotMcap {
-            path: self.path.clone(),
-            source,
-        })?;
+    pub fn replay(&self, topics: Option<&[String]>) -> Result<Replay<'static>, ReplayError> {
+        let reader = Self::reader(&self.path)?;
         Ok(Replay {
             reader,
             topics: topics.map(<[String]>::to_vec),
