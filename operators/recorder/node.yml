@@ -21,11 +21,18 @@ inputs:
       Give every input `queue_policy: backpressure` and a queue that covers a burst
       (64 for 30 fps images, 1000 for 100-200 Hz sensors). Gaps in a sender's `seq` and
       drops dora reports are counted and logged; the counts are written to the file as the
-      MCAP metadata record `feelforce.recorder` (`<input>.received`, `<input>.missing`, `<input>.dropped`).
+      MCAP metadata record `feelforce.recorder` (`<input>.received`, `<input>.missing`, `<input>.dropped`,
+      `final`): at each sync (`final` false, `synced_log_ns`) and at the end (`final` true); the
+      last one in the file holds the counts.
 outputs:
   report:
-    type: feelforce-schemas `episode_report` (sessions)
-    note: one row per input (received, missing, dropped); keys episode, path, status (recorded, kept, discarded), start_ns, end_ns
+    type: feelforce-schemas `episode_report`
+    note: >
+      one row per input (received, missing, dropped); keys episode, path, status (recorded,
+      kept, discarded), start_ns, end_ns. Sessions: each episode's. With FF_RECORDER_PATH:
+      `recording` at each sync and `kept` once the file is closed; wire it to ff-estop's
+      `recorder` input so that a recorder that fails or dies (the report closes without `kept`)
+      stops the arm.
 file_format:
   channel_topic: the input id
   message_encoding: arrow.ipc   # a self-contained Arrow IPC stream, one column `data`
@@ -40,10 +47,14 @@ env:
   FF_RECORDER_FOXGLOVE: {type: bool, default: false, doc: also write Foxglove image channels}
   FF_RECORDER_CHUNK_MB: {type: int, default: 4, doc: close a chunk at this size}
   FF_RECORDER_FLUSH_MS: {type: int, default: 500, doc: close a chunk at least this often; bounds what a crash loses}
+  FF_RECORDER_SYNC_MS: {type: int, default: 2000, doc: "fsync (with the counters) at least this often in log time; bounds what a power loss loses"}
   FF_RECORDER_NO_COMPRESSION: {type: bool, default: false, doc: disable zstd}
   FF_RECORDER_PREROLL_S: {type: float, default: 2, doc: "sessions: how long messages wait for an episode's start"}
   FF_RECORDER_HOLD_S: {type: float, default: 0.25, doc: "sessions: how long a message waits before it goes into the recording episode (bounds a stop's delay)"}
   FF_RECORDER_SETTLE_S: {type: float, default: 1, doc: "sessions: how long after a stop the file waits for messages captured before it"}
 crash_safety: >
   Completed chunks are flushed to the OS as they close; after SIGKILL the file reads back up to
-  the last closed chunk (no summary). A clean stop writes summary, chunk index and statistics.
+  the last closed chunk (no summary); every FF_RECORDER_SYNC_MS the file is fsynced (a power
+  loss loses at most that). An existing file is replaced (unlinked), never truncated under a
+  reader. A write error (a full disk) ends the node with the error. A clean stop writes
+  summary, chunk index and statistics, and fsyncs.
