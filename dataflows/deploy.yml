@@ -46,6 +46,7 @@ nodes:
       FF_ESTOP_BUTTON_BAUD: "9600"
     inputs:
       watch: arm/event                  # ends with the sink
+      recorder: recorder/report         # a recorder that fails (full disk) or dies trips it
     outputs: [estop]
 
   - id: camera_1
@@ -128,3 +129,5 @@ nodes:
       force_events: { source: force_controller/events, queue_size: 1000, queue_policy: drop_oldest }
       force: { source: finger/force, queue_size: 1000, queue_policy: drop_oldest }
       object_points: { source: triangulator/points, queue_size: 1000, queue_policy: drop_oldest }
+    # `recording` with the counts at each sync (FF_RECORDER_SYNC_MS, fsync), `kept` once closed
+    outputs: [report]

@@ -10,6 +10,7 @@ description: >
 inputs:
   trigger: {type: any, doc: any message trips the e-stop}
   watch: {type: any, doc: "an output of the node it protects (the sink's event): its close ends the e-stop; messages ignored"}
+  recorder: {type: feelforce-schemas `episode_report`, doc: "the recorder's report: closed without a `kept` report (the recorder failed, e.g. a full disk, or was killed), it trips the e-stop: the run would go on unrecorded"}
 outputs:
   estop: {type: feelforce-schemas `tick`, doc: "wire to ff-franka-sink's estop (any message latches it)"}
 env:

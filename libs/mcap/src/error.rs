@@ -14,6 +14,14 @@ pub enum LogError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// Writing into the file failed (a full disk, an I/O error).
+    #[error("{path}: writing failed: {source} (is the disk full, or the folder not writable?)")]
+    Write {
+        /// File being written.
+        path: PathBuf,
+        /// The writer's error.
+        source: mcap::McapError,
+    },
     /// The MCAP writer refused a record.
     #[error("mcap: {0}")]
     Mcap(#[from] mcap::McapError),

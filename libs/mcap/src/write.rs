@@ -85,6 +85,17 @@ pub struct LogWriter {
 const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"encoding":{"type":"string"},"step":{"type":"integer"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
 const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"},"format":{"type":"string"}}}"#;
 
+/// A writer's error, with the file it was writing.
+fn at(path: &Path, e: LogError) -> LogError {
+    match e {
+        LogError::Mcap(source) => LogError::Write {
+            path: path.to_path_buf(),
+            source,
+        },
+        e => e,
+    }
+}
+
 impl LogWriter {
     /// Creates `path` and writes the MCAP header. A regular file already there is replaced,
     /// not truncated: it is unlinked first, so a reader of the old file keeps its bytes.
@@ -170,6 +181,18 @@ impl LogWriter {
     /// Writes one message. `log_time_ns` is the receive time, `publish_time_ns` the sender's
     /// timestamp; both are kept.
     pub fn write(
+        &mut self,
+        topic: &str,
+        array: &ArrayRef,
+        meta: &Meta,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<()> {
+        let r = self.write_inner(topic, array, meta, log_time_ns, publish_time_ns);
+        r.map_err(|e| at(&self.path, e))
+    }
+
+    fn write_inner(
         &mut self,
         topic: &str,
         array: &ArrayRef,
@@ -282,6 +305,11 @@ impl LogWriter {
     /// Closes the chunk and flushes when it is full or, at log time `now_ns`, older than the
     /// flush interval (call it on quiet inputs too, so the last messages still land).
     pub fn maybe_flush_at(&mut self, now_ns: u64) -> Result<()> {
+        let r = self.maybe_flush_at_inner(now_ns);
+        r.map_err(|e| at(&self.path, e))
+    }
+
+    fn maybe_flush_at_inner(&mut self, now_ns: u64) -> Result<()> {
         let since = *self.last_flush_ns.get_or_insert(now_ns);
         let old = now_ns.saturating_sub(since) >= self.opts.flush_interval.as_nanos() as u64;
         if self.bytes_in_chunk >= self.opts.chunk_bytes || old {
@@ -293,6 +321,11 @@ impl LogWriter {
 
     /// Closes the current chunk and hands everything written so far to the OS.
     pub fn flush(&mut self) -> Result<()> {
+        let r = self.flush_inner();
+        r.map_err(|e| at(&self.path, e))
+    }
+
+    fn flush_inner(&mut self) -> Result<()> {
         if self.bytes_in_chunk > 0 {
             self.writer().flush()?;
         }
@@ -310,6 +343,11 @@ impl LogWriter {
     /// Closes the chunk, hands everything to the OS and waits until it is on the disk
     /// (`fsync`), at log time `now_ns`.
     pub fn sync(&mut self, now_ns: u64) -> Result<()> {
+        let r = self.sync_inner(now_ns);
+        r.map_err(|e| at(&self.path, e))
+    }
+
+    fn sync_inner(&mut self, now_ns: u64) -> Result<()> {
         self.writer().flush()?;
         self.bytes_in_chunk = 0;
         self.last_flush_ns = Some(now_ns);
@@ -323,6 +361,15 @@ impl LogWriter {
 
     /// Writes an MCAP metadata record (a named string map), e.g. the recorder's counters.
     pub fn write_metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
+        let r = self.write_metadata_inner(name, entries);
+        r.map_err(|e| at(&self.path, e))
+    }
+
+    fn write_metadata_inner(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<()> {
         self.writer().write_metadata(&mcap::records::Metadata {
             name: name.to_owned(),
             metadata: entries,
@@ -333,7 +380,7 @@ impl LogWriter {
     /// Writes the summary section and index, and closes the file.
     pub fn finish(mut self) -> Result<BTreeMap<String, TopicStats>> {
         let mut w = self.inner.take().expect("finish called once");
-        w.finish()?;
+        w.finish().map_err(|e| at(&self.path, e.into()))?;
         let file = w.into_inner();
         let file = file.into_inner().map_err(|e| LogError::Io {
             path: self.path.clone(),

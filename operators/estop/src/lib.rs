@@ -9,6 +9,9 @@
 //! since a stop that cannot be pressed any more must stop the arm. A device that cannot be
 //! opened at start is an error: the arm does not run without its e-stop. Wire an output of
 //! the node it protects to `watch` (the sink's `event`): the e-stop ends when that node does.
+//! Wire the recorder's `report` to `recorder`: when the recorder ends without having closed its
+//! file (it failed: a full disk; it was killed), the e-stop trips, since the run would go on
+//! unrecorded.
 //!
 //! This is a software stop in the command path. It does not replace the robot's own
 //! hardware e-stop, which cuts the motors' power.
@@ -20,7 +23,7 @@ use std::sync::mpsc;
 use clap::Parser;
 use feelforce_console::{Device, Input};
 use feelforce_node::{Ctx, Flow, Message, Next, Node, NodeDef, NodeError, Port};
-use feelforce_schemas::{Header, Tick};
+use feelforce_schemas::{EpisodeReport, Header, Tick};
 
 /// Configuration (env `FF_ESTOP_*`).
 #[derive(Debug, Clone, Parser)]
@@ -76,6 +79,9 @@ pub struct EStopNode {
     repeat_ns: i64,
     seq: i64,
     trigger_wired: bool,
+    /// The recorder's file, once it reported one; whether it reported the file closed.
+    recording: Option<String>,
+    recorder_done: bool,
 }
 
 impl EStopNode {
@@ -139,9 +145,15 @@ impl Node for EStopNode {
         &mut self,
         ctx: &mut Ctx,
         input: &str,
-        _msg: &Message,
+        msg: &Message,
     ) -> feelforce_node::Result<Flow> {
         if input == "watch" {
+            return Ok(Flow::Continue);
+        }
+        if input == "recorder" {
+            let r: EpisodeReport = msg.decode(input)?;
+            self.recorder_done |= r.status == "kept";
+            self.recording = Some(r.path);
             return Ok(Flow::Continue);
         }
         self.trip(ctx.now_ns(), format!("a message on `{input}`"));
@@ -149,11 +161,21 @@ impl Node for EStopNode {
         Ok(Flow::Continue)
     }
 
-    fn on_input_closed(&mut self, _ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
+    fn on_input_closed(&mut self, ctx: &mut Ctx, input: &str) -> feelforce_node::Result<Flow> {
         // the node it protects has ended: nothing left to stop
         if input == "watch" {
             tracing::info!("`watch` closed: the protected node ended; the e-stop ends");
             return Ok(Flow::Stop);
+        }
+        if input == "recorder" && !self.recorder_done {
+            let file = self.recording.as_deref().unwrap_or("its file");
+            self.trip(
+                ctx.now_ns(),
+                format!(
+                    "the recorder ended without closing {file} (it failed or was killed; its log says why): the run would go on unrecorded"
+                ),
+            );
+            self.send_due(ctx)?;
         }
         Ok(Flow::Continue)
     }
@@ -216,6 +238,10 @@ impl NodeDef for EStopNode {
                 "watch",
                 "any output of the node it protects (the sink's event): when it closes, the e-stop ends; its messages are ignored",
             ),
+            Port::of::<EpisodeReport>(
+                "recorder",
+                "the recorder's report: when it closes before a `kept` report (the recorder failed or was killed), the e-stop trips",
+            ),
         ]
     }
     fn outputs() -> Vec<Port> {
@@ -254,6 +280,8 @@ impl NodeDef for EStopNode {
             repeat_ns: (cfg.repeat_ms as i64) * 1_000_000,
             seq: 0,
             trigger_wired: false,
+            recording: None,
+            recorder_done: false,
         })
     }
 }

@@ -156,3 +156,48 @@ fn every_setting_out_of_range_is_an_error_naming_its_variable() {
     }
     assert!(cfg(&[]).validate().is_ok());
 }
+
+fn report(status: &str) -> Message {
+    let r = EpisodeReport {
+        header: Header::new(0, "recorder"),
+        episode: 0,
+        path: "out/deploy.mcap".into(),
+        status: status.into(),
+        start_ns: 0,
+        end_ns: 0,
+        inputs: Default::default(),
+    };
+    Message::encode("recorder", &r, 0).unwrap()
+}
+
+/// The recorder's `report`: closing after `kept` (the file closed) is the run's end, closing
+/// without it (the recorder failed or was killed) trips the stop, naming the file.
+#[test]
+fn a_recorder_that_ends_without_closing_its_file_trips_it() {
+    let build = || {
+        let mut n = EStopNode::build(cfg(&[])).unwrap();
+        n.declared_inputs(&["trigger".into(), "recorder".into()])
+            .unwrap();
+        n
+    };
+    let mut n = build();
+    let mut ctx = Ctx::new(0);
+    n.on_input(&mut ctx, "recorder", &report("recording"))
+        .unwrap();
+    n.on_input(&mut ctx, "recorder", &report("kept")).unwrap();
+    n.on_input_closed(&mut ctx, "recorder").unwrap();
+    assert!(n.tripped().is_none(), "{:?}", n.tripped());
+    assert!(ctx.take().is_empty());
+
+    let mut n = build();
+    let mut ctx = Ctx::new(0);
+    n.on_input(&mut ctx, "recorder", &report("recording"))
+        .unwrap();
+    n.on_input_closed(&mut ctx, "recorder").unwrap();
+    let why = n.tripped().expect("tripped").to_owned();
+    assert!(
+        why.contains("recorder") && why.contains("out/deploy.mcap"),
+        "{why}"
+    );
+    assert!(ctx.take().iter().any(|(id, _)| id.as_ref() == "estop"));
+}

@@ -697,6 +697,35 @@ mod tests {
         }
     }
 
+    /// A full disk (`/dev/full`: every write fails with ENOSPC) is an error from the first
+    /// flush, naming the file, never silently nothing recorded.
+    #[test]
+    fn a_full_disk_is_an_error_naming_the_file() {
+        if !std::path::Path::new("/dev/full").exists() {
+            return;
+        }
+        let cfg = Config::parse_from(["x", "--path", "/dev/full", "--overwrite"]);
+        let mut rec = Recorder::open(&cfg).unwrap();
+        assert!(
+            std::path::Path::new("/dev/full").exists(),
+            "a device is not unlinked"
+        );
+        let a: ArrayRef = Arc::new(Float64Array::from(vec![1.0; 1000]));
+        let mut err = None;
+        for k in 0..2000u64 {
+            let now = k * 10_000_000;
+            if let Err(e) = rec
+                .record("force", &a, &Meta::new(), now, now)
+                .and_then(|_| rec.tick(now))
+            {
+                err = Some(e.to_string());
+                break;
+            }
+        }
+        let err = err.expect("writes to a full disk failed");
+        assert!(err.contains("/dev/full") || err.contains("space"), "{err}");
+    }
+
     #[test]
     fn an_existing_file_is_not_overwritten_unless_asked() {
         let dir = tempfile::tempdir().unwrap();
