@@ -158,28 +158,28 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
         (kind, body)
     };
     let t0 = Instant::now();
-    let state = loop {
+    loop {
         let (kind, body) = get("/state.json");
         assert_eq!(kind, "application/json");
         let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        // the session's line comes on its own input, maybe after the cameras
+        let going = v["status"].as_array().is_some_and(|lines| {
+            lines
+                .iter()
+                .any(|l| l.as_str().is_some_and(|l| l.contains("Go: episode 1")))
+        });
         if v["cameras"].as_array().is_some_and(|c| c.len() == 2)
             && !v["force"].as_array().unwrap().is_empty()
+            && going
         {
-            break v;
+            break;
         }
         assert!(
             t0.elapsed().as_secs() < 10,
-            "the live page has not both cameras and the force: {v}"
+            "the live page has not both cameras, the force and the session's start: {v}"
         );
         std::thread::sleep(Duration::from_millis(100));
-    };
-    assert!(
-        state["status"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .any(|l| l.as_str().unwrap().contains("Go: episode 1"))
-    );
+    }
     for cam in ["camera_1", "camera_2"] {
         let (head, body) = get(&format!("/frame/{cam}.jpg"));
         assert!(
