@@ -35,6 +35,7 @@ env:
   FF_SIM_KEYPOINT_NOISE_PX: {type: float, default: 1, range: "0 to 100"}
   FF_SIM_KEYPOINT_DROPOUT: {type: float, default: 0.02, doc: chance per camera and frame that the hand is missed, range: "0 to below 1"}
   FF_SIM_CLOCK_HZ: {type: float, default: 10, doc: "rate of the clock output in simulated time (0 = none)", range: "0 to 1000"}
+  FF_SIM_LOCKSTEP_RESEND_S: {type: float, default: 1, doc: "lockstep: a clock tick not answered for this long (host seconds) is sent again: a lost answer or a policy restarted by dora does not stall the simulator (0 = never)", range: "0 to 1e6"}
   FF_SIM_CLOCK: {type: "host | sim", default: host, doc: "what stamps count: the graph's clock, or the node's start plus simulated time"}
   FF_SIM_OUTCOME_FILE: {type: path, doc: "the task's outcome at the end (JSON)"}
   FF_SIM_DISTURBANCE: {type: "hold | press | reorient", doc: "a person's hand on the object (needs a task, robot mode): hold 3 N down for 1 s once the hand starts closing, press 4 N down for 1 s 0.5 s after the lift, reorient 25 degrees before the start", range: "needs FF_SIM_TASK and FF_SIM_MODE=robot"}

@@ -101,6 +101,11 @@ pub struct Config {
     /// Chance per camera and frame that the hand is missed (as a detector misses).
     #[arg(long, env = "FF_SIM_KEYPOINT_DROPOUT", default_value_t = 0.02)]
     pub keypoint_dropout: f64,
+    /// Lockstep: a clock tick not answered for this long (host seconds, counted at timer
+    /// ticks) is sent again: an answer lost on the way or a policy restarted by dora's
+    /// `restart_policy` does not stall the simulator for good (0: never).
+    #[arg(long, env = "FF_SIM_LOCKSTEP_RESEND_S", default_value_t = 1.0)]
+    pub lockstep_resend_s: f64,
     /// Rate of the `clock` output in simulated time, Hz: the policy's ticks (0: none).
     #[arg(long, env = "FF_SIM_CLOCK_HZ", default_value_t = 10.0)]
     pub clock_hz: f64,
@@ -200,6 +205,10 @@ pub struct SimNode {
     /// Lockstep (`sync` wired): the stamp of the `clock` tick not answered yet, if any.
     lockstep: bool,
     awaiting_ns: Option<i64>,
+    /// When the awaited clock tick was last sent (the node's clock, ns), and how many were
+    /// sent again.
+    awaiting_sent_ns: i64,
+    resent_ticks: u64,
     /// Timer ticks that found the simulator waiting for `sync` (not simulated).
     held_ticks: u64,
     /// The stamp of the last simulated tick.
@@ -229,6 +238,10 @@ impl Config {
                 120.0,
             ))
             .and(check::seconds_or_zero("FF_SIM_DURATION_S", self.duration_s))
+            .and(check::seconds_or_zero(
+                "FF_SIM_LOCKSTEP_RESEND_S",
+                self.lockstep_resend_s,
+            ))
             .and(check::non_empty("FF_SIM_SKIN_ID", &self.skin_id))
             .and(check::in_range(
                 "FF_SIM_SKIN_GAIN",
@@ -372,6 +385,8 @@ impl SimNode {
             },
             lockstep: false,
             awaiting_ns: None,
+            awaiting_sent_ns: 0,
+            resent_ticks: 0,
             held_ticks: 0,
             last_stamp_ns: 0,
             task,
@@ -749,6 +764,26 @@ impl Node for SimNode {
             "tick" if self.awaiting_ns.is_some() => {
                 // lockstep: the policy has not answered the last clock tick yet
                 self.held_ticks += 1;
+                let resend_ns = (self.cfg.lockstep_resend_s * 1e9) as i64;
+                if resend_ns > 0
+                    && ctx.now_ns().saturating_sub(self.awaiting_sent_ns) >= resend_ns
+                    && let Some(stamp) = self.awaiting_ns
+                {
+                    // lost on the way, or the policy restarted: it answers the same tick
+                    tracing::warn!(
+                        stamp_ns = stamp,
+                        after_s = self.cfg.lockstep_resend_s,
+                        "lockstep: the clock tick is not answered; sent again (a lost answer, or a restarted policy)"
+                    );
+                    ctx.send(
+                        "clock",
+                        &Tick {
+                            header: Header::new(stamp, "sim").with_seq(self.seq - 1),
+                        },
+                    )?;
+                    self.awaiting_sent_ns = ctx.now_ns();
+                    self.resent_ticks += 1;
+                }
             }
             "tick" => {
                 // the clock tick for the time simulated so far goes out before the next step,
@@ -769,6 +804,7 @@ impl Node for SimNode {
                     if self.lockstep {
                         // this tick is simulated when the answer comes
                         self.awaiting_ns = Some(self.last_stamp_ns);
+                        self.awaiting_sent_ns = ctx.now_ns();
                         return Ok(Flow::Continue);
                     }
                 }
@@ -814,6 +850,7 @@ impl Node for SimNode {
         if self.held_ticks > 0 {
             tracing::info!(
                 held_ticks = self.held_ticks,
+                resent_clock_ticks = self.resent_ticks,
                 "timer ticks that waited for the policy (lockstep)"
             );
         }
