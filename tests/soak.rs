@@ -4,7 +4,7 @@
 //! under dora for `FF_SOAK_S` simulated seconds (40 by default; docs/reliability.md has the
 //! 10-minute run) while faults are injected on a schedule: the recorder stopped (SIGSTOP) and
 //! resumed, the policy killed (SIGKILL: dora restarts it; the simulator sends its unanswered
-//! clock tick again), the policy stopped and resumed. Checked: the trial reaches its end; the
+//! clock tick again), the policy stopped and resumed; a cycle of them every 30 s. Checked: the trial reaches its end; the
 //! arm never leaves the box; while the policy is stopped the arm does not move; the recording
 //! holds every message the recorder counted, with nothing dropped.
 
@@ -146,39 +146,45 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
     }
     drop(tx);
 
-    // the schedule, from the recorder's start: (at, what)
+    // the schedule, a cycle of faults every 30 s from the recorder's start (one in the CI
+    // variant's 40 s): recorder stopped 4-6 s, policy killed at 10 s, stopped 20-23 s
     let recorder = one_pid("FF_RECORDER_PATH", &rec_s);
     let t0 = Instant::now();
-    let at = |s: f64| t0 + Duration::from_secs_f64(s);
     let sleep_until = |t: Instant| std::thread::sleep(t.saturating_duration_since(Instant::now()));
-    sleep_until(at(4.0));
-    signal(recorder, libc::SIGSTOP);
-    sleep_until(at(6.0));
-    signal(recorder, libc::SIGCONT);
-    sleep_until(at(10.0));
-    let first_policy = one_pid("FF_POLICY_MODEL", &onnx_s);
-    signal(first_policy, libc::SIGKILL);
-    // restarted by dora
-    let t = Instant::now();
-    let second_policy = loop {
-        let p = one_pid("FF_POLICY_MODEL", &onnx_s);
-        if p != first_policy {
-            break p;
-        }
-        assert!(
-            t.elapsed() < Duration::from_secs(30),
-            "dora did not restart the policy"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    sleep_until(at(20.0));
-    signal(second_policy, libc::SIGSTOP);
-    let paused = Instant::now();
-    let paused_unix = unix_ns();
-    sleep_until(at(23.0));
-    let resumed_unix = unix_ns();
-    signal(second_policy, libc::SIGCONT);
-    let resumed = Instant::now();
+    let mut pauses = Vec::new();
+    let mut cycles = 0;
+    while cycles == 0 || t0.elapsed().as_secs_f64() + 30.0 < soak_s {
+        let c0 = t0 + Duration::from_secs(30 * cycles);
+        let at = |s: f64| c0 + Duration::from_secs_f64(s);
+        sleep_until(at(4.0));
+        signal(recorder, libc::SIGSTOP);
+        sleep_until(at(6.0));
+        signal(recorder, libc::SIGCONT);
+        sleep_until(at(10.0));
+        let first_policy = one_pid("FF_POLICY_MODEL", &onnx_s);
+        signal(first_policy, libc::SIGKILL);
+        // restarted by dora
+        let t = Instant::now();
+        let second_policy = loop {
+            let p = one_pid("FF_POLICY_MODEL", &onnx_s);
+            if p != first_policy {
+                break p;
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(30),
+                "dora did not restart the policy"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        sleep_until(at(20.0));
+        signal(second_policy, libc::SIGSTOP);
+        let paused_unix = unix_ns();
+        sleep_until(at(23.0));
+        let resumed_unix = unix_ns();
+        signal(second_policy, libc::SIGCONT);
+        pauses.push((paused_unix, resumed_unix));
+        cycles += 1;
+    }
 
     let status = child.wait().expect("dora run");
     let mut log = Vec::new();
@@ -219,18 +225,20 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
     // while the policy was stopped (its commands stopped), the arm stood still: the
     // simulator waited for its answer (lockstep); what was received in that window (by log
     // time, after 0.5 s for what was under way) is one pose
-    let held: Vec<Vector3<f64>> = channels["robot_state"]
-        .iter()
-        .zip(&states)
-        .filter(|(m, _)| m.log_time > paused_unix + 500_000_000 && m.log_time < resumed_unix)
-        .map(|(_, s)| s.base_from_ee.translation.vector)
-        .collect();
-    if let (Some(a), Some(b)) = (held.first(), held.last()) {
-        assert!(
-            (a - b).norm() < 0.001,
-            "the arm moved {} m while the policy was stopped",
-            (a - b).norm()
-        );
+    for (paused_unix, resumed_unix) in &pauses {
+        let held: Vec<Vector3<f64>> = channels["robot_state"]
+            .iter()
+            .zip(&states)
+            .filter(|(m, _)| m.log_time > paused_unix + 500_000_000 && m.log_time < *resumed_unix)
+            .map(|(_, s)| s.base_from_ee.translation.vector)
+            .collect();
+        if let (Some(a), Some(b)) = (held.first(), held.last()) {
+            assert!(
+                (a - b).norm() < 0.001,
+                "the arm moved {} m while the policy was stopped",
+                (a - b).norm()
+            );
+        }
     }
     // it was pulled to the box's faces it aims past
     let last = states.last().unwrap().base_from_ee.translation.vector;
@@ -248,8 +256,7 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
         assert_eq!(counters[&format!("{topic}.dropped")], "0", "{topic}");
     }
     eprintln!(
-        "soak of {soak_s} s: {} states, policy paused {:?}, recorder counters {counters:?}",
-        states.len(),
-        resumed.duration_since(paused)
+        "soak of {soak_s} s: {cycles} fault cycles, {} states, recorder counters {counters:?}",
+        states.len()
     );
 }
