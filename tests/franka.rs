@@ -431,3 +431,110 @@ fn the_policy_sees_its_grasp_while_the_franka_reports_open() {
         "{calls:?}"
     );
 }
+
+/// One run of [`FLOW`] with the recorder's inputs dropping the oldest (deploy.yml's), the
+/// recorder SIGSTOPped at the arm's first command when `stop_recorder`: seconds from the first
+/// command to the motion's end (the watchdog's stop), and the recording.
+fn watchdog_run(stop_recorder: bool) -> (f64, Flow) {
+    let emu = Emulator::start(EmulatorConfig::default()).expect("emulator");
+    let dir = tempfile::tempdir().unwrap();
+    let mut flow = feelforce_graph::Dataflow::parse(FLOW, &dir.path().join("flow.yml")).unwrap();
+    flow.set_env("arm", "FF_SINK_ROBOT_IP", emu.robot_address())
+        .unwrap();
+    flow.set_env("arm", "FF_SINK_GRIPPER_IP", emu.gripper_address())
+        .unwrap();
+    for (input, source) in [("robot_state", "arm/robot_state"), ("event", "arm/event")] {
+        flow.set_input(
+            "recorder",
+            input,
+            feelforce_graph::InputDecl::Long {
+                source: source.into(),
+                queue_size: Some(1000),
+                queue_policy: Some("drop_oldest".into()),
+                extra: Default::default(),
+            },
+        )
+        .unwrap();
+    }
+    let flow = Flow::from_dataflow(dir, flow);
+    write_targets(&flow.path("targets.mcap"), 40, false);
+    let out_mcap = flow.path("out.mcap");
+    let mut child = feelforce_tests::dora()
+        .arg("run")
+        .arg(&flow.yaml)
+        .args(["--stop-after", "12s"])
+        .current_dir(flow.path(""))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("dora run");
+    let want = format!("FF_RECORDER_PATH={}", out_mcap.display()).into_bytes();
+    let t0 = std::time::Instant::now();
+    let recorder = loop {
+        let found = std::fs::read_dir("/proc").unwrap().flatten().find_map(|e| {
+            let pid = e.file_name().to_string_lossy().parse::<i32>().ok()?;
+            let env = std::fs::read(e.path().join("environ")).ok()?;
+            env.split(|b| *b == 0)
+                .any(|kv| kv == want.as_slice())
+                .then_some(pid)
+        });
+        if let Some(p) = found {
+            break p;
+        }
+        assert!(t0.elapsed().as_secs() < 30, "no recorder process");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    // once the dataflow runs (dora starts it when every node is ready): the first command
+    while emu.commanded_pose_log().is_empty() {
+        assert!(t0.elapsed().as_secs() < 30, "the arm was never commanded");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    if stop_recorder {
+        // SAFETY: kill(2) on the pid found above.
+        assert_eq!(unsafe { libc::kill(recorder, libc::SIGSTOP) }, 0);
+    }
+    let t0 = std::time::Instant::now();
+    let (first, end) = loop {
+        let log = emu.commanded_pose_log();
+        if let Some(f) = log.iter().find(|c| c.finished) {
+            break (log[0].received, f.received);
+        }
+        assert!(
+            t0.elapsed().as_secs() < 20,
+            "the motion never ended (recorder stopped: {stop_recorder}; {} commands)",
+            log.len()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    if stop_recorder {
+        // SAFETY: as above.
+        assert_eq!(unsafe { libc::kill(recorder, libc::SIGCONT) }, 0);
+    }
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status}");
+    ((end - first).as_secs_f64(), flow)
+}
+
+/// The watchdog acts in time with the recorder stopped (issue #24, point 4): the same 2 s of
+/// targets end in the same time whether the recorder runs or is SIGSTOPped from the arm's first
+/// command on (the sink never waits for it); resumed, the recorder writes a readable file with
+/// the watchdog event.
+#[test]
+fn the_watchdog_stops_the_arm_while_the_recorder_is_stopped() {
+    let (base, _) = watchdog_run(false);
+    let (stalled, flow) = watchdog_run(true);
+    eprintln!(
+        "first command to the motion's end: {base:.2} s with the recorder running, {stalled:.2} s with it stopped"
+    );
+    assert!(
+        (stalled - base).abs() < 0.5,
+        "the watchdog's stop came {stalled:.2} s after the first command with the recorder stopped, {base:.2} s with it running"
+    );
+    let (rec, problems) = read_recording(&flow.path("out.mcap"));
+    assert!(problems.is_empty(), "{problems:?}");
+    let events: Vec<ControllerEvent> = decode_all(&rec["event"]);
+    assert!(
+        events.iter().any(|e| e.event.as_str() == "watchdog"),
+        "{events:?}"
+    );
+}
