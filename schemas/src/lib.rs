@@ -43,6 +43,7 @@ pub mod meta;
 mod pose;
 mod session;
 mod tick;
+pub mod untrusted;
 
 pub use action::{ActionChunk, ActionStep};
 pub use anyskin::{AnySkinFrame, Magnetometer};

@@ -47,6 +47,12 @@ struct CalibrationFile {
     cameras: BTreeMap<String, CameraEntry>,
 }
 
+/// Largest calibration file read: a camera takes about 400 bytes, so 1 MiB is thousands of
+/// cameras; a bigger file is refused before it is read.
+const MAX_YAML: u64 = 1 << 20;
+/// Deepest nesting of a calibration file (it has 3 levels; libyaml is slow on deep ones).
+const MAX_DEPTH: usize = 16;
+
 fn default_frame() -> String {
     "base".into()
 }
@@ -67,6 +73,8 @@ impl Calibration {
             path: origin.to_owned(),
             reason,
         };
+        feelforce_schemas::untrusted::check_yaml_nesting(text, MAX_DEPTH)
+            .map_err(|e| bad(format!("not a calibration file: {e}")))?;
         let file: CalibrationFile =
             serde_yaml::from_str(text).map_err(|e| bad(format!("not a calibration file: {e}")))?;
         if file.cameras.is_empty() {
@@ -93,11 +101,16 @@ impl Calibration {
         })
     }
 
-    /// Reads a calibration YAML file.
+    /// Reads a calibration YAML file (at most [`MAX_YAML`] bytes).
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| GeometryError::Calibration {
+        let bad = |reason: String| GeometryError::Calibration {
             path: path.display().to_string(),
-            reason: format!("{e} (write one with `feelforce calibrate` or by hand, see the docs)"),
+            reason,
+        };
+        let text = feelforce_schemas::untrusted::read_text_capped(path, MAX_YAML).map_err(|e| {
+            bad(format!(
+                "{e} (write one with `feelforce calibrate` or by hand, see the docs)"
+            ))
         })?;
         Self::from_yaml(&text, &path.display().to_string())
     }
@@ -204,5 +217,77 @@ cameras:
                 .to_string()
                 .contains("cal.yml")
         );
+    }
+
+    /// Hostile YAML (issue #24): 100 000 nested sequences (serde_yaml stops at 128 levels), a
+    /// "billion laughs" alias bomb (serde_yaml stops replaying aliases after 100 events per
+    /// event of the document), a file of 64 MiB (refused before it is read): each an error
+    /// naming the file, under a 2 GiB address-space limit.
+    #[test]
+    fn deep_nesting_alias_bombs_and_huge_files_are_errors() {
+        crate::npy::tests::memory_limit();
+        let t = std::time::Instant::now();
+        // serde_yaml's own limits, on its generic value (what an unchecked field would be)
+        let deep = format!("{}{}", "[".repeat(100_000), "]".repeat(100_000));
+        let e = serde_yaml::from_str::<serde_yaml::Value>(&deep).unwrap_err();
+        assert!(e.to_string().contains("recursion limit"), "{e}");
+        let bomb = crate::npy::tests::billion_laughs("cameras");
+        let e = serde_yaml::from_str::<serde_yaml::Value>(&bomb).unwrap_err();
+        assert!(e.to_string().contains("repetition limit"), "{e}");
+        // and the calibration's (its fields are typed, unknown ones refused: it stops earlier)
+        let nested_maps = format!(
+            "cameras:\n  c: {}1{}",
+            "{a: ".repeat(50_000),
+            "}".repeat(50_000)
+        );
+        for (what, text) in [
+            ("seqs", format!("cameras: {deep}")),
+            ("maps", nested_maps),
+            ("bomb", bomb),
+        ] {
+            let e = Calibration::from_yaml(&text, "cal.yml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("cal.yml") && e.contains("not a calibration file"),
+                "{what}: {e}"
+            );
+        }
+        let bomb_in_a_field = crate::npy::tests::billion_laughs("cameras:\n  c:\n    dist");
+        assert!(Calibration::from_yaml(&bomb_in_a_field, "cal.yml").is_err());
+        assert!(t.elapsed().as_secs() < 5, "{:?}", t.elapsed());
+        let dir = std::env::temp_dir().join(format!("ff-cal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("cal.yml");
+        let f = std::fs::File::create(&file).unwrap();
+        f.set_len(64 << 20).unwrap();
+        let e = Calibration::load(&file).unwrap_err().to_string();
+        assert!(
+            e.contains("cal.yml") && e.contains("over 1048576 bytes"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 3000, failure_persistence: None, ..Default::default() })]
+
+        /// The valid calibration's text with bytes flipped, inserted, removed or cut, and
+        /// random text: a calibration or an error, never a panic.
+        #[test]
+        fn mutated_calibration_yaml_never_panics(
+            ms in proptest::collection::vec(crate::npy::tests::mutation(), 1..5),
+            noise in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..300),
+        ) {
+            crate::npy::tests::memory_limit();
+            let mut b = YAML.as_bytes().to_vec();
+            for m in &ms {
+                crate::npy::tests::apply(&mut b, m);
+            }
+            if let Ok(cal) = Calibration::from_yaml(&String::from_utf8_lossy(&b), "cal.yml") {
+                let _ = Calibration::from_yaml(&cal.to_yaml(), "again").unwrap();
+            }
+            let _ = Calibration::from_yaml(&String::from_utf8_lossy(&noise), "cal.yml");
+        }
     }
 }
