@@ -254,18 +254,46 @@ pub struct Dataflow {
     pub file: PathBuf,
 }
 
+/// The largest dataflow file read.
+pub const MAX_FILE_BYTES: u64 = 4 << 20;
+/// The deepest nesting of a dataflow file (feelforce's reach 5).
+pub const MAX_DEPTH: usize = 32;
+
 impl Dataflow {
-    /// Loads a file.
+    /// Loads a file (at most [`MAX_FILE_BYTES`]).
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| GraphError::Io {
+        use std::io::Read;
+        let file = std::fs::File::open(path).map_err(|source| GraphError::Io {
             path: path.into(),
             source,
         })?;
+        let mut text = String::new();
+        file.take(MAX_FILE_BYTES + 1)
+            .read_to_string(&mut text)
+            .map_err(|source| GraphError::Io {
+                path: path.into(),
+                source,
+            })?;
+        if text.len() as u64 > MAX_FILE_BYTES {
+            return Err(GraphError::Parse {
+                path: path.into(),
+                reason: format!(
+                    "over {MAX_FILE_BYTES} bytes: not a dataflow (feelforce's are a few KB)"
+                ),
+            });
+        }
         Self::parse(&text, path)
     }
 
-    /// Parses YAML text that came from `path`.
+    /// Parses YAML text that came from `path`: nested at most [`MAX_DEPTH`] levels (checked
+    /// first: libyaml is slow on deep flow nesting); serde_yaml refuses alias bombs.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        feelforce_schemas::untrusted::check_yaml_nesting(text, MAX_DEPTH).map_err(|reason| {
+            GraphError::Parse {
+                path: path.into(),
+                reason,
+            }
+        })?;
         let mut d: Dataflow = serde_yaml::from_str(text).map_err(|e| GraphError::Parse {
             path: path.into(),
             reason: e.to_string(),
