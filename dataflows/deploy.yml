@@ -27,11 +27,15 @@ nodes:
       FF_SINK_MAX_STEP_M: "0.05"
       FF_SINK_WATCHDOG_S: "0.5"
       FF_SINK_MAX_FORCE_N: "70"
+    # Commands with backpressure: dora 1.1 then sends these outputs through its daemon, which
+    # delivers every message (with drop_oldest on every consumer it uses its direct path, which
+    # may lose one: a lost gripper command would not come again). The recorder's copies drop the
+    # oldest, so a stopped recorder holds none of them up (tests/franka.rs).
     inputs:
-      pose: policy/ee_pose
-      gripper: force_controller/gripper
+      pose: { source: policy/ee_pose, queue_size: 10, queue_policy: backpressure }
+      gripper: { source: force_controller/gripper, queue_size: 10, queue_policy: backpressure }
       tick: dora/timer/millis/20
-      estop: estop/estop                # any message latches the e-stop
+      estop: { source: estop/estop, queue_size: 10, queue_policy: backpressure }   # any message latches the e-stop
     outputs: [robot_state, event]
 
   # The operator's e-stop (a software stop in the command path; keep the robot's hardware
@@ -116,10 +120,9 @@ nodes:
     env: { FF_RECORDER_PATH: out/deploy.mcap, FF_RECORDER_OVERWRITE: "true" }
     # Telemetry never holds up control: a recorder that falls 1000 messages behind (a slow
     # disk, a stopped process) loses the oldest, counted in the recording's feelforce.recorder
-    # metadata (<input>.dropped) and logged. (With backpressure on every consumer of an output,
-    # dora 1.1 routes it through its daemon, and a stopped recorder then held up its senders in
-    # tests/stall.rs; with drop_oldest everywhere it uses its direct path, which may lose a
-    # message: the sink's watchdog covers a lost target.)
+    # metadata (<input>.dropped) and logged. (A backpressure recorder held up its senders when
+    # it was stopped, tests/stall.rs; the sink's backpressure inputs keep the commands on dora's
+    # reliable path, and these drop_oldest copies hold none of them up, tests/franka.rs.)
     inputs:
       robot_state: { source: arm/robot_state, queue_size: 1000, queue_policy: drop_oldest }
       arm_events: { source: arm/event, queue_size: 1000, queue_policy: drop_oldest }

@@ -443,18 +443,27 @@ fn watchdog_run(stop_recorder: bool) -> (f64, Flow) {
         .unwrap();
     flow.set_env("arm", "FF_SINK_GRIPPER_IP", emu.gripper_address())
         .unwrap();
-    for (input, source) in [("robot_state", "arm/robot_state"), ("event", "arm/event")] {
-        flow.set_input(
-            "recorder",
-            input,
-            feelforce_graph::InputDecl::Long {
-                source: source.into(),
-                queue_size: Some(1000),
-                queue_policy: Some("drop_oldest".into()),
-                extra: Default::default(),
-            },
-        )
-        .unwrap();
+    let long = |source: &str, size: u64, policy: &str| feelforce_graph::InputDecl::Long {
+        source: source.into(),
+        queue_size: Some(size),
+        queue_policy: Some(policy.into()),
+        extra: Default::default(),
+    };
+    // deploy.yml's wiring: the recorder takes the commands too, dropping the oldest; the sink
+    // takes them with backpressure (dora's reliable daemon path, which a stopped recorder
+    // must not hold up)
+    for (input, source) in [
+        ("robot_state", "arm/robot_state"),
+        ("event", "arm/event"),
+        ("pose", "replay/pose"),
+        ("gripper", "replay/gripper"),
+    ] {
+        flow.set_input("recorder", input, long(source, 1000, "drop_oldest"))
+            .unwrap();
+    }
+    for (input, source) in [("pose", "replay/pose"), ("gripper", "replay/gripper")] {
+        flow.set_input("arm", input, long(source, 10, "backpressure"))
+            .unwrap();
     }
     let flow = Flow::from_dataflow(dir, flow);
     write_targets(&flow.path("targets.mcap"), 40, false);
@@ -517,8 +526,9 @@ fn watchdog_run(stop_recorder: bool) -> (f64, Flow) {
 
 /// The watchdog acts in time with the recorder stopped (issue #24, point 4): the same 2 s of
 /// targets end in the same time whether the recorder runs or is SIGSTOPped from the arm's first
-/// command on (the sink never waits for it); resumed, the recorder writes a readable file with
-/// the watchdog event.
+/// command on (the sink never waits for it, though it takes its commands with backpressure and
+/// the recorder takes them too); resumed, the recorder writes a readable file with the
+/// watchdog event.
 #[test]
 fn the_watchdog_stops_the_arm_while_the_recorder_is_stopped() {
     let (base, _) = watchdog_run(false);
@@ -535,6 +545,11 @@ fn the_watchdog_stops_the_arm_while_the_recorder_is_stopped() {
     let events: Vec<ControllerEvent> = decode_all(&rec["event"]);
     assert!(
         events.iter().any(|e| e.event.as_str() == "watchdog"),
+        "{events:?}"
+    );
+    // every target reached the sink (the commands' reliable path): it clamped the last ones
+    assert!(
+        events.iter().any(|e| e.event.as_str() == "clamped"),
         "{events:?}"
     );
 }
