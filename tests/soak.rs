@@ -106,9 +106,13 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
     policy
         .extra
         .insert("restart_policy".into(), "on-failure".into());
+    // dora doubles the delay at each restart: capped, so the tenth kill is restarted as fast
     policy
         .extra
         .insert("restart_delay".into(), serde_yaml::Value::from(0.2));
+    policy
+        .extra
+        .insert("max_restart_delay".into(), serde_yaml::Value::from(1.0));
     let (lo, hi) = {
         let arm = flow.nodes.iter().find(|n| n.id == "arm").unwrap();
         let v = |k: &str| -> Vec<f64> {
