@@ -92,6 +92,8 @@ pub const MAX_CAMERAS: usize = 64;
 pub const MAX_POINTS: usize = 4096;
 /// The longest point name.
 pub const MAX_NAME_CHARS: usize = 128;
+/// The deepest nesting of an annotation file.
+pub const MAX_DEPTH: usize = 16;
 /// The longest side of an annotated frame.
 pub const MAX_SIDE_PX: u32 = 16384;
 
@@ -116,6 +118,13 @@ pub fn check_camera_name(cam: &str) -> std::result::Result<(), String> {
 impl Annotation {
     /// Parses and validates YAML; `origin` names the text in errors.
     pub fn from_yaml(text: &str, origin: &Path) -> Result<Self> {
+        // libyaml is slow on deep flow nesting: refuse it first (an annotation nests 5 deep)
+        feelforce_schemas::untrusted::check_yaml_nesting(text, MAX_DEPTH).map_err(|reason| {
+            SceneError::Annotation {
+                path: origin.to_path_buf(),
+                reason,
+            }
+        })?;
         let a: Self = serde_yaml::from_str(text).map_err(|e| SceneError::Annotation {
             path: origin.to_path_buf(),
             reason: format!(
@@ -131,23 +140,16 @@ impl Annotation {
 
     /// Reads and validates a file.
     pub fn load(path: &Path) -> Result<Self> {
-        if let Ok(m) = std::fs::metadata(path)
-            && m.len() > MAX_FILE_BYTES
-        {
-            return Err(SceneError::Annotation {
-                path: path.to_path_buf(),
-                reason: format!(
-                    "{} bytes: an annotation is at most {MAX_FILE_BYTES} bytes",
-                    m.len()
-                ),
-            });
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Annotation {
-            path: path.to_path_buf(),
-            reason: format!(
-                "cannot read: {e} (make one with `feelforce annotate RECORDING --out FILE`)"
-            ),
-        })?;
+        // at most MAX_FILE_BYTES are read, whatever the file's size says (a pipe, /dev/zero)
+        let text =
+            feelforce_schemas::untrusted::read_text_capped(path, MAX_FILE_BYTES).map_err(|e| {
+                SceneError::Annotation {
+                    path: path.to_path_buf(),
+                    reason: format!(
+                        "cannot read: {e} (make one with `feelforce annotate RECORDING --out FILE`)"
+                    ),
+                }
+            })?;
         Self::from_yaml(&text, path)
     }
 
