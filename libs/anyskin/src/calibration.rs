@@ -145,6 +145,8 @@ impl ForceCalibration {
             path: path.to_owned(),
             why,
         };
+        // a calibration nests 2 deep; libyaml is slow on deep flow nesting: refuse it first
+        feelforce_schemas::untrusted::check_yaml_nesting(text, 8).map_err(bad)?;
         let cal: Self = serde_yaml::from_str(text).map_err(|e| bad(e.to_string()))?;
         cal.validate().map_err(bad)?;
         Ok(cal)
@@ -152,9 +154,12 @@ impl ForceCalibration {
 
     /// Read a YAML file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| AnySkinError::CalibrationFile {
-            path: path.to_owned(),
-            why: format!("{e} (fit one with `feelforce force-calibration`)"),
+        // a calibration is a few hundred bytes: at most 64 KiB are read
+        let text = feelforce_schemas::untrusted::read_text_capped(path, 64 << 10).map_err(|e| {
+            AnySkinError::CalibrationFile {
+                path: path.to_owned(),
+                why: format!("{e} (fit one with `feelforce force-calibration`)"),
+            }
         })?;
         Self::from_yaml(&text, path)
     }

@@ -8,6 +8,21 @@ use feelforce_anyskin::parser::{
 use feelforce_schemas::Magnetometer;
 use proptest::prelude::*;
 
+/// Caps this test process's address space once (RLIMIT_AS 2 GiB): a buffer that grew without
+/// bound aborts the test instead of taking the machine's memory. (Per-crate copy of the
+/// pickle and MCAP crates' helper: ten lines, not worth a crate of its own.)
+fn memory_limit() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let lim = libc::rlimit {
+            rlim_cur: 2 << 30,
+            rlim_max: libc::RLIM_INFINITY,
+        };
+        // SAFETY: setrlimit with a valid struct; lowering the soft limit is always allowed.
+        unsafe { libc::setrlimit(libc::RLIMIT_AS, &lim) };
+    });
+}
+
 fn parser(format: WireFormat) -> FrameParser {
     FrameParser::new(ParserConfig {
         format,
@@ -202,6 +217,7 @@ fn config_errors_name_the_setting() {
 /// Arbitrary bytes, in arbitrary chunks: the parser never panics, keeps bounded memory, every
 /// frame it yields is plausible, and the force of what it yields is finite.
 fn fuzz_one(bytes: &[u8], chunk: usize, format: WireFormat) {
+    memory_limit();
     let mut p = parser(format);
     let mut force = ForceEstimator::new(0, 2).unwrap();
     let mut out = Vec::new();
@@ -231,6 +247,42 @@ fn fuzz_one(bytes: &[u8], chunk: usize, format: WireFormat) {
     }
     let s = p.stats();
     assert_eq!(s.frames, out.len() as u64);
+}
+
+/// Hostile streams (issue #24) of 256 MiB without a frame boundary (no CRLF, no newline),
+/// one long CRLF-free ASCII line, and terminators everywhere with implausible values: the
+/// parser's buffer stays under a frame (binary) or a line plus a read (ASCII), and every byte
+/// is counted as discarded.
+#[test]
+fn endless_streams_without_frames_keep_memory_bounded() {
+    memory_limit();
+    let chunk = vec![0x7fu8; 1 << 16]; // 0x7f7f7f7f is a finite but implausible f32
+    let mut crlfs = vec![0xffu8; 1 << 16]; // NaNs with a terminator every 82 bytes
+    for i in (80..crlfs.len() - 1).step_by(82) {
+        crlfs[i..i + 2].copy_from_slice(b"\r\n");
+    }
+    for (format, data, max_pending) in [
+        (WireFormat::Binary, &chunk, 82),
+        (WireFormat::Binary, &crlfs, 82),
+        (
+            WireFormat::Ascii,
+            &chunk,
+            feelforce_anyskin::parser::MAX_ASCII_LINE + (1 << 16),
+        ),
+    ] {
+        let mut p = parser(format);
+        let mut out = Vec::new();
+        for _ in 0..4096 {
+            p.push(data, &mut out);
+            assert!(p.pending() <= max_pending, "{format:?}: {}", p.pending());
+        }
+        assert!(out.is_empty());
+        let s = p.stats();
+        assert!(
+            s.bytes_discarded + p.pending() as u64 >= (4096u64 << 16) - 82 * s.rejected(),
+            "{format:?}: {s:?}"
+        );
+    }
 }
 
 /// Bytes that look like the real stream: valid frames, cut and spliced, with CRLFs and random
@@ -266,5 +318,66 @@ proptest! {
     #[test]
     fn fuzz_arbitrary_bytes_ascii(bytes in proptest::collection::vec(any::<u8>(), 0..200), chunk in 1usize..100) {
         fuzz_one(&bytes, chunk, WireFormat::Ascii);
+    }
+}
+
+/// The force calibration file on hostile YAML (issue #24): a billion-laughs bomb as the
+/// coefficients, 100 000-deep nesting, a million coefficients, /dev/zero, and mutated text:
+/// errors naming the file, never a panic.
+#[test]
+fn hostile_force_calibration_files_are_errors() {
+    use feelforce_anyskin::calibration::ForceCalibration;
+    memory_limit();
+    let p = std::path::Path::new("force.yml");
+    let good = "kind: polynomial\ninput_unit: raw_norm\nunit: N\ncoefficients: [0.1, 0.01]\nsamples: 40\nrms_residual_n: 0.08\ninput_range: [0.0, 812.5]\n";
+    assert!(ForceCalibration::from_yaml(good, p).is_ok());
+    let mut bomb = String::from("a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n");
+    for i in 1..10 {
+        bomb += &format!(
+            "a{i}: &a{i} [{}]\n",
+            vec![format!("*a{}", i - 1); 10].join(", ")
+        );
+    }
+    let t = std::time::Instant::now();
+    for text in [
+        format!("{bomb}{}", good.replace("[0.1, 0.01]", "*a9")),
+        good.replace(
+            "[0.1, 0.01]",
+            &format!("{}{}", "[".repeat(100_000), "]".repeat(100_000)),
+        ),
+        good.replace(
+            "[0.1, 0.01]",
+            &format!("[{}]", vec!["1"; 1_000_000].join(",")),
+        ),
+    ] {
+        let e = ForceCalibration::from_yaml(&text, p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("force.yml"), "{e}");
+    }
+    assert!(t.elapsed().as_secs() < 10, "{:?}", t.elapsed());
+    let e = ForceCalibration::load(std::path::Path::new("/dev/zero")).unwrap_err();
+    assert!(e.to_string().contains("over 65536 bytes"), "{e}");
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    for _ in 0..3000 {
+        let mut b = good.as_bytes().to_vec();
+        for _ in 0..1 + s % 4 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let i = (s >> 8) as usize % b.len().max(1);
+            match s % 4 {
+                0 => b[i] ^= (s >> 40) as u8 | 1,
+                1 => b.truncate(i),
+                2 => drop(b.splice(i..i, *b"99999999999999999999e999")),
+                _ => drop(b.splice(i..i, *b"&a *a [{")),
+            }
+            if b.is_empty() {
+                break;
+            }
+        }
+        if let Err(e) = ForceCalibration::from_yaml(&String::from_utf8_lossy(&b), p) {
+            assert!(e.to_string().contains("force.yml"), "{e}");
+        }
     }
 }
