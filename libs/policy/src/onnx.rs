@@ -400,8 +400,14 @@ pub fn export(model: &PolicyModel, step: u64, path: &Path) -> Result<()> {
 }
 
 /// Reads the policy card back from an exported model.
+/// The largest policy model read (feelforce's exports are a few MB).
+pub const MAX_MODEL_BYTES: u64 = 256 << 20;
+/// The largest policy card read (its normalisation is a few KB).
+pub const MAX_CARD_BYTES: usize = 4 << 20;
+
 pub fn read_card(path: &Path) -> Result<PolicyCard> {
-    let bytes = std::fs::read(path).map_err(|e| {
+    // a policy export is a few MB; a larger (or endless) file is not one
+    let bytes = feelforce_schemas::untrusted::read_capped(path, MAX_MODEL_BYTES).map_err(|e| {
         PolicyError::file(path, format!("cannot read the policy model: {e} (export one with `feelforce train` or `feelforce export-policy`)"))
     })?;
     let proto = onnx::ModelProto::decode(bytes.as_slice())
@@ -416,6 +422,17 @@ pub fn read_card(path: &Path) -> Result<PolicyCard> {
                 format!("no {CARD_KEY} metadata: not a feelforce policy export"),
             )
         })?;
+    if card.value.len() > MAX_CARD_BYTES {
+        return Err(PolicyError::file(
+            path,
+            format!(
+                "the policy card is {} bytes (at most {MAX_CARD_BYTES}): not a feelforce policy export",
+                card.value.len()
+            ),
+        ));
+    }
+    feelforce_schemas::untrusted::check_yaml_nesting(&card.value, 16)
+        .map_err(|e| PolicyError::file(path, format!("bad policy card: {e}")))?;
     let card: PolicyCard = serde_yaml::from_str(&card.value)
         .map_err(|e| PolicyError::file(path, format!("bad policy card: {e}")))?;
     card.model.validate()?;

@@ -65,6 +65,10 @@ impl std::fmt::Debug for OrtPolicy {
 
 impl OrtPolicy {
     /// Opens `model` (a `policy.onnx` written by `feelforce train`).
+    ///
+    /// The card (what the policy was trained on) and the graph must agree: every input and
+    /// output the card implies is in the model with the card's sizes (a card edited or copied
+    /// from another model would otherwise fail at the first step, or read the wrong values).
     pub fn load(model: &Path, threads: usize) -> Result<Self> {
         let session = feelforce_ort::session(
             model,
@@ -73,6 +77,7 @@ impl OrtPolicy {
         )
         .map_err(|e| PolicyError::Runtime(e.to_string()))?;
         let card = crate::onnx::read_card(model)?;
+        check_signature(model, &card, &session)?;
         Ok(OrtPolicy { session, card })
     }
 
@@ -154,6 +159,100 @@ impl OrtPolicy {
             force: get("force_chunk")?,
         })
     }
+}
+
+/// The inputs and outputs `card` implies (`-1`: any size, the batch), in the model's order.
+fn expected_signature(
+    card: &PolicyCard,
+) -> (Vec<(&'static str, Vec<i64>)>, Vec<(&'static str, Vec<i64>)>) {
+    let m = &card.model;
+    let (h, nr, no, c) = (
+        m.history as i64,
+        m.robot_points as i64,
+        m.object_points as i64,
+        m.chunk as i64,
+    );
+    let mut inputs = vec![("robot_points", vec![-1, h, nr, 3])];
+    if no > 0 {
+        inputs.push(("object_points", vec![-1, h, no, 3]));
+    }
+    inputs.push(("gripper", vec![-1, h]));
+    inputs.push(("force", vec![-1, h]));
+    let outputs = vec![
+        ("robot_points_chunk", vec![-1, c, nr, 3]),
+        ("gripper_chunk", vec![-1, c]),
+        ("force_chunk", vec![-1, c]),
+    ];
+    (inputs, outputs)
+}
+
+/// Compares the model's declared inputs and outputs with its card's.
+fn check_signature(path: &Path, card: &PolicyCard, session: &Session) -> Result<()> {
+    let (want_in, want_out) = expected_signature(card);
+    let fmt = |d: &[i64]| {
+        let v: Vec<String> = d
+            .iter()
+            .map(|x| {
+                if *x < 0 {
+                    "batch".into()
+                } else {
+                    x.to_string()
+                }
+            })
+            .collect();
+        format!("[{}]", v.join(", "))
+    };
+    for (input, want, names) in [
+        (
+            true,
+            &want_in,
+            session
+                .inputs()
+                .iter()
+                .map(|o| o.name().to_string())
+                .collect::<Vec<_>>(),
+        ),
+        (
+            false,
+            &want_out,
+            session
+                .outputs()
+                .iter()
+                .map(|o| o.name().to_string())
+                .collect(),
+        ),
+    ] {
+        let what = if input { "input" } else { "output" };
+        let wanted: Vec<&str> = want.iter().map(|(n, _)| *n).collect();
+        if names.len() != wanted.len() || wanted.iter().any(|w| !names.iter().any(|n| n == w)) {
+            return Err(PolicyError::file(
+                path,
+                format!(
+                    "the model's {what}s are {names:?}, its policy card implies {wanted:?}: the card does not describe this model (export it again with `feelforce export-policy`)"
+                ),
+            ));
+        }
+        for (name, dims) in want {
+            let k = names.iter().position(|n| n == name).unwrap_or(0);
+            let got = feelforce_ort::tensor_dims(session, input, k).unwrap_or_default();
+            let agrees = got.len() == dims.len()
+                && got
+                    .iter()
+                    .zip(dims)
+                    .all(|(g, w)| *w < 0 || *g < 0 || g == w);
+            if !agrees {
+                return Err(PolicyError::file(
+                    path,
+                    format!(
+                        "{what} `{name}` is {} in the model, {} by its policy card (history, chunk and point counts): the card does not describe this model (export it again with `feelforce export-policy`)",
+                        fmt(&got),
+                        fmt(dims)
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The last `H` observations; before `H` arrive, the first is repeated (as in training).
