@@ -161,10 +161,11 @@ impl OrtPolicy {
     }
 }
 
-/// The inputs and outputs `card` implies (`-1`: any size, the batch), in the model's order.
-fn expected_signature(
-    card: &PolicyCard,
-) -> (Vec<(&'static str, Vec<i64>)>, Vec<(&'static str, Vec<i64>)>) {
+/// A tensor's name and its sizes (`-1`: any size, the batch).
+type Tensor = (&'static str, Vec<i64>);
+
+/// The inputs and outputs `card` implies, in the model's order.
+fn expected_signature(card: &PolicyCard) -> (Vec<Tensor>, Vec<Tensor>) {
     let m = &card.model;
     let (h, nr, no, c) = (
         m.history as i64,
