@@ -4,7 +4,9 @@
 //! under dora for `FF_SOAK_S` simulated seconds (40 by default; docs/reliability.md has the
 //! 10-minute run) while faults are injected on a schedule: the recorder stopped (SIGSTOP) and
 //! resumed, the policy killed (SIGKILL: dora restarts it; the simulator sends its unanswered
-//! clock tick again), the policy stopped and resumed; a cycle of them every 30 s. Checked: the trial reaches its end; the
+//! clock tick again), the policy stopped and resumed, the triangulator stopped (no object points:
+//! the policy refuses to act on stale points, the sink's watchdog stops the arm); a cycle of
+//! them every 30 s. Checked: the trial reaches its end; the
 //! arm never leaves the box; while the policy is stopped the arm does not move; the recording
 //! holds every message the recorder counted, with nothing dropped.
 
@@ -65,6 +67,28 @@ fn unix_ns() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
         .as_nanos() as u64
+}
+
+/// The process running `binary` in the folder `cwd` (dora starts nodes in the dataflow's).
+fn pid_in(binary: &str, cwd: &std::path::Path) -> i32 {
+    let t = Instant::now();
+    let cwd = cwd.canonicalize().unwrap();
+    loop {
+        for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+            let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+                continue;
+            };
+            let exe = std::fs::read_link(e.path().join("exe")).ok();
+            let dir = std::fs::read_link(e.path().join("cwd")).ok();
+            if exe.is_some_and(|x| x.file_name().is_some_and(|n| n == binary))
+                && dir.is_some_and(|d| d == cwd)
+            {
+                return pid;
+            }
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "no {binary} process");
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 #[test]
@@ -153,9 +177,11 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
     // the schedule, a cycle of faults every 30 s from the recorder's start (one in the CI
     // variant's 40 s): recorder stopped 4-6 s, policy killed at 10 s, stopped 20-23 s
     let recorder = one_pid("FF_RECORDER_PATH", &rec_s);
+    let triangulator = pid_in("ff-triangulator", &flow.path(""));
     let t0 = Instant::now();
     let sleep_until = |t: Instant| std::thread::sleep(t.saturating_duration_since(Instant::now()));
     let mut pauses = Vec::new();
+    let mut blind = Vec::new();
     let mut cycles = 0;
     while cycles == 0 || t0.elapsed().as_secs_f64() + 30.0 < soak_s {
         let c0 = t0 + Duration::from_secs(30 * cycles);
@@ -187,6 +213,13 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
         let resumed_unix = unix_ns();
         signal(second_policy, libc::SIGCONT);
         pauses.push((paused_unix, resumed_unix));
+        // perception stalls: no object points, so the policy refuses to act (its points are
+        // older than FF_POLICY_MAX_POINTS_AGE_S, 2 s) and the sink's watchdog (1 s) stops the arm
+        sleep_until(at(24.0));
+        signal(triangulator, libc::SIGSTOP);
+        blind.push(unix_ns());
+        sleep_until(at(28.5));
+        signal(triangulator, libc::SIGCONT);
         cycles += 1;
     }
 
@@ -243,6 +276,27 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
                 (a - b).norm()
             );
         }
+    }
+    // each perception stall ended in the watchdog's stop, within the points' age limit and the
+    // watchdog's time (3 s, 1.5 s for the simulator's pace)
+    let events: Vec<feelforce_schemas::ControllerEvent> = decode_all(&channels["arm_events"]);
+    for t in &blind {
+        let stop = channels["arm_events"]
+            .iter()
+            .zip(&events)
+            .find(|(m, e)| {
+                m.log_time > *t && e.event == feelforce_schemas::ControllerEventKind::Watchdog
+            })
+            .map(|(m, _)| m.log_time);
+        let Some(stop) = stop else {
+            panic!("no watchdog stop after the triangulator stopped at {t}")
+        };
+        let after = (stop - t) as f64 / 1e9;
+        assert!(
+            after < 4.5,
+            "the watchdog stopped the arm {after} s after the points stopped"
+        );
+        eprintln!("points stopped: the watchdog stopped the arm {after:.2} s later");
     }
     // it was pulled to the box's faces it aims past
     let last = states.last().unwrap().base_from_ee.translation.vector;
