@@ -477,17 +477,10 @@ fn watchdog_run(stop_recorder: bool) -> (f64, Flow) {
         .stderr(std::process::Stdio::null())
         .spawn()
         .expect("dora run");
-    let want = format!("FF_RECORDER_PATH={}", out_mcap.display()).into_bytes();
+    let out_s = out_mcap.display().to_string();
     let t0 = std::time::Instant::now();
     let recorder = loop {
-        let found = std::fs::read_dir("/proc").unwrap().flatten().find_map(|e| {
-            let pid = e.file_name().to_string_lossy().parse::<i32>().ok()?;
-            let env = std::fs::read(e.path().join("environ")).ok()?;
-            env.split(|b| *b == 0)
-                .any(|kv| kv == want.as_slice())
-                .then_some(pid)
-        });
-        if let Some(p) = found {
+        if let Some(&p) = feelforce_tests::pids_with_env("FF_RECORDER_PATH", &out_s).first() {
             break p;
         }
         assert!(t0.elapsed().as_secs() < 30, "no recorder process");
@@ -499,8 +492,7 @@ fn watchdog_run(stop_recorder: bool) -> (f64, Flow) {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     if stop_recorder {
-        // SAFETY: kill(2) on the pid found above.
-        assert_eq!(unsafe { libc::kill(recorder, libc::SIGSTOP) }, 0);
+        feelforce_tests::signal(recorder, libc::SIGSTOP);
     }
     let t0 = std::time::Instant::now();
     let (first, end) = loop {
@@ -516,8 +508,7 @@ fn watchdog_run(stop_recorder: bool) -> (f64, Flow) {
         std::thread::sleep(std::time::Duration::from_millis(20));
     };
     if stop_recorder {
-        // SAFETY: as above.
-        assert_eq!(unsafe { libc::kill(recorder, libc::SIGCONT) }, 0);
+        feelforce_tests::signal(recorder, libc::SIGCONT);
     }
     let status = child.wait().unwrap();
     assert!(status.success(), "{status}");

@@ -228,3 +228,28 @@ pub fn constant_policy(
             .expect("a constant policy");
     feelforce_policy::onnx::export(&model, 0, path).expect("exported");
 }
+
+/// The pids of the processes whose environment has `key=value` (a node of one test's dataflow:
+/// dora gives each node its `env:`).
+pub fn pids_with_env(key: &str, value: &str) -> Vec<i32> {
+    let want = format!("{key}={value}").into_bytes();
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        if let Ok(env) = std::fs::read(e.path().join("environ"))
+            && env.split(|b| *b == 0).any(|kv| kv == want.as_slice())
+        {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+/// Sends `sig` to `pid` (a node process a test found), asserting it was delivered.
+pub fn signal(pid: i32, sig: libc::c_int) {
+    // SAFETY: kill(2) on a pid; no memory involved.
+    let r = unsafe { libc::kill(pid, sig) };
+    assert_eq!(r, 0, "kill({pid}, {sig})");
+}

@@ -16,31 +16,8 @@ use std::time::{Duration, Instant};
 
 use feelforce_graph::{Dataflow, Registry};
 use feelforce_schemas::RobotState;
-use feelforce_tests::{decode_all, metadata_records, read_recording};
+use feelforce_tests::{decode_all, metadata_records, pids_with_env, read_recording, signal};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-
-/// The pids of the processes whose environment has `key=value`.
-fn pids_with_env(key: &str, value: &str) -> Vec<i32> {
-    let want = format!("{key}={value}").into_bytes();
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        if let Ok(env) = std::fs::read(e.path().join("environ"))
-            && env.split(|b| *b == 0).any(|kv| kv == want.as_slice())
-        {
-            out.push(pid);
-        }
-    }
-    out
-}
-
-fn signal(pid: i32, sig: libc::c_int) {
-    // SAFETY: kill(2) on a pid this test found; no memory involved.
-    let r = unsafe { libc::kill(pid, sig) };
-    assert_eq!(r, 0, "kill({pid}, {sig})");
-}
 
 /// The one process of this test with `key=value` in its environment (waits up to 30 s).
 fn one_pid(key: &str, value: &str) -> i32 {

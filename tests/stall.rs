@@ -13,30 +13,8 @@ use std::time::{Duration, Instant};
 use feelforce_anyskin::emulator::Pty;
 use feelforce_graph::{Dataflow, InputDecl, NodeDecl, Registry};
 use feelforce_schemas::{ControllerEvent, ControllerEventKind, RobotState};
-use feelforce_tests::{decode_all, read_recording};
+use feelforce_tests::{decode_all, pids_with_env, read_recording, signal};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-
-/// The pid of the process whose environment has `key=value` (the recorder of this test).
-fn pid_with_env(key: &str, value: &str) -> Option<i32> {
-    let want = format!("{key}={value}").into_bytes();
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        if let Ok(env) = std::fs::read(e.path().join("environ"))
-            && env.split(|b| *b == 0).any(|kv| kv == want.as_slice())
-        {
-            return Some(pid);
-        }
-    }
-    None
-}
-
-fn signal(pid: i32, sig: libc::c_int) {
-    // SAFETY: kill(2) on a pid this test found; no memory involved.
-    let r = unsafe { libc::kill(pid, sig) };
-    assert_eq!(r, 0, "kill({pid}, {sig})");
-}
 
 type Lines = std::sync::mpsc::Receiver<(Instant, String)>;
 
@@ -158,7 +136,7 @@ fn recorder_pid(rec: &std::path::Path) -> i32 {
     let rec_s = rec.display().to_string();
     let t = Instant::now();
     loop {
-        if let Some(p) = pid_with_env("FF_RECORDER_PATH", &rec_s) {
+        if let Some(&p) = pids_with_env("FF_RECORDER_PATH", &rec_s).first() {
             return p;
         }
         assert!(t.elapsed() < Duration::from_secs(30), "no recorder process");
