@@ -6,6 +6,8 @@
 
 use std::path::Path;
 
+pub mod manifest;
+
 use feelforce_camera_source::CameraNode;
 use feelforce_dataset_writer::WriterNode;
 use feelforce_estop::EStopNode;

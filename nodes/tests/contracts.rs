@@ -80,3 +80,65 @@ fn node_yml_contracts_match_the_code() {
     }
     assert!(problems.is_empty(), "\n{}", problems.join("\n"));
 }
+
+/// The operator folder whose Cargo.toml builds binary `name`.
+fn operator_dir(name: &str) -> Option<std::path::PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../operators");
+    let mut dirs: Vec<_> = std::fs::read_dir(&root)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    dirs.sort();
+    dirs.into_iter().find(|d| {
+        std::fs::read_to_string(d.join("Cargo.toml"))
+            .is_ok_and(|t| t.contains(&format!("name = \"{name}\"")))
+    })
+}
+
+/// Each operator's `dora-node.yml` (dora-hub's node manifest) is what the code makes of its
+/// `NodeDef` and clap `Config` (`feelforce_nodes::manifest`): a port, a variable, a default or
+/// a help text changed in the code and not in the file fails here. `FF_BLESS=1` rewrites the
+/// files.
+#[test]
+fn dora_node_manifests_are_generated_from_the_code() {
+    use feelforce_nodes::manifest::{FILE_NAME, Manifest, manifest, manifest_yaml};
+    let bless = std::env::var_os("FF_BLESS").is_some();
+    let mut problems = Vec::new();
+    for spec in Nodes::specs() {
+        let Some(dir) = operator_dir(spec.name) else {
+            problems.push(format!(
+                "{}: no operators/*/Cargo.toml builds it",
+                spec.name
+            ));
+            continue;
+        };
+        let path = dir.join(FILE_NAME);
+        let want = manifest_yaml(&spec);
+        if bless {
+            std::fs::write(&path, &want).unwrap();
+        }
+        let have = std::fs::read_to_string(&path).unwrap_or_default();
+        if have != want {
+            problems.push(format!(
+                "{} differs from the code (run `FF_BLESS=1 cargo test -p feelforce-nodes --test contracts`)",
+                path.display()
+            ));
+            continue;
+        }
+        // dora-hub's shape: every field known (dora refuses unknown ones), read back the same
+        let back: Manifest =
+            serde_yaml::from_str(&have).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert_eq!(back, manifest(&spec), "{}", path.display());
+        for (id, port) in back.inputs.iter().chain(&back.outputs) {
+            if let Some(t) = &port.ty {
+                assert!(
+                    back.types.contains_key(t),
+                    "{}: {id}: {t} not in types",
+                    path.display()
+                );
+            }
+        }
+    }
+    assert!(problems.is_empty(), "\n{}", problems.join("\n"));
+}

@@ -241,6 +241,11 @@ pub struct EnvVar {
     /// in-process run shares (`ORT_DYLIB_PATH`): that runner refuses a YAML value that
     /// differs from the process's.
     pub process: bool,
+    /// Its value's type as dora-hub's `dora-node.yml` writes it: `bool` (a flag), `int`,
+    /// `float` or `string` (paths, lists, names).
+    pub kind: &'static str,
+    /// The values it takes, when they are a fixed set (a `ValueEnum`).
+    pub choices: Vec<String>,
 }
 
 impl EnvVar {
@@ -253,11 +258,50 @@ impl EnvVar {
             path: true,
             maybe_path: false,
             process: true,
+            kind: "string",
+            choices: Vec::new(),
         }
     }
 }
 
 /// Whether `a` takes a path or something else (`value_hint = AnyPath` on a `String`).
+/// The dora-hub type of `a`'s value (see [`EnvVar::kind`]).
+fn value_kind(a: &clap::Arg) -> &'static str {
+    use std::any::TypeId;
+    if !a.get_action().takes_values() {
+        return "bool";
+    }
+    if a.get_value_delimiter().is_some() {
+        // a comma-separated list
+        return "string";
+    }
+    let t = a.get_value_parser().type_id();
+    let is = |id: TypeId| t == id;
+    if is(TypeId::of::<bool>()) {
+        "bool"
+    } else if is(TypeId::of::<f64>()) || is(TypeId::of::<f32>()) {
+        "float"
+    } else if [
+        TypeId::of::<u8>(),
+        TypeId::of::<u16>(),
+        TypeId::of::<u32>(),
+        TypeId::of::<u64>(),
+        TypeId::of::<usize>(),
+        TypeId::of::<i8>(),
+        TypeId::of::<i16>(),
+        TypeId::of::<i32>(),
+        TypeId::of::<i64>(),
+        TypeId::of::<isize>(),
+    ]
+    .into_iter()
+    .any(is)
+    {
+        "int"
+    } else {
+        "string"
+    }
+}
+
 fn maybe_path(a: &clap::Arg) -> bool {
     a.get_value_hint() == clap::ValueHint::AnyPath
         && a.get_value_parser().type_id() != std::any::TypeId::of::<PathBuf>()
@@ -588,6 +632,13 @@ pub fn env_vars<C: clap::CommandFactory>() -> Vec<EnvVar> {
                 path: a.get_value_parser().type_id() == std::any::TypeId::of::<PathBuf>(),
                 maybe_path: maybe_path(a),
                 process: false,
+                kind: value_kind(a),
+                choices: a
+                    .get_possible_values()
+                    .iter()
+                    .filter(|v| !v.is_hide_set())
+                    .map(|v| v.get_name().to_owned())
+                    .collect(),
             })
         })
         .collect()

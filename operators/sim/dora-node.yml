@@ -1,0 +1,161 @@
+# dora-hub node manifest of ff-sim, generated from its NodeDef and clap Config:
+# do not edit; after changing the code run
+#   FF_BLESS=1 cargo test -p feelforce-nodes --test contracts
+apiVersion: 1
+name: ff-sim
+namespace: feelforce
+description: 'the MuJoCo simulator as a robot and its sensors (or the synthetic human demonstrator): targets in, robot state, cameras, fingertip AnySkin and scene points out'
+categories:
+- simulator
+- robot
+keywords:
+- sim
+- feelforce
+runtime: rust
+entrypoint: target/release/ff-sim
+build: cargo build --release --target-dir target --bin ff-sim
+platforms:
+- linux-x86_64
+dora: ^1.1
+inputs:
+  gripper:
+    type: feelforce/msg/v1/gripper_command
+    required: false
+    description: gripper commands (ff-franka-sink's sim_gripper)
+  pose:
+    type: feelforce/msg/v1/ee_pose
+    required: false
+    description: limited end-effector targets (ff-franka-sink's sim_pose)
+  sync:
+    type: feelforce/msg/v1/tick
+    required: false
+    description: 'lockstep: the tick that sent a `clock` tick is simulated when this answer (ff-policy''s step) comes'
+  tick:
+    required: false
+    description: 'one physics tick (FF_SIM_TICK_S) each (a timer: `dora/timer/...` or a clock''s ticks)'
+outputs:
+  camera_1:
+    type: feelforce/msg/v1/image
+    description: bgr8 images at FF_SIM_CAMERA_HZ
+  camera_2:
+    type: feelforce/msg/v1/image
+    description: bgr8 images at FF_SIM_CAMERA_HZ
+  clock:
+    type: feelforce/msg/v1/tick
+    description: simulated time at FF_SIM_CLOCK_HZ (a policy's tick), before the next tick's step
+  force:
+    type: feelforce/msg/v1/force
+    description: its force
+  hand_keypoints:
+    type: feelforce/msg/v1/keypoints_2d
+    description: the human hand's keypoints in both cameras (human mode)
+  robot_state:
+    type: feelforce/msg/v1/robot_state
+    description: 'the Panda: TCP in the base frame, opening, fingertip force'
+  scene_keypoints:
+    type: feelforce/msg/v1/keypoints_2d
+    description: the task's object points in both cameras (with a task)
+  skin:
+    type: feelforce/msg/v1/anyskin_frame
+    description: the fingertip (or glove) AnySkin's raw frames
+env:
+  FF_PANDA_ASSETS:
+    type: string
+    description: The Panda model folder (.env.sh sets it; a YAML value wins); a path, relative to the dataflow's folder
+  FF_SIM_CAMERA_HZ:
+    type: float
+    default: 30.0
+    description: 'Camera image rate, Hz (0: no images)'
+  FF_SIM_CLOCK:
+    type: string
+    default: host
+    description: 'What the stamps count: host (monotonic clock) or sim (start + simulated time); one of: host, sim'
+  FF_SIM_CLOCK_HZ:
+    type: float
+    default: 10.0
+    description: 'Rate of the `clock` output in simulated time, Hz: the policy''s ticks (0: none)'
+  FF_SIM_DISTURBANCE:
+    type: string
+    description: 'A disturbance by a person''s hand (needs a task): hold (3 N down for a second once the gripper starts closing), press (4 N down for a second, 0.5 s after the lift) or reorient (the object turned 25 degrees before the start)'
+  FF_SIM_DURATION_S:
+    type: float
+    default: 0.0
+    description: 'End the node after this many simulated seconds (0: run until stopped)'
+  FF_SIM_KEYPOINT_DROPOUT:
+    type: float
+    default: 0.02
+    description: Chance per camera and frame that the hand is missed (as a detector misses)
+  FF_SIM_KEYPOINT_HZ:
+    type: float
+    default: 30.0
+    description: Rate of the projected keypoints, Hz
+  FF_SIM_KEYPOINT_NOISE_PX:
+    type: float
+    default: 1.0
+    description: Pixel noise of the projected keypoints (standard deviation)
+  FF_SIM_LOCKSTEP_RESEND_S:
+    type: float
+    default: 1.0
+    description: 'Lockstep: a clock tick not answered for this long (host seconds, counted at timer ticks) is sent again: an answer lost on the way or a policy restarted by dora''s `restart_policy` does not stall the simulator for good (0: never)'
+  FF_SIM_MODE:
+    type: string
+    default: robot
+    description: 'Who acts: robot or human; one of: robot, human'
+  FF_SIM_OUTCOME_FILE:
+    type: string
+    description: Where to write the task's outcome at the end (JSON), if set; a path, relative to the dataflow's folder
+  FF_SIM_SEED:
+    type: int
+    default: 1
+    description: Seed of the sensor noise, the task layout and the demonstrator
+  FF_SIM_SKIN_DRIFT:
+    type: float
+    default: 0.05
+    description: Baseline drift, raw units per second
+  FF_SIM_SKIN_GAIN:
+    type: float
+    default: 12.0
+    description: Raw magnetometer units per newton on the pad
+  FF_SIM_SKIN_ID:
+    type: string
+    default: robot_finger
+    description: Sensor id of the fingertip AnySkin
+  FF_SIM_SKIN_NOISE:
+    type: float
+    default: 0.4
+    description: Noise of each magnetometer axis, raw units (standard deviation)
+  FF_SIM_TASK:
+    type: string
+    description: 'Task scene (bread, cups, egg, chips, cap); unset: a cube on the table'
+  FF_SIM_TICK_S:
+    type: float
+    default: 0.01
+    description: Simulated seconds per `tick` input
+  FF_SIM_TRACE_FILE:
+    type: string
+    description: 'Where to write the physics of every tick at the end (CSV: t_s, fingertip force, finger force on the object, opening, TCP height, TCP turn), if set; a path, relative to the dataflow''s folder'
+types:
+  feelforce/msg/v1/anyskin_frame:
+    arrow: Struct
+    description: feelforce-schemas message kind `anyskin_frame` (the `ff.kind` metadata key)
+  feelforce/msg/v1/ee_pose:
+    arrow: Struct
+    description: feelforce-schemas message kind `ee_pose` (the `ff.kind` metadata key)
+  feelforce/msg/v1/force:
+    arrow: Struct
+    description: feelforce-schemas message kind `force` (the `ff.kind` metadata key)
+  feelforce/msg/v1/gripper_command:
+    arrow: Struct
+    description: feelforce-schemas message kind `gripper_command` (the `ff.kind` metadata key)
+  feelforce/msg/v1/image:
+    arrow: Struct
+    description: feelforce-schemas message kind `image` (the `ff.kind` metadata key)
+  feelforce/msg/v1/keypoints_2d:
+    arrow: Struct
+    description: feelforce-schemas message kind `keypoints_2d` (the `ff.kind` metadata key)
+  feelforce/msg/v1/robot_state:
+    arrow: Struct
+    description: feelforce-schemas message kind `robot_state` (the `ff.kind` metadata key)
+  feelforce/msg/v1/tick:
+    arrow: Struct
+    description: feelforce-schemas message kind `tick` (the `ff.kind` metadata key)
