@@ -12,7 +12,9 @@
 #   3. scripts/hand-models.sh: MediaPipe's hand models converted to ONNX (cached by sha256),
 #      MediaPipe's own Python pipeline (the detector's parity reference), real hand photos.
 #   4. .env.sh with ORT_DYLIB_PATH, MUJOCO_DYNAMIC_LINK_DIR, LD_LIBRARY_PATH, PATH,
-#      CARGO_TARGET_DIR and the hand-model variables. Source it: `. ./.env.sh`.
+#      CARGO_TARGET_DIR and the hand-model variables. Source it (`. ./.env.sh`) to build and test.
+#   5. The build. 6. Links to `dora` and the node binaries in ~/.cargo/bin (on PATH by rustup):
+#      the shipped dataflows run from a fresh shell (`dora up && dora start ...`), no .env.sh.
 #
 # Caches live outside the clone (FF_CACHE_DIR, default ~/.cache/feelforce) so a second run is fast;
 # nothing depends on them existing.
@@ -154,4 +156,36 @@ if [ -z "${FF_SETUP_SKIP_BUILD:-}" ]; then
     log "building the workspace (CARGO_TARGET_DIR=$CARGO_TARGET_DIR)"
     cargo build --workspace --bins
 fi
+
+# ---------------------------------------------------------------- 6. commands on PATH
+# `dora` and every node binary (ff-*, feelforce) as links in cargo's bin folder, which rustup
+# puts on PATH of every login shell: `dora up && dora start dataflows/<flow>.yml` works from a
+# fresh shell (dora's daemon finds `path: ff-recorder` on its PATH). The binaries resolve
+# ORT_DYLIB_PATH, FF_HAND_MODELS and FF_PANDA_ASSETS themselves (the values of the build) and
+# find libmujoco by rpath. A file there that is not a link is left alone.
+bin_home="${CARGO_HOME:-$HOME/.cargo}/bin"
+target_dir="${CARGO_TARGET_DIR:-$cache/target}"
+mkdir -p "$bin_home"
+bins="$(cargo metadata --no-deps --format-version 1 2>/dev/null | .venv/bin/python -c '
+import json, sys
+for p in json.load(sys.stdin)["packages"]:
+    for t in p["targets"]:
+        if "bin" in t["kind"] and (t["name"].startswith("ff-") or t["name"] == "feelforce"):
+            print(t["name"])')"
+linked=0
+for name in dora $bins; do
+    if [ "$name" = dora ]; then src="$root/.venv/bin/dora"; else src="$target_dir/debug/$name"; fi
+    dst="$bin_home/$name"
+    if [ -e "$dst" ] && [ ! -L "$dst" ]; then
+        log "note: $dst exists and is not a link: left alone (the dataflows may run that one)"
+        continue
+    fi
+    ln -sfn "$src" "$dst"
+    linked=$((linked + 1))
+done
+log "linked dora and the node binaries into $bin_home ($linked links): a new shell runs the dataflows without .env.sh"
+case ":$PATH:" in
+    *":$bin_home:"*) ;;
+    *) log "note: $bin_home is not on PATH: add it (rustup's '. \"\$HOME/.cargo/env\"' does)" ;;
+esac
 log "done"

@@ -13,6 +13,8 @@ use crate::{HandsError, Result};
 
 /// Environment variable naming the folder of the converted models.
 pub const MODELS_VAR: &str = "FF_HAND_MODELS";
+/// `FF_HAND_MODELS` when this crate was built (see [`ModelFiles::from_env`]).
+pub const BUILT_MODELS: Option<&str> = option_env!("FF_HAND_MODELS");
 /// What provides the models.
 pub const SETUP_HINT: &str =
     "run `bash scripts/setup.sh` (it converts MediaPipe's hand models to ONNX) and `. ./.env.sh`";
@@ -66,14 +68,21 @@ impl ModelFiles {
         }
     }
 
-    /// The files in `$FF_HAND_MODELS`.
+    /// The files in `$FF_HAND_MODELS`, or without it in the folder it named when this crate
+    /// was built (every build sources `.env.sh`: a node started from a fresh shell, or by a
+    /// `dora up` daemon started from one, finds the set-up's models on its own).
     pub fn from_env(complexity: Complexity) -> Result<Self> {
         match std::env::var_os(MODELS_VAR) {
             Some(d) if !d.is_empty() => Ok(Self::in_dir(Path::new(&d), complexity)),
-            _ => Err(HandsError::ModelMissing {
-                path: PathBuf::from(format!("${MODELS_VAR}")),
-                hint: format!("{MODELS_VAR} is not set; {SETUP_HINT}"),
-            }),
+            _ => match BUILT_MODELS.filter(|d| !d.is_empty()) {
+                Some(d) => Ok(Self::in_dir(Path::new(d), complexity)),
+                None => Err(HandsError::ModelMissing {
+                    path: PathBuf::from(format!("${MODELS_VAR}")),
+                    hint: format!(
+                        "{MODELS_VAR} is not set and this build has none built in; {SETUP_HINT}, then rebuild"
+                    ),
+                }),
+            },
         }
     }
 }

@@ -3,7 +3,9 @@
 //! `ort` panics when it cannot find the library on first use; every feelforce entry point goes
 //! through [`environment`] first, which resolves `ORT_DYLIB_PATH` (written to `.env.sh` by
 //! `scripts/setup.sh`, pointing into the `onnxruntime` wheel) and reports what is missing and which
-//! command provides it.
+//! command provides it. Without the variable (a fresh shell, or a `dora up` daemon started
+//! from one) the value it had when this crate was built is used: every build sources `.env.sh`
+//! (mujoco-rs needs it), so binaries find the set-up's library on their own.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -16,10 +18,14 @@ use ort::session::builder::GraphOptimizationLevel;
 /// Variable that names the ONNX Runtime shared library.
 pub const DYLIB_VAR: &str = "ORT_DYLIB_PATH";
 const SETUP: &str = "run `bash scripts/setup.sh` and `. ./.env.sh`";
+/// `ORT_DYLIB_PATH` when this crate was built (see the crate's docs).
+pub const BUILT_DYLIB: Option<&str> = option_env!("ORT_DYLIB_PATH");
 
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum OrtError {
-    #[error("ONNX Runtime library not found: {DYLIB_VAR} is not set ({SETUP})")]
+    #[error(
+        "ONNX Runtime library not found: {DYLIB_VAR} is not set and this build has none built in ({SETUP}, then rebuild)"
+    )]
     NotConfigured,
     #[error("ONNX Runtime library not found at {0} ({DYLIB_VAR}); {SETUP}")]
     Missing(PathBuf),
@@ -38,7 +44,10 @@ static ENV: OnceLock<Result<Environment, OrtError>> = OnceLock::new();
 fn load() -> Result<Environment, OrtError> {
     let path = match std::env::var_os(DYLIB_VAR) {
         Some(p) if !p.is_empty() => PathBuf::from(p),
-        _ => return Err(OrtError::NotConfigured),
+        _ => match BUILT_DYLIB.filter(|p| !p.is_empty()) {
+            Some(p) => PathBuf::from(p),
+            None => return Err(OrtError::NotConfigured),
+        },
     };
     if !path.is_file() {
         return Err(OrtError::Missing(path));
