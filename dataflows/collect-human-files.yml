@@ -100,6 +100,9 @@ nodes:
   - id: recorder
     build: cargo build --workspace --bins
     path: ff-recorder
+    env:
+      # the cameras' calibration, in every episode's file (Foxglove: calibration, camera poses)
+      FF_RECORDER_CALIBRATION: ../examples/calibration/two_cameras.yml
     inputs:
       control: { source: session/control, queue_size: 100, queue_policy: backpressure }
       camera_1: { source: camera_1/image, queue_size: 64, queue_policy: backpressure }

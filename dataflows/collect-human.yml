@@ -98,6 +98,8 @@ nodes:
   - id: recorder
     build: cargo build --workspace --bins
     path: ff-recorder
+    # env: FF_RECORDER_CALIBRATION: the cameras' calibration in every episode's file (Foxglove
+    # shows each camera's calibration and pose); `feelforce collect --calibration` sets it
     inputs:
       control: { source: session/control, queue_size: 100, queue_policy: backpressure }
       camera_1: { source: camera_1/image, queue_size: 64, queue_policy: backpressure }

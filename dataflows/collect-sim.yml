@@ -29,6 +29,7 @@ nodes:
     env:
       FF_RECORDER_PATH: out/sim-demo.mcap
       FF_RECORDER_OVERWRITE: "true"
+      FF_RECORDER_CALIBRATION: sim-calibration.yml   # Foxglove: the cameras and their poses
     inputs:
       hand_keypoints: { source: sim/hand_keypoints, queue_size: 10000, queue_policy: backpressure }
       scene_keypoints: { source: sim/scene_keypoints, queue_size: 10000, queue_policy: backpressure }

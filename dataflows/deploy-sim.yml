@@ -103,7 +103,10 @@ nodes:
 
   - id: recorder
     path: ff-recorder
-    env: { FF_RECORDER_PATH: out/deploy-sim.mcap, FF_RECORDER_OVERWRITE: "true" }
+    env:
+      FF_RECORDER_PATH: out/deploy-sim.mcap
+      FF_RECORDER_OVERWRITE: "true"
+      FF_RECORDER_CALIBRATION: sim-calibration.yml   # Foxglove: the cameras and their poses
     # backpressure, unlike deploy.yml: it keeps these outputs on dora 1.1's daemon path, which
     # delivers every message; with drop_oldest on every consumer dora uses its direct path,
     # which lost a target and so stalled the lockstep for good (tests/demo.rs, with cameras).

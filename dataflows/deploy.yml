@@ -117,7 +117,10 @@ nodes:
   - id: recorder
     build: cargo build --workspace --bins
     path: ff-recorder
-    env: { FF_RECORDER_PATH: out/deploy.mcap, FF_RECORDER_OVERWRITE: "true" }
+    env:
+      FF_RECORDER_PATH: out/deploy.mcap
+      FF_RECORDER_OVERWRITE: "true"
+      FF_RECORDER_CALIBRATION: ../examples/calibration/two_cameras.yml   # Foxglove: the cameras and their poses
     # Telemetry never holds up control: a recorder that falls 1000 messages behind (a slow
     # disk, a stopped process) loses the oldest, counted in the recording's feelforce.recorder
     # metadata (<input>.dropped) and logged. (A backpressure recorder held up its senders when

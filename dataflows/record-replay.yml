@@ -26,7 +26,6 @@ nodes:
     env:
       FF_RECORDER_PATH: out/replayed.mcap
       FF_RECORDER_OVERWRITE: "true"
-      FF_RECORDER_FOXGLOVE: "true"
     inputs:
       camera_1: { source: replay/camera_1, queue_size: 64, queue_policy: backpressure }
       camera_2: { source: replay/camera_2, queue_size: 64, queue_policy: backpressure }

@@ -8,7 +8,7 @@
 #   1. Debian packages the crates and tests need (only when missing).
 #   2. .venv with the pinned PyPI packages: dora-rs-cli (the dora CLI), onnxruntime (the ONNX
 #      Runtime shared library that `ort` loads), mujoco (libmujoco for mujoco-rs), and the Python
-#      readers the tests use as independent checks (mcap, pyarrow).
+#      readers the tests use as independent checks (mcap, pyarrow; Foxglove's protobuf schemas).
 #   3. scripts/hand-models.sh: MediaPipe's hand models converted to ONNX (cached by sha256),
 #      MediaPipe's own Python pipeline (the detector's parity reference), real hand photos.
 #   4. .env.sh with ORT_DYLIB_PATH, MUJOCO_DYNAMIC_LINK_DIR, LD_LIBRARY_PATH, PATH,
@@ -77,7 +77,9 @@ py_pins=(
     "dora-rs-cli==1.1.0"
     "onnxruntime>=1.31,<1.33"
     "mujoco==3.17.0"
-    "mcap==1.3.1"
+    "mcap==1.6.0"
+    "mcap-protobuf-support==0.6.0"
+    "foxglove-schemas-protobuf==0.4.0"
     "zstandard"
     "lz4"
     "pyarrow"

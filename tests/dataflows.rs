@@ -238,15 +238,7 @@ fn python_mcap_and_pyarrow_read_a_recording() {
         seconds: 1.0,
         ..Default::default()
     };
-    let n = feelforce_synth::write_demo(
-        &file,
-        &spec,
-        WriteOptions {
-            foxglove_images: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let n = feelforce_synth::write_demo(&file, &spec, WriteOptions::default()).unwrap();
     let out = std::process::Command::new(python)
         .arg(root.join("scripts/check_mcap.py"))
         .arg(&file)
@@ -274,10 +266,9 @@ fn python_mcap_and_pyarrow_read_a_recording() {
             .iter()
             .any(|k| k == "stamp_ns")
     );
-    assert_eq!(topic("camera_1/foxglove")["schema"], "foxglove.RawImage");
     let summary = lines.last().unwrap();
     assert_eq!(summary["summary"], true);
-    assert_eq!(summary["message_count"], n + 60);
+    assert_eq!(summary["message_count"], n);
 }
 
 mod geometry_pipeline {

@@ -242,6 +242,9 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
             let feelforce_mcap::ReadItem::Message(m) = item else {
                 panic!("{}: damaged", path.display())
             };
+            if m.channel.message_encoding != feelforce_mcap::codec::MESSAGE_ENCODING {
+                continue; // the Foxglove view of the same messages
+            }
             let (data, meta) = feelforce_mcap::codec::decode(&m.channel.topic, &m.data).unwrap();
             match m.channel.topic.as_str() {
                 "decision" => {
@@ -306,6 +309,76 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
             })
             .collect()
     };
+    // Foxglove's view of a trial (issue #22), decoded without feelforce code: the arm's and
+    // the target's transforms, the cameras' poses and calibration (sim-calibration.yml), the
+    // robot and object points and the predicted tracks in 3D, force, gripper and the force
+    // controller's events as plots and log lines.
+    let fox = feelforce_tests::foxglove_topics(
+        &dir.path()
+            .join("again/trials/chips_ftf_1000/deploy-sim.mcap"),
+    );
+    let (channels, _) = read_recording(
+        &dir.path()
+            .join("again/trials/chips_ftf_1000/deploy-sim.mcap"),
+    );
+    let tf = &fox["foxglove/tf"];
+    assert_eq!(tf["schema"], "foxglove.FrameTransform");
+    for child in ["camera_1", "camera_2", "ee", "ee_pose"] {
+        assert!(
+            tf["children"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|c| c == child),
+            "{tf}"
+        );
+    }
+    for (topic, schema, arrow) in [
+        ("foxglove/ee_pose/pose", "foxglove.PoseInFrame", "ee_pose"),
+        (
+            "foxglove/robot_state/points",
+            "foxglove.SceneUpdate",
+            "robot_state",
+        ),
+        (
+            "foxglove/object_points/points",
+            "foxglove.SceneUpdate",
+            "object_points",
+        ),
+        ("foxglove/chunk/tracks", "foxglove.SceneUpdate", "chunk"),
+        (
+            "foxglove/robot_state/plot",
+            "feelforce.robot_state",
+            "robot_state",
+        ),
+        ("foxglove/force/plot", "feelforce.force", "force"),
+        (
+            "foxglove/gripper/plot",
+            "feelforce.gripper_command",
+            "gripper",
+        ),
+        ("foxglove/force_events/log", "foxglove.Log", "force_events"),
+    ] {
+        let t = fox
+            .get(topic)
+            .unwrap_or_else(|| panic!("{topic} missing: {:?}", fox.keys()));
+        assert_eq!(t["schema"], schema, "{topic}");
+        assert_eq!(
+            t["count"].as_u64().unwrap() as usize,
+            channels[arrow].len(),
+            "{topic}"
+        );
+    }
+    assert!(
+        fox["foxglove/object_points/points"]["primitives"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+    for cam in ["camera_1", "camera_2"] {
+        assert_eq!(fox[&format!("foxglove/{cam}/calibration")]["count"], 1);
+    }
+
     // when the force controller first starts closing, simulated s (the trace's clock: its
     // first row, 10 ms, is the first robot state's stamp)
     let closing = |name: &str, seed: u64| -> f64 {

@@ -253,3 +253,30 @@ pub fn signal(pid: i32, sig: libc::c_int) {
     let r = unsafe { libc::kill(pid, sig) };
     assert_eq!(r, 0, "kill({pid}, {sig})");
 }
+
+/// The Foxglove channels of a recording as `scripts/check_foxglove.py` reads them (the
+/// reference MCAP reader, the protobuf schemas stored in the file and Foxglove's published
+/// classes, no feelforce code), by topic; panics with the script's output when a message does
+/// not decode.
+pub fn foxglove_topics(path: &Path) -> BTreeMap<String, serde_json::Value> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let python = root.join(".venv/bin/python");
+    assert!(
+        python.is_file(),
+        "{} missing: run scripts/setup.sh",
+        python.display()
+    );
+    let out = Command::new(python)
+        .arg(root.join("scripts/check_foxglove.py"))
+        .arg(path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}: {}", path.display(), text(&out));
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["topic"].as_str().unwrap().to_owned(), v)
+        })
+        .collect()
+}

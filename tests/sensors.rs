@@ -257,6 +257,42 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
     // the first five frames are the baseline
     assert_eq!(rec["force"].len(), raw.len() - 5);
 
+    // Foxglove's view of the same episode (issue #22), decoded without feelforce code: both
+    // cameras' images (every frame), their calibration and poses from the calibration file,
+    // the glove's field and the force as plots.
+    let fox = feelforce_tests::foxglove_topics(&file);
+    for cam in ["camera_1", "camera_2"] {
+        let img = &fox[&format!("foxglove/{cam}/image")];
+        assert_eq!(img["schema"], "foxglove.RawImage");
+        assert_eq!(img["count"].as_u64().unwrap() as usize, rec[cam].len());
+        assert_eq!(
+            (img["width"].as_u64(), img["height"].as_u64()),
+            (Some(640), Some(480))
+        );
+        assert_eq!(img["frames"], serde_json::json!([cam]));
+        let cal = &fox[&format!("foxglove/{cam}/calibration")];
+        assert_eq!(
+            (cal["schema"].as_str(), cal["count"].as_u64()),
+            (Some("foxglove.CameraCalibration"), Some(1))
+        );
+    }
+    let tf = &fox["foxglove/tf"];
+    assert_eq!(tf["children"], serde_json::json!(["camera_1", "camera_2"]));
+    assert_eq!(tf["parents"], serde_json::json!(["base"]));
+    let force = &fox["foxglove/force/plot"];
+    assert_eq!(
+        force["count"].as_u64().unwrap() as usize,
+        rec["force"].len()
+    );
+    assert!(force["last"]["force"].is_number(), "{force}");
+    assert_eq!(
+        fox["foxglove/glove/plot"]["last"]["bx"]
+            .as_array()
+            .unwrap()
+            .len(),
+        5
+    );
+
     // The recording replays: replay -> recorder keeps every message.
     let flow = Flow::new(&format!(
         r#"

@@ -199,6 +199,12 @@ pub fn run(a: &CollectArgs) -> anyhow::Result<()> {
         bail!("--calibration {}: no such file", c.display());
     }
     let calibration = a.calibration.as_deref().map(absolute).transpose()?;
+    if let Some(c) = &calibration {
+        // the recordings carry it too: Foxglove shows each camera's calibration and pose
+        for rec in flow.nodes_running("ff-recorder") {
+            flow.set_env(&rec, "FF_RECORDER_CALIBRATION", c.display().to_string())?;
+        }
+    }
     set(
         &mut flow,
         "FF_SESSION_CALIBRATION",

@@ -38,7 +38,7 @@ mod write;
 
 pub use error::{LogError, Result};
 pub use read::{ChannelInfo, LogReader, LoggedMessage, MAGIC, Problem, ReadItem};
-pub use write::{LogWriter, TopicStats, WriteOptions};
+pub use write::{Encoded, LogWriter, TopicStats, WriteOptions};
 
 #[cfg(test)]
 mod tests;

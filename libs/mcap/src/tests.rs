@@ -223,36 +223,37 @@ fn random_bytes_after_the_magic_never_panic() {
 }
 
 #[test]
-fn image_payloads_also_get_foxglove_channels() {
+fn encoded_messages_get_their_own_channels() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("img.mcap");
-    let mut w = LogWriter::create(
-        &path,
-        WriteOptions {
-            foxglove_images: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mut meta = Meta::new();
-    meta.insert("encoding".into(), MetaValue::Str("rgb8".into()));
-    meta.insert("width".into(), MetaValue::Int(2));
-    meta.insert("height".into(), MetaValue::Int(1));
-    let img: ArrayRef = Arc::new(UInt8Array::from(vec![1u8, 2, 3, 4, 5, 6]));
-    w.write("camera_1", &img, &meta, 5, 5).unwrap();
-    w.finish().unwrap();
+    let path = dir.path().join("enc.mcap");
+    let mut w = LogWriter::create(&path, WriteOptions::default()).unwrap();
+    let a: ArrayRef = Arc::new(UInt8Array::from(vec![1u8, 2, 3]));
+    w.write("camera_1", &a, &Meta::new(), 5, 5).unwrap();
+    for (t, data) in [(6u64, &b"{\"force\":1}"[..]), (7, &b"{\"force\":2}"[..])] {
+        let msg = Encoded {
+            topic: "foxglove/force/plot",
+            schema_name: "feelforce.force",
+            schema_encoding: "jsonschema",
+            schema_data: br#"{"type":"object"}"#,
+            message_encoding: "json",
+            data,
+        };
+        w.write_encoded(&msg, t, t).unwrap();
+    }
+    let stats = w.finish().unwrap();
+    assert_eq!(stats["foxglove/force/plot"].messages, 2);
     let bytes = std::fs::read(&path).unwrap();
     let (msgs, problems) = messages(&bytes);
-    assert!(problems.is_empty());
-    let fox = msgs
+    assert!(problems.is_empty(), "{problems:?}");
+    let fox: Vec<_> = msgs
         .iter()
-        .find(|m| m.channel.topic == "camera_1/foxglove")
-        .unwrap();
-    assert_eq!(fox.channel.schema_name, "foxglove.RawImage");
-    assert_eq!(fox.channel.message_encoding, "json");
-    let v: serde_json::Value = serde_json::from_slice(&fox.data).unwrap();
-    assert_eq!(v["step"], 6);
-    assert_eq!(v["data"], "AQIDBAUG");
+        .filter(|m| m.channel.topic == "foxglove/force/plot")
+        .collect();
+    assert_eq!(fox.len(), 2);
+    assert_eq!(fox[0].channel.schema_name, "feelforce.force");
+    assert_eq!(fox[0].channel.message_encoding, "json");
+    assert_eq!(&fox[1].data[..], b"{\"force\":2}");
+    assert_eq!((fox[0].sequence, fox[1].sequence), (0, 1));
 }
 
 /// Caps this test process's address space once (RLIMIT_AS 2 GiB): an allocation the bounds

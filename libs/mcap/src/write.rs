@@ -13,13 +13,10 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use arrow::array::{Array, ArrayRef, UInt8Array};
+use arrow::array::{Array, ArrayRef};
 use arrow::datatypes::DataType;
-use base64::Engine;
-use feelforce_schemas::meta::keys;
-use feelforce_schemas::{ImageEncoding, Meta, MetaValue};
+use feelforce_schemas::Meta;
 use mcap::records::MessageHeader;
-use serde_json::json;
 
 use crate::codec::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use crate::{LogError, Result};
@@ -38,9 +35,6 @@ pub struct WriteOptions {
     /// Make the file durable (`fsync`) at least this often (default 2 s) in the messages' log
     /// time, when [`LogWriter::sync_due`] says so: the most a power loss can lose.
     pub sync_interval: Duration,
-    /// Also write image payloads as `foxglove.RawImage` / `foxglove.CompressedImage` JSON
-    /// channels named `<topic>/foxglove` (off by default; it doubles the size of image data).
-    pub foxglove_images: bool,
 }
 
 impl Default for WriteOptions {
@@ -50,9 +44,25 @@ impl Default for WriteOptions {
             chunk_bytes: 4 << 20,
             flush_interval: Duration::from_millis(500),
             sync_interval: Duration::from_secs(2),
-            foxglove_images: false,
         }
     }
+}
+
+/// A message encoded by someone else, with its channel's description.
+#[derive(Debug, Clone, Copy)]
+pub struct Encoded<'a> {
+    /// Channel topic.
+    pub topic: &'a str,
+    /// Schema name (`foxglove.RawImage`).
+    pub schema_name: &'a str,
+    /// Schema encoding (`protobuf`, `jsonschema`).
+    pub schema_encoding: &'a str,
+    /// Schema data (a protobuf `FileDescriptorSet`, a JSON schema).
+    pub schema_data: &'a [u8],
+    /// Message encoding (`protobuf`, `json`).
+    pub message_encoding: &'a str,
+    /// The message.
+    pub data: &'a [u8],
 }
 
 /// Per-topic counters of a writer.
@@ -72,7 +82,8 @@ pub struct LogWriter {
     path: PathBuf,
     opts: WriteOptions,
     channels: HashMap<(String, DataType), u16>,
-    foxglove: HashMap<(String, &'static str), u16>,
+    /// Channels of already-encoded messages, by topic and schema name.
+    encoded: HashMap<(String, String), u16>,
     sequence: HashMap<u16, u32>,
     stats: BTreeMap<String, TopicStats>,
     bytes_in_chunk: u64,
@@ -81,9 +92,6 @@ pub struct LogWriter {
     /// Log time of the last `fsync` (the first check's, before any).
     last_sync_ns: Option<u64>,
 }
-
-const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"width":{"type":"integer"},"height":{"type":"integer"},"encoding":{"type":"string"},"step":{"type":"integer"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
-const COMPRESSED_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.CompressedImage","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"data":{"type":"string","contentEncoding":"base64"},"format":{"type":"string"}}}"#;
 
 /// A writer's error, with the file it was writing.
 fn at(path: &Path, e: LogError) -> LogError {
@@ -132,7 +140,7 @@ impl LogWriter {
             path,
             opts,
             channels: HashMap::new(),
-            foxglove: HashMap::new(),
+            encoded: HashMap::new(),
             sequence: HashMap::new(),
             stats: BTreeMap::new(),
             bytes_in_chunk: 0,
@@ -216,82 +224,53 @@ impl LogWriter {
         st.messages += 1;
         st.bytes += bytes.len() as u64;
         self.bytes_in_chunk += bytes.len() as u64;
-        if self.opts.foxglove_images {
-            self.write_foxglove(topic, array, meta, log_time_ns)?;
-        }
         self.maybe_flush_at(log_time_ns)
     }
 
-    fn write_foxglove(
+    /// Writes one message that is already encoded (e.g. a Foxglove protobuf or JSON message)
+    /// on its own channel: one channel per topic and schema, registered on first use.
+    pub fn write_encoded(
         &mut self,
-        topic: &str,
-        array: &ArrayRef,
-        meta: &Meta,
+        msg: &Encoded<'_>,
         log_time_ns: u64,
+        publish_time_ns: u64,
     ) -> Result<()> {
-        let Some(bytes) = array.as_any().downcast_ref::<UInt8Array>() else {
-            return Ok(());
-        };
-        let (Some(MetaValue::Str(enc)), w, h) = (
-            meta.get(keys::ENCODING),
-            meta.get(keys::WIDTH),
-            meta.get(keys::HEIGHT),
-        ) else {
-            return Ok(());
-        };
-        let Some(encoding) = ImageEncoding::parse(enc) else {
-            return Ok(());
-        };
-        let frame_id = match meta.get(keys::FRAME_ID) {
-            Some(MetaValue::Str(s)) => s.clone(),
-            _ => topic.to_owned(),
-        };
-        let stamp = json!({
-            "sec": log_time_ns / 1_000_000_000,
-            "nsec": log_time_ns % 1_000_000_000,
-        });
-        let b64 = base64::engine::general_purpose::STANDARD.encode(bytes.values());
-        let (schema_name, schema, msg) = match (encoding.bytes_per_pixel(), w, h) {
-            (Some(bpp), Some(MetaValue::Int(w)), Some(MetaValue::Int(h))) => (
-                "foxglove.RawImage",
-                RAW_IMAGE_SCHEMA,
-                json!({
-                    "timestamp": stamp, "frame_id": frame_id, "width": w, "height": h,
-                    "encoding": encoding.as_str(), "step": *w as usize * bpp, "data": b64,
-                }),
-            ),
-            (None, _, _) => (
-                "foxglove.CompressedImage",
-                COMPRESSED_IMAGE_SCHEMA,
-                json!({ "timestamp": stamp, "frame_id": frame_id, "data": b64, "format": "jpeg" }),
-            ),
-            _ => return Ok(()),
-        };
-        let key = (topic.to_owned(), schema_name);
-        let channel_id = match self.foxglove.get(&key) {
+        let r = self.write_encoded_inner(msg, log_time_ns, publish_time_ns);
+        r.map_err(|e| at(&self.path, e))
+    }
+
+    fn write_encoded_inner(
+        &mut self,
+        msg: &Encoded<'_>,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<()> {
+        let key = (msg.topic.to_owned(), msg.schema_name.to_owned());
+        let channel_id = match self.encoded.get(&key) {
             Some(id) => *id,
             None => {
                 let w = self.writer();
-                let sid = w.add_schema(schema_name, "jsonschema", schema.as_bytes())?;
-                let id =
-                    w.add_channel(sid, &format!("{topic}/foxglove"), "json", &BTreeMap::new())?;
-                self.foxglove.insert(key, id);
+                let sid = w.add_schema(msg.schema_name, msg.schema_encoding, msg.schema_data)?;
+                let id = w.add_channel(sid, msg.topic, msg.message_encoding, &BTreeMap::new())?;
+                self.encoded.insert(key, id);
                 id
             }
         };
-        let data = msg.to_string().into_bytes();
         let sequence = self.next_seq(channel_id);
-        self.bytes_in_chunk += data.len() as u64;
         self.writer().write_to_known_channel(
             &MessageHeader {
                 channel_id,
                 sequence,
                 log_time: log_time_ns,
-                publish_time: log_time_ns,
+                publish_time: publish_time_ns,
             },
-            &data,
+            msg.data,
         )?;
-        Ok(())
+        let st = self.stats.entry(msg.topic.to_owned()).or_default();
+        st.messages += 1;
+        st.bytes += msg.data.len() as u64;
+        self.bytes_in_chunk += msg.data.len() as u64;
+        self.maybe_flush_at_inner(log_time_ns)
     }
 
     /// Closes the chunk and flushes when it is full.

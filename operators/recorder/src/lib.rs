@@ -14,12 +14,14 @@
 
 pub mod session;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 use std::time::Duration;
 
 use arrow::array::ArrayRef;
 use clap::Parser;
+use feelforce_foxglove::{Encoded, Translator};
+use feelforce_geometry::Calibration;
 use feelforce_mcap::{LogWriter, WriteOptions};
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port, PortKind};
 use feelforce_schemas::meta::keys;
@@ -41,9 +43,17 @@ pub struct Config {
     /// Replace an existing file instead of refusing to start.
     #[arg(long, env = "FF_RECORDER_OVERWRITE", default_value_t = false)]
     pub overwrite: bool,
-    /// Also write image inputs as Foxglove RawImage/CompressedImage channels.
-    #[arg(long, env = "FF_RECORDER_FOXGLOVE", default_value_t = false)]
+    /// Also write each input as Foxglove's own messages (`foxglove/...` channels: images,
+    /// calibration, transforms, poses, keypoint overlays, 3D points, plottable force and
+    /// gripper values; see feelforce-foxglove), next to the lossless Arrow channels, so the
+    /// file opens in Foxglove. `false`: Arrow channels only (smaller files: images are not
+    /// written twice).
+    #[arg(long, env = "FF_RECORDER_FOXGLOVE", default_value_t = true, action = clap::ArgAction::Set)]
     pub foxglove: bool,
+    /// The cameras' calibration YAML (`feelforce calibrate`): written once at the start as
+    /// `foxglove.CameraCalibration` per camera and the `base` -> camera transforms.
+    #[arg(long, env = "FF_RECORDER_CALIBRATION")]
+    pub calibration: Option<PathBuf>,
     /// Close a chunk once it holds this many MiB.
     #[arg(long, env = "FF_RECORDER_CHUNK_MB", default_value_t = 4)]
     pub chunk_mb: u64,
@@ -71,6 +81,17 @@ pub struct Config {
     pub settle_s: f64,
 }
 
+impl Config {
+    /// The calibration file, when one is named (errors name the file).
+    pub fn load_calibration(&self) -> Result<Option<Calibration>, RecorderError> {
+        Ok(self
+            .calibration
+            .as_deref()
+            .map(Calibration::load)
+            .transpose()?)
+    }
+}
+
 /// Errors of the recorder.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -92,6 +113,9 @@ pub enum RecorderError {
     /// A setting out of range.
     #[error("{0}")]
     Config(String),
+    /// The calibration file (`FF_RECORDER_CALIBRATION`) is missing or invalid.
+    #[error("FF_RECORDER_CALIBRATION: {0}")]
+    Calibration(#[from] feelforce_geometry::GeometryError),
 }
 
 /// What the recorder saw on one input.
@@ -110,6 +134,11 @@ pub struct InputCounts {
 /// Records messages into one file.
 pub struct Recorder {
     writer: LogWriter,
+    /// Foxglove's view of each message (`FF_RECORDER_FOXGLOVE`).
+    foxglove: Option<Translator>,
+    /// Inputs whose messages Foxglove's view could not take (warned once each).
+    foxglove_failed: BTreeSet<String>,
+    foxglove_buf: Vec<Encoded>,
     counts: BTreeMap<String, InputCounts>,
     syncs: u64,
     /// Log time of the first and the last message, ns.
@@ -148,10 +177,16 @@ impl Recorder {
             chunk_bytes: cfg.chunk_mb.max(1) << 20,
             flush_interval: Duration::from_millis(cfg.flush_ms.max(1)),
             sync_interval: Duration::from_millis(cfg.sync_ms.max(1)),
-            foxglove_images: cfg.foxglove,
+        };
+        let foxglove = match cfg.foxglove {
+            true => Some(Translator::new(cfg.load_calibration()?)),
+            false => None,
         };
         Ok(Self {
             writer: LogWriter::create(path, opts)?,
+            foxglove,
+            foxglove_failed: BTreeSet::new(),
+            foxglove_buf: Vec::new(),
             counts: BTreeMap::new(),
             syncs: 0,
             span_ns: None,
@@ -170,6 +205,7 @@ impl Recorder {
     ) -> Result<u64, RecorderError> {
         self.writer
             .write(input, array, meta, log_time_ns, publish_time_ns)?;
+        self.write_foxglove(input, array, meta, log_time_ns, publish_time_ns)?;
         let (first, _) = self.span_ns.unwrap_or((log_time_ns, log_time_ns));
         self.span_ns = Some((first.min(log_time_ns), log_time_ns.max(first)));
         let c = self.counts.entry(input.to_owned()).or_default();
@@ -185,6 +221,46 @@ impl Recorder {
             c.last_seq = Some(*seq);
         }
         Ok(gap)
+    }
+
+    /// Foxglove's view of one message, on its `foxglove/...` channels. A message that does not
+    /// decode as the kind it declares keeps its Arrow record and gets no view (warned once per
+    /// input); a write error is the recording's error.
+    fn write_foxglove(
+        &mut self,
+        input: &str,
+        array: &ArrayRef,
+        meta: &Meta,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<(), RecorderError> {
+        let Some(t) = &mut self.foxglove else {
+            return Ok(());
+        };
+        self.foxglove_buf.clear();
+        if let Err(e) = t.translate(input, array.as_ref(), meta, &mut self.foxglove_buf)
+            && self.foxglove_failed.insert(input.to_owned())
+        {
+            tracing::warn!(
+                input,
+                "{e} (warned once for this input; its Arrow channel has every message)"
+            );
+        }
+        for m in &self.foxglove_buf {
+            self.writer.write_encoded(
+                &feelforce_mcap::Encoded {
+                    topic: &m.topic,
+                    schema_name: &m.schema.name,
+                    schema_encoding: &m.schema.encoding,
+                    schema_data: &m.schema.data,
+                    message_encoding: m.message_encoding,
+                    data: &m.data,
+                },
+                log_time_ns,
+                publish_time_ns,
+            )?;
+        }
+        Ok(())
     }
 
     /// Counts messages dora dropped on `input` before they reached the recorder.
@@ -506,6 +582,9 @@ impl NodeDef for RecorderNode {
         )]
     }
     fn build(cfg: Config) -> feelforce_node::Result<Self> {
+        // a bad calibration file is a configuration error before any episode starts
+        cfg.load_calibration()
+            .map_err(|e| feelforce_node::NodeError::config(Self::NAME, e))?;
         let mode = match &cfg.path {
             Some(path) => {
                 let rec = Recorder::open(&cfg)
