@@ -9,7 +9,7 @@
 #   demo.mcap        a recording of collect-human.yml (camera_1, camera_2, force topics)
 #   calibration.yml  the two cameras (feelforce calibrate)
 #   scene.yml        the scene points (feelforce annotate; propagated to this demo by the tracker)
-# Output: episode/ (must not exist), keypoints.mcap (the 2D and 3D keypoints, for inspection:
+# Output: episode/ (must not exist; with both cameras as H.264 videos), keypoints.mcap (the 2D and 3D keypoints, for inspection:
 # `feelforce dataset plot DATASET --demo WORK_DIR` draws them on the frames).
 #
 # replay --camera_1, camera_2--> hands (MediaPipe keypoints) --> gap_filler --> hand_3d
@@ -17,6 +17,7 @@
 #        --force---------------------------------------------> retargeter <-- hand_3d  |
 #                                                               |                      v
 #                                                               +--state--> writer <---+
+#        --camera_1, camera_2 (the videos)-------------------------------------^
 nodes:
   - id: replay
     path: ff-replay
@@ -83,6 +84,9 @@ nodes:
       state: { source: retargeter/state, queue_size: 100000, queue_policy: backpressure }
       object_points: { source: scene_3d/points, queue_size: 100000, queue_policy: backpressure }
       force: { source: replay/force, queue_size: 100000, queue_policy: backpressure }
+      # the frames of each kept row -> H.264 videos observation.images.camera_1 / camera_2
+      camera_1: { source: replay/camera_1, queue_size: 64, queue_policy: backpressure }
+      camera_2: { source: replay/camera_2, queue_size: 64, queue_policy: backpressure }
 
   - id: keypoints_log
     path: ff-recorder

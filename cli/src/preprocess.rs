@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use feelforce_graph::Dataflow;
-use feelforce_lerobot::{DEFAULT_FEATURES, Dataset, DatasetWriter, EpisodeFrames};
+use feelforce_lerobot::{DEFAULT_FEATURES, Dataset, DatasetWriter, EpisodeFrames, EpisodeVideo};
 use feelforce_scene::Annotation;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
@@ -338,7 +338,8 @@ fn log_errors(log: &Path) -> String {
         .collect()
 }
 
-/// Merges the one-episode datasets, in order, into `out`.
+/// Merges the one-episode datasets, in order, into `out`; their videos are decoded and
+/// encoded again into the merged dataset's files.
 pub(crate) fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
     let first = Dataset::open(&episodes[0])?;
     let features: Vec<_> = first
@@ -366,6 +367,17 @@ pub(crate) fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
                 first.info.fps
             );
         }
+        if let Some(extra) = ds
+            .video_keys()
+            .into_iter()
+            .find(|k| !features.iter().any(|(n, _)| n == k))
+        {
+            bail!(
+                "{}: has camera {extra}, the first demo ({}) has not (every episode of a LeRobot dataset needs every camera)",
+                path.display(),
+                episodes[0].display()
+            );
+        }
         for e in 0..ds.episodes.len() {
             let mut frames = EpisodeFrames {
                 len: ds.episodes[e].length as usize,
@@ -374,6 +386,28 @@ pub(crate) fn merge(episodes: &[PathBuf], out: &Path) -> anyhow::Result<usize> {
             };
             for (name, f) in &features {
                 let have = ds.info.features.get(name);
+                if f.dtype == "video" {
+                    match have {
+                        Some(h) if h.shape == f.shape => {}
+                        Some(h) => bail!(
+                            "{}: camera {name} is {}x{}, the first demo's is {}x{} (were they recorded with the same cameras?)",
+                            path.display(),
+                            h.shape.get(1).unwrap_or(&0),
+                            h.shape.first().unwrap_or(&0),
+                            f.shape[1],
+                            f.shape[0]
+                        ),
+                        None => bail!(
+                            "{}: has no camera {name}, the first demo has (every episode of a LeRobot dataset needs every camera)",
+                            path.display()
+                        ),
+                    }
+                    let (file, from) = ds.episode_video(e, name)?;
+                    frames
+                        .videos
+                        .insert(name.clone(), EpisodeVideo::File { path: file, from });
+                    continue;
+                }
                 if have.map(|h| h.shape != f.shape).unwrap_or(true) {
                     bail!(
                         "{}: feature {name} is {:?}, the first demo's is {:?} (were they preprocessed with the same annotation?)",

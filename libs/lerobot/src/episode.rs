@@ -3,15 +3,27 @@
 //! stream; [`Episode::frames`] aligns them by capture stamp (never by arrival order): every
 //! `subsample`-th reference frame is kept, each takes the object points and force sample
 //! nearest in time within `sync_ms`; invalid object points keep their last valid position;
-//! frames before the first object points are dropped and counted. [`write_episode`] writes
-//! it as a one-episode dataset (`ftf_features`). The dataset-writer node and the CLI's robot
-//! demos both use it.
+//! frames before the first object points are dropped and counted. Camera images, when given,
+//! become video features `observation.images.<camera>`: each kept frame takes the camera's
+//! image nearest in capture time (one further than `sync_ms` is counted in the report), so
+//! every video has exactly one frame per data row. [`write_episode`] writes it as a
+//! one-episode dataset (`ftf_features`, `observation.state` and `action` filled in). The
+//! dataset-writer node and the CLI's robot demos both use it.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use feelforce_schemas::{ForceSample, Points3d, RobotState};
+use feelforce_schemas::{ForceSample, Image, Points3d, RobotState};
 
-use crate::{DatasetWriter, EpisodeFrames, LeRobotError, Result, ftf_features};
+use crate::{
+    DatasetWriter, EpisodeFrames, EpisodeVideo, Feature, LeRobotError, Result, add_state_action,
+    ftf_features,
+};
+
+/// The video feature of a camera: `observation.images.<camera>`.
+pub fn camera_key(camera: &str) -> String {
+    format!("observation.images.{camera}")
+}
 
 /// How an episode is aligned and written.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,6 +90,8 @@ pub struct Episode {
     pub objects: Vec<Points3d>,
     /// Force samples (when the force is not taken from the robot state).
     pub forces: Vec<ForceSample>,
+    /// Camera images by camera name (each becomes `observation.images.<camera>`).
+    pub images: BTreeMap<String, Vec<Image>>,
 }
 
 /// What aligning dropped.
@@ -91,6 +105,8 @@ pub struct AlignReport {
     pub held_objects: usize,
     /// Frames whose force came from the robot state (no force sample within sync_ms).
     pub state_force: usize,
+    /// Per camera: frames whose nearest image was further than sync_ms away.
+    pub far_images: BTreeMap<String, usize>,
 }
 
 fn nearest<T>(items: &[T], stamp: i64, tol_ns: i64, key: impl Fn(&T) -> i64) -> Option<&T> {
@@ -109,6 +125,10 @@ impl Episode {
         self.states.sort_by_key(|s| s.header.stamp_ns);
         self.objects.sort_by_key(|o| o.header.stamp_ns);
         self.forces.sort_by_key(|f| f.header.stamp_ns);
+        for v in self.images.values_mut() {
+            v.sort_by_key(|i| i.header.stamp_ns);
+        }
+        let mut videos: BTreeMap<String, Vec<Image>> = BTreeMap::new();
         let Some(first) = self.states.first() else {
             return Err(LeRobotError::Invalid(
                 "no robot states arrived: nothing to write".into(),
@@ -209,6 +229,15 @@ impl Episode {
             f.entry("observation.ee_pose".into())
                 .or_default()
                 .extend([p.x, p.y, p.z, q.w, q.i, q.j, q.k].map(|v| v as f32));
+            for (camera, images) in &self.images {
+                let Some(im) = nearest(images, stamp, i64::MAX, |i| i.header.stamp_ns) else {
+                    continue;
+                };
+                if (im.header.stamp_ns - stamp).abs() > tol {
+                    *report.far_images.entry(camera.clone()).or_default() += 1;
+                }
+                videos.entry(camera.clone()).or_default().push(im.clone());
+            }
             len += 1;
         }
         if len == 0 {
@@ -219,14 +248,29 @@ impl Episode {
             )));
         }
         report.frames = len;
-        Ok((
-            EpisodeFrames {
-                len,
-                task: cfg.task.clone(),
-                features: f,
-            },
-            report,
-        ))
+        let mut frames = EpisodeFrames {
+            len,
+            task: cfg.task.clone(),
+            features: f,
+            videos: videos
+                .into_iter()
+                .map(|(c, v)| (camera_key(&c), EpisodeVideo::Images(v)))
+                .collect(),
+        };
+        add_state_action(&mut frames)?;
+        Ok((frames, report))
+    }
+
+    /// The video features of the cameras that sent images: `(key, feature)`, sized by each
+    /// camera's first image.
+    pub fn video_features(&self) -> Vec<(String, Feature)> {
+        self.images
+            .iter()
+            .filter_map(|(c, v)| {
+                let first = v.first()?;
+                Some((camera_key(c), Feature::video(first.width, first.height)))
+            })
+            .collect()
     }
 
     /// Robot keypoints and object points per frame (for the feature table).
@@ -243,12 +287,9 @@ pub fn write_episode(opts: &EpisodeOptions, episode: &mut Episode) -> Result<Ali
     opts.validate()?;
     let (frames, report) = episode.frames(opts)?;
     let (nr, no) = episode.sizes();
-    let mut w = DatasetWriter::create(
-        &opts.out,
-        opts.fps(),
-        Some(&opts.robot_type),
-        ftf_features(nr, no),
-    )?;
+    let mut features = ftf_features(nr, no);
+    features.extend(episode.video_features());
+    let mut w = DatasetWriter::create(&opts.out, opts.fps(), Some(&opts.robot_type), features)?;
     w.add_episode(&frames)?;
     w.finish()?;
     Ok(report)

@@ -3,21 +3,26 @@
 //! Layout (LeRobot's `lerobot/datasets/utils.py`, checked against lerobot 0.4.4 loading our files):
 //! `meta/info.json`, `meta/stats.json`, `meta/tasks.parquet` (task strings as the pandas index,
 //! with the `pandas` schema metadata that LeRobot needs to get the strings back),
-//! `meta/episodes/chunk-000/file-000.parquet` and `data/chunk-XXX/file-YYY.parquet`. The loader
-//! takes column types from `info.json`: shape-[1] features are plain scalar columns, vectors
-//! `fixed_size_list<float>[n]`; extra columns make it fail, so the data files hold exactly the
-//! declared features plus the five automatic ones.
+//! `meta/episodes/chunk-000/file-000.parquet`, `data/chunk-XXX/file-YYY.parquet`, the cameras
+//! as H.264 MP4 files in `videos/<key>/chunk-XXX/file-YYY.mp4` ([`video`]) and a dataset card
+//! (`README.md`, the Hugging Face card format). The loader takes column types from
+//! `info.json`: shape-[1] features are plain scalar columns, vectors `fixed_size_list<float>[n]`;
+//! extra columns make it fail, so the data files hold exactly the declared non-video features
+//! plus the five automatic ones (video features have no data column: the episodes metadata
+//! says where each episode's frames are in which file).
 
 pub mod episode;
 mod error;
 mod reader;
 mod stats;
+pub mod video;
 mod writer;
 
 pub use error::{LeRobotError, Result};
+pub use reader::VideoSpan;
 pub use reader::{Dataset, EpisodeInfo};
 pub use stats::FeatureStats;
-pub use writer::{DatasetWriter, EpisodeFrames};
+pub use writer::{CardOptions, DatasetWriter, EpisodeFrames, EpisodeVideo};
 
 use serde::{Deserialize, Serialize};
 
@@ -25,7 +30,7 @@ use serde::{Deserialize, Serialize};
 pub const CODEBASE_VERSION: &str = "v3.0";
 /// Data file path template (chunk, file).
 pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet";
-/// Video file path template (LeRobot's; this crate writes no videos).
+/// Video file path template (key, chunk, file).
 pub const VIDEO_PATH: &str = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4";
 /// LeRobot's defaults.
 pub const CHUNKS_SIZE: u64 = 1000;
@@ -46,6 +51,10 @@ pub struct Feature {
     pub dtype: String,
     pub shape: Vec<usize>,
     pub names: Option<Vec<String>>,
+    /// Video features: LeRobot's `info` (`video.height`, `video.codec`, ...), filled in by
+    /// the writer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub info: Option<serde_json::Value>,
 }
 
 impl Feature {
@@ -55,6 +64,26 @@ impl Feature {
             dtype: "float32".into(),
             shape: vec![names.len()],
             names: Some(names),
+            info: None,
+        }
+    }
+
+    /// A camera as an H.264 video feature of `width` x `height` RGB frames (LeRobot's shape
+    /// `[height, width, 3]`).
+    pub fn video(width: u32, height: u32) -> Self {
+        Feature {
+            dtype: "video".into(),
+            shape: vec![height as usize, width as usize, 3],
+            names: Some(vec!["height".into(), "width".into(), "channels".into()]),
+            info: None,
+        }
+    }
+
+    /// A video feature's `(width, height)`.
+    pub fn video_size(&self) -> Option<(u32, u32)> {
+        match (self.dtype.as_str(), self.shape.as_slice()) {
+            ("video", [h, w, 3]) => Some((*w as u32, *h as u32)),
+            _ => None,
         }
     }
 
@@ -70,11 +99,22 @@ fn xyz_names(prefix: &str, n: usize) -> Vec<String> {
         .collect()
 }
 
+/// The names of `observation.state` and `action` (robot frame): the robot keypoints' xyz (m),
+/// then `gripper.closed` (1 closed, -1 open), `gripper.width_m` and `force`.
+pub fn state_names(robot_points: usize) -> Vec<String> {
+    let mut n = xyz_names("robot", robot_points);
+    n.extend(["gripper.closed", "gripper.width_m", "force"].map(String::from));
+    n
+}
+
 /// The features of a feelforce training dataset (what `feelforce train` reads by default):
 /// `observation.robot_points` (`robot_points` x xyz, base frame, m), `observation.object_points`
 /// (omitted when `object_points` is 0), `observation.gripper` (1 closed, -1 open),
 /// `observation.gripper_width` (m), `observation.force`, `observation.ee_pose`
-/// (x, y, z, qw, qx, qy, qz).
+/// (x, y, z, qw, qx, qy, qz); for LeRobot's policies also `observation.state` (the robot
+/// state the policy sees: robot points, gripper, width, force; [`state_names`]) and `action`
+/// (what FTF predicts for the next step, the same layout: the next frame's state, the last
+/// frame's own); both are filled in by [`add_state_action`].
 pub fn ftf_features(robot_points: usize, object_points: usize) -> Vec<(String, Feature)> {
     let mut f = vec![(
         "observation.robot_points".to_string(),
@@ -106,7 +146,54 @@ pub fn ftf_features(robot_points: usize, object_points: usize) -> Vec<(String, F
                 .to_vec(),
         ),
     ));
+    f.push((
+        "observation.state".into(),
+        Feature::float32(state_names(robot_points)),
+    ));
+    f.push(("action".into(), Feature::float32(state_names(robot_points))));
     f
+}
+
+/// Fills `observation.state` and `action` of an episode from its `observation.robot_points`,
+/// `observation.gripper`, `observation.gripper_width` and `observation.force` (see
+/// [`ftf_features`]): the action of frame `t` is the state of frame `t + 1`, the last frame's
+/// is its own state (hold).
+pub fn add_state_action(ep: &mut EpisodeFrames) -> Result<()> {
+    let get = |name: &str| {
+        ep.features.get(name).ok_or_else(|| {
+            LeRobotError::Invalid(format!(
+                "observation.state needs {name}, which the episode lacks"
+            ))
+        })
+    };
+    let (rp, g, w, f) = (
+        get("observation.robot_points")?,
+        get("observation.gripper")?,
+        get("observation.gripper_width")?,
+        get("observation.force")?,
+    );
+    let n = ep.len;
+    if n == 0 || rp.len() % n != 0 || g.len() != n || w.len() != n || f.len() != n {
+        return Err(LeRobotError::Invalid(format!(
+            "observation.state: {n} frames but {} robot point, {} gripper, {} width and {} force values",
+            rp.len(),
+            g.len(),
+            w.len(),
+            f.len()
+        )));
+    }
+    let width = rp.len() / n;
+    let mut state = Vec::with_capacity(n * (width + 3));
+    for t in 0..n {
+        state.extend_from_slice(&rp[t * width..(t + 1) * width]);
+        state.extend([g[t], w[t], f[t]]);
+    }
+    let k = width + 3;
+    let mut action = state[k..].to_vec();
+    action.extend_from_slice(&state[(n - 1) * k..]);
+    ep.features.insert("observation.state".into(), state);
+    ep.features.insert("action".into(), action);
+    Ok(())
 }
 
 /// `meta/info.json`.
@@ -183,6 +270,11 @@ pub mod indexmap_like {
 /// The file of `data_path` for a chunk and file index.
 pub fn data_file(chunk: u64, file: u64) -> String {
     format!("data/chunk-{chunk:03}/file-{file:03}.parquet")
+}
+
+/// The video file of `video_path` for a camera key, chunk and file index.
+pub fn video_file(key: &str, chunk: u64, file: u64) -> String {
+    format!("videos/{key}/chunk-{chunk:03}/file-{file:03}.mp4")
 }
 
 /// The episodes metadata file for a chunk and file index.

@@ -1,4 +1,5 @@
-//! Reading a LeRobotDataset v3.0 (ours or LeRobot's own, without videos).
+//! Reading a LeRobotDataset v3.0 (ours or LeRobot's own): the parquet data and metadata, and
+//! where each episode's video frames are (the videos are not decoded here).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -21,6 +22,18 @@ pub struct EpisodeInfo {
     pub data_file: u64,
     pub from: u64,
     pub to: u64,
+    /// Per video feature: where the episode's frames are.
+    pub videos: BTreeMap<String, VideoSpan>,
+}
+
+/// Where an episode's frames of one camera are: file `chunk`/`file`, from `from_s` to `to_s`
+/// (seconds in the file).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VideoSpan {
+    pub chunk: u64,
+    pub file: u64,
+    pub from_s: f64,
+    pub to_s: f64,
 }
 
 /// An opened dataset: metadata plus the frames of the data files, column by column.
@@ -225,6 +238,30 @@ impl Dataset {
                     col("dataset_from_index")?,
                     col("dataset_to_index")?,
                 );
+                let video_keys: Vec<&String> = info
+                    .features
+                    .0
+                    .iter()
+                    .filter(|(_, f)| f.dtype == "video")
+                    .map(|(n, _)| n)
+                    .collect();
+                let mut spans: Vec<(String, Vec<i64>, Vec<i64>, Vec<f64>, Vec<f64>)> = Vec::new();
+                for key in video_keys {
+                    let float = |what: &str| -> Result<Vec<f64>> {
+                        let n = format!("videos/{key}/{what}");
+                        let c = b
+                            .column_by_name(&n)
+                            .ok_or_else(|| bad(path, format!("column {n} is missing")))?;
+                        Ok(numeric(c.as_ref(), path, &n)?.0)
+                    };
+                    spans.push((
+                        key.clone(),
+                        col(&format!("videos/{key}/chunk_index"))?,
+                        col(&format!("videos/{key}/file_index"))?,
+                        float("from_timestamp")?,
+                        float("to_timestamp")?,
+                    ));
+                }
                 let task_lists = b
                     .column_by_name("tasks")
                     .and_then(|c| c.as_list_opt::<i32>().cloned());
@@ -246,6 +283,20 @@ impl Dataset {
                         data_file: file[i] as u64,
                         from: from[i] as u64,
                         to: to[i] as u64,
+                        videos: spans
+                            .iter()
+                            .map(|(k, c, f, a, z)| {
+                                (
+                                    k.clone(),
+                                    VideoSpan {
+                                        chunk: c[i] as u64,
+                                        file: f[i] as u64,
+                                        from_s: a[i],
+                                        to_s: z[i],
+                                    },
+                                )
+                            })
+                            .collect(),
                     });
                 }
             }
@@ -349,6 +400,34 @@ impl Dataset {
             .ok_or_else(|| LeRobotError::Invalid(format!("the dataset has no feature {name}")))?
             .width();
         Ok(&self.column(name)?[e.from as usize * width..e.to as usize * width])
+    }
+
+    /// The video features (cameras), in info.json's order.
+    pub fn video_keys(&self) -> Vec<&str> {
+        self.info
+            .features
+            .0
+            .iter()
+            .filter(|(_, f)| f.dtype == "video")
+            .map(|(n, _)| n.as_str())
+            .collect()
+    }
+
+    /// The video file holding episode `episode`'s frames of `key`, and the frame of the file
+    /// its first frame is (`from_timestamp x fps`, rounded).
+    pub fn episode_video(&self, episode: usize, key: &str) -> Result<(PathBuf, u64)> {
+        let e = self
+            .episodes
+            .get(episode)
+            .ok_or_else(|| LeRobotError::Invalid(format!("no episode {episode}")))?;
+        let span = e.videos.get(key).ok_or_else(|| {
+            LeRobotError::Invalid(format!("episode {episode} has no video {key}"))
+        })?;
+        Ok((
+            self.root
+                .join(crate::video_file(key, span.chunk, span.file)),
+            (span.from_s * self.info.fps as f64).round() as u64,
+        ))
     }
 
     /// `(min, max)` of a feature from stats.json.

@@ -15,19 +15,79 @@ use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 use serde_json::{Value, json};
 
+use feelforce_schemas::Image;
+use opencv::prelude::*;
+
 use crate::indexmap_like::OrderedFeatures;
 use crate::stats::{FeatureStats, QUANTILES};
+use crate::video::{ChannelHistogram, FrameReader, VIDEO_CODEC, VIDEO_PIX_FMT, VideoFile};
 use crate::{
     CHUNKS_SIZE, CODEBASE_VERSION, DATA_FILES_SIZE_IN_MB, DATA_PATH, DEFAULT_FEATURES, Feature,
-    Info, LeRobotError, Result, VIDEO_FILES_SIZE_IN_MB, data_file, episodes_file,
+    Info, LeRobotError, Result, VIDEO_FILES_SIZE_IN_MB, VIDEO_PATH, data_file, episodes_file,
+    video_file,
 };
 
-/// One episode to add: `len` frames, each feature as `len x width` values (frame-major).
+/// One episode to add: `len` frames, each feature as `len x width` values (frame-major), each
+/// video feature (camera) as `len` frames.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct EpisodeFrames {
     pub len: usize,
     pub task: String,
     pub features: BTreeMap<String, Vec<f32>>,
+    /// The frames of each declared video feature, by feature name.
+    pub videos: BTreeMap<String, EpisodeVideo>,
+}
+
+/// The frames of one camera in one episode.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EpisodeVideo {
+    /// One image per frame (any encoding of [`Image`]).
+    Images(Vec<Image>),
+    /// The episode's frames from frame `from` on of a video file (merging datasets: they are
+    /// decoded and encoded again).
+    File { path: PathBuf, from: u64 },
+}
+
+/// What the dataset card (`README.md`) says beyond the features.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CardOptions {
+    /// A license identifier of the Hugging Face Hub (`apache-2.0`, `cc-by-4.0`, ...).
+    pub license: String,
+    /// What the dataset is (a paragraph of Markdown).
+    pub description: String,
+    /// Tags besides `LeRobot` and `feelforce`.
+    pub tags: Vec<String>,
+}
+
+impl Default for CardOptions {
+    fn default() -> Self {
+        CardOptions {
+            license: "apache-2.0".into(),
+            description: "Demonstrations preprocessed by feelforce (human tactile demonstrations retargeted to the robot: robot keypoints, object points, gripper and fingertip force in the robot's base frame).".into(),
+            tags: vec!["tactile".into(), "force".into()],
+        }
+    }
+}
+
+/// Where an episode's frames of one camera are.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct VideoRow {
+    chunk: u64,
+    file: u64,
+    from_s: f64,
+    to_s: f64,
+}
+
+/// One camera's files.
+#[derive(Debug)]
+struct Camera {
+    key: String,
+    width: u32,
+    height: u32,
+    open: Option<VideoFile>,
+    chunk: u64,
+    file: u64,
+    hist: ChannelHistogram,
 }
 
 #[derive(Debug, Clone)]
@@ -40,6 +100,8 @@ struct EpisodeRow {
     from: u64,
     to: u64,
     stats: Vec<(String, FeatureStats)>,
+    /// Per camera, in the order of the video features.
+    videos: Vec<VideoRow>,
 }
 
 /// Rows of the data file being filled.
@@ -79,7 +141,13 @@ pub struct DatasetWriter {
     chunk: u64,
     file: u64,
     file_limit_bytes: usize,
+    video_limit_bytes: u64,
     totals: BTreeMap<String, Vec<f64>>,
+    cameras: Vec<Camera>,
+    card: CardOptions,
+    /// Set when an episode failed half-way through its videos: the files no longer match
+    /// the episodes, so nothing more is written.
+    broken: Option<String>,
 }
 
 fn io_err(path: &Path, what: &str, e: impl std::fmt::Display) -> LeRobotError {
@@ -102,7 +170,7 @@ fn check_name(name: &str) -> Result<()> {
 
 impl DatasetWriter {
     /// Starts a dataset in `root` (created; must not hold a dataset already) with float32
-    /// features.
+    /// vector features and video features ([`Feature::video`]).
     pub fn create(
         root: &Path,
         fps: u32,
@@ -112,15 +180,50 @@ impl DatasetWriter {
         if fps == 0 {
             return Err(LeRobotError::Invalid("fps must be at least 1".into()));
         }
-        for (name, f) in &features {
-            check_name(name)?;
+        let mut cameras = Vec::new();
+        let mut values = Vec::new();
+        for (name, f) in features {
+            check_name(&name)?;
+            if f.dtype == "video" {
+                let Some((width, height)) = f.video_size() else {
+                    return Err(LeRobotError::Invalid(format!(
+                        "video feature {name}: shape {:?}, expected [height, width, 3]",
+                        f.shape
+                    )));
+                };
+                // libx264's yuv420p wants even sides
+                if width < 2
+                    || height < 2
+                    || width % 2 != 0
+                    || height % 2 != 0
+                    || width > 16384
+                    || height > 16384
+                {
+                    return Err(LeRobotError::Invalid(format!(
+                        "video feature {name}: {width}x{height} frames; H.264 (yuv420p) needs even sides of 2 to 16384 pixels"
+                    )));
+                }
+                cameras.push(Camera {
+                    key: name.clone(),
+                    width,
+                    height,
+                    open: None,
+                    chunk: 0,
+                    file: 0,
+                    hist: ChannelHistogram::default(),
+                });
+                values.push((name, f));
+                continue;
+            }
             if f.dtype != "float32" || f.shape.len() != 1 || f.shape[0] == 0 {
                 return Err(LeRobotError::Invalid(format!(
-                    "feature {name}: only float32 vectors (shape [n], n >= 1) are written, got {} {:?}",
+                    "feature {name}: only float32 vectors (shape [n], n >= 1) and videos are written, got {} {:?}",
                     f.dtype, f.shape
                 )));
             }
+            values.push((name, f));
         }
+        let features = values;
         let name = root.file_name().ok_or_else(|| {
             LeRobotError::file(
                 root,
@@ -194,8 +297,24 @@ impl DatasetWriter {
             chunk: 0,
             file: 0,
             file_limit_bytes: (DATA_FILES_SIZE_IN_MB as usize) << 20,
+            video_limit_bytes: VIDEO_FILES_SIZE_IN_MB << 20,
             totals: BTreeMap::new(),
+            cameras,
+            card: CardOptions::default(),
+            broken: None,
         })
+    }
+
+    /// Overrides the video file size limit (tests use it to exercise file rotation).
+    pub fn with_video_limit_bytes(mut self, bytes: u64) -> Self {
+        self.video_limit_bytes = bytes.max(1);
+        self
+    }
+
+    /// The dataset card's license, description and tags.
+    pub fn with_card(mut self, card: CardOptions) -> Self {
+        self.card = card;
+        self
     }
 
     /// Overrides the data file size limit (tests use it to exercise file rotation).
@@ -212,13 +331,57 @@ impl DatasetWriter {
         self.episodes.len()
     }
 
-    /// Adds one episode. Every declared feature must be present with `len x width` finite values.
+    /// Adds one episode. Every declared feature must be present with `len x width` finite
+    /// values, every video feature with `len` frames of its size.
     pub fn add_episode(&mut self, ep: &EpisodeFrames) -> Result<()> {
+        if let Some(why) = &self.broken {
+            return Err(LeRobotError::Invalid(format!(
+                "an earlier episode failed while its videos were written ({why}): nothing more is written"
+            )));
+        }
         let index = self.episodes.len() as u64;
         if ep.len == 0 {
             return Err(LeRobotError::Invalid(format!(
                 "episode {index} has no frames"
             )));
+        }
+        for name in ep.videos.keys() {
+            if !self.cameras.iter().any(|c| c.key == *name) {
+                return Err(LeRobotError::Invalid(format!(
+                    "episode {index}: video {name} is not declared in the dataset"
+                )));
+            }
+        }
+        for c in &self.cameras {
+            match ep.videos.get(&c.key) {
+                None => {
+                    return Err(LeRobotError::Invalid(format!(
+                        "episode {index}: camera {} has no frames (every episode of a LeRobot dataset needs every camera; record it, or leave the camera out of the dataset)",
+                        c.key
+                    )));
+                }
+                Some(EpisodeVideo::Images(images)) => {
+                    if images.len() != ep.len {
+                        return Err(LeRobotError::Invalid(format!(
+                            "episode {index}: camera {} has {} frames, the episode {}",
+                            c.key,
+                            images.len(),
+                            ep.len
+                        )));
+                    }
+                    if let Some((k, im)) = images
+                        .iter()
+                        .enumerate()
+                        .find(|(_, im)| (im.width, im.height) != (c.width, c.height))
+                    {
+                        return Err(LeRobotError::Invalid(format!(
+                            "episode {index}: camera {} frame {k} is {}x{}, the dataset's {} is {}x{}",
+                            c.key, im.width, im.height, c.key, c.width, c.height
+                        )));
+                    }
+                }
+                Some(EpisodeVideo::File { .. }) => {}
+            }
         }
         for name in ep.features.keys() {
             if !self.features.iter().any(|(n, _)| n == name) {
@@ -227,7 +390,7 @@ impl DatasetWriter {
                 )));
             }
         }
-        for (name, f) in &self.features {
+        for (name, f) in self.features.iter().filter(|(_, f)| f.dtype != "video") {
             let values = ep.features.get(name).ok_or_else(|| {
                 LeRobotError::Invalid(format!("episode {index}: feature {name} is missing"))
             })?;
@@ -258,6 +421,7 @@ impl DatasetWriter {
         let row_bytes: usize = self
             .features
             .iter()
+            .filter(|(_, f)| f.dtype != "video")
             .map(|(_, f)| 4 * f.width())
             .sum::<usize>()
             + 36;
@@ -276,8 +440,9 @@ impl DatasetWriter {
         let timestamps: Vec<f32> = frames.iter().map(|&i| i as f32 / self.fps as f32).collect();
         let global: Vec<i64> = (from as i64..(from + ep.len as u64) as i64).collect();
 
+        let videos = self.write_videos(index, ep)?;
         let mut stats = Vec::new();
-        for (name, f) in &self.features {
+        for (name, f) in self.features.iter().filter(|(_, f)| f.dtype != "video") {
             let values = &ep.features[name];
             self.buffer
                 .features
@@ -332,8 +497,83 @@ impl DatasetWriter {
             from,
             to: from + ep.len as u64,
             stats,
+            videos,
         });
         Ok(())
+    }
+
+    /// Encodes the episode's frames of every camera; returns where they are.
+    fn write_videos(&mut self, index: u64, ep: &EpisodeFrames) -> Result<Vec<VideoRow>> {
+        let mut rows = Vec::new();
+        for k in 0..self.cameras.len() {
+            match self.write_camera(k, index, ep) {
+                Ok(row) => rows.push(row),
+                Err(e) => {
+                    self.broken = Some(e.to_string());
+                    return Err(e);
+                }
+            }
+        }
+        Ok(rows)
+    }
+
+    fn write_camera(&mut self, k: usize, index: u64, ep: &EpisodeFrames) -> Result<VideoRow> {
+        let fps = self.fps;
+        let limit = self.video_limit_bytes;
+        let stage = self.stage.clone();
+        let c = &mut self.cameras[k];
+        if c.open.as_ref().is_some_and(|f| f.size() >= limit) {
+            if let Some(f) = c.open.take() {
+                f.finish()?;
+            }
+            c.file += 1;
+            if c.file >= CHUNKS_SIZE {
+                c.file = 0;
+                c.chunk += 1;
+            }
+        }
+        if c.open.is_none() {
+            let path = stage.join(video_file(&c.key, c.chunk, c.file));
+            c.open = Some(VideoFile::create(&path, c.width, c.height, fps)?);
+        }
+        let (key, width, height) = (c.key.clone(), c.width, c.height);
+        let Some(file) = c.open.as_mut() else {
+            unreachable!("opened above")
+        };
+        let first = file.frames;
+        let check = |m: &opencv::core::Mat, f: usize| -> Result<()> {
+            let (w, h) = (m.cols() as u32, m.rows() as u32);
+            if (w, h) != (width, height) || m.channels() != 3 {
+                return Err(LeRobotError::Invalid(format!(
+                    "episode {index}: camera {key} frame {f} is {w}x{h} ({} channels), the dataset's {key} is {width}x{height} (3 channels)",
+                    m.channels(),
+                )));
+            }
+            Ok(())
+        };
+        match &ep.videos[&key] {
+            EpisodeVideo::Images(images) => {
+                for (f, im) in images.iter().enumerate() {
+                    let m = crate::video::frame_mat(im)?;
+                    check(&m, f)?;
+                    file.write(&m, &mut c.hist)?;
+                }
+            }
+            EpisodeVideo::File { path, from } => {
+                let mut r = FrameReader::open(path, *from)?;
+                for f in 0..ep.len {
+                    let m = r.next_frame()?;
+                    check(&m, f)?;
+                    file.write(&m, &mut c.hist)?;
+                }
+            }
+        }
+        Ok(VideoRow {
+            chunk: c.chunk,
+            file: c.file,
+            from_s: first as f64 / fps as f64,
+            to_s: file.frames as f64 / fps as f64,
+        })
     }
 
     fn flush(&mut self) -> Result<()> {
@@ -343,7 +583,7 @@ impl DatasetWriter {
         let b = std::mem::take(&mut self.buffer);
         let mut fields = Vec::new();
         let mut columns: Vec<ArrayRef> = Vec::new();
-        for (name, f) in &self.features {
+        for (name, f) in self.features.iter().filter(|(_, f)| f.dtype != "video") {
             let values = Float32Array::from(b.features.get(name).cloned().unwrap_or_default());
             if f.shape == [1] {
                 fields.push(Field::new(name, DataType::Float32, true));
@@ -386,11 +626,35 @@ impl DatasetWriter {
                 "no episodes were added: nothing to write".into(),
             ));
         }
+        if let Some(why) = &self.broken {
+            return Err(LeRobotError::Invalid(format!(
+                "an episode failed while its videos were written ({why}): the dataset is not finished"
+            )));
+        }
         self.flush()?;
+        for c in &mut self.cameras {
+            if let Some(f) = c.open.take() {
+                f.finish()?;
+            }
+        }
         self.write_tasks()?;
         self.write_episodes()?;
         let total_frames = self.episodes.last().map_or(0, |e| e.to);
         let mut features: Vec<(String, Feature)> = self.features.clone();
+        for (_, f) in &mut features {
+            if let Some((w, h)) = f.video_size() {
+                f.info = Some(json!({
+                    "video.height": h,
+                    "video.width": w,
+                    "video.codec": VIDEO_CODEC,
+                    "video.pix_fmt": VIDEO_PIX_FMT,
+                    "video.is_depth_map": false,
+                    "video.fps": self.fps,
+                    "video.channels": 3,
+                    "has_audio": false,
+                }));
+            }
+        }
         for name in DEFAULT_FEATURES {
             features.push((
                 name.to_string(),
@@ -403,6 +667,7 @@ impl DatasetWriter {
                     .into(),
                     shape: vec![1],
                     names: None,
+                    info: None,
                 },
             ));
         }
@@ -418,7 +683,7 @@ impl DatasetWriter {
             fps: self.fps,
             splits: [("train".to_string(), format!("0:{}", self.episodes.len()))].into(),
             data_path: DATA_PATH.into(),
-            video_path: None,
+            video_path: (!self.cameras.is_empty()).then(|| VIDEO_PATH.to_string()),
             features: OrderedFeatures(features),
         };
         let mut stats = serde_json::Map::new();
@@ -431,7 +696,11 @@ impl DatasetWriter {
                 );
             }
         }
+        for c in &self.cameras {
+            stats.insert(c.key.clone(), c.hist.to_json());
+        }
         write_json(&self.stage.join("meta/stats.json"), &Value::Object(stats))?;
+        write_text(&self.stage.join("README.md"), &card(&info, &self.card))?;
         // info.json last: a folder with it is a finished dataset
         write_json(
             &self.stage.join("meta/info.json"),
@@ -560,6 +829,42 @@ impl DatasetWriter {
                 cols.push(col);
             }
         }
+        for (k, c) in self.cameras.iter().enumerate() {
+            for (what, int) in [
+                ("chunk_index", true),
+                ("file_index", true),
+                ("from_timestamp", false),
+                ("to_timestamp", false),
+            ] {
+                let col: ArrayRef = if int {
+                    int_col(&|e| {
+                        if what == "chunk_index" {
+                            e.videos[k].chunk
+                        } else {
+                            e.videos[k].file
+                        }
+                    })
+                } else {
+                    Arc::new(arrow::array::Float64Array::from(
+                        eps.iter()
+                            .map(|e| {
+                                if what == "from_timestamp" {
+                                    e.videos[k].from_s
+                                } else {
+                                    e.videos[k].to_s
+                                }
+                            })
+                            .collect::<Vec<_>>(),
+                    ))
+                };
+                fields.push(Field::new(
+                    format!("videos/{}/{what}", c.key),
+                    col.data_type().clone(),
+                    true,
+                ));
+                cols.push(col);
+            }
+        }
         for name in ["meta/episodes/chunk_index", "meta/episodes/file_index"] {
             fields.push(Field::new(name, DataType::Int64, true));
             cols.push(int_col(&|_| 0));
@@ -635,6 +940,95 @@ impl Drop for DatasetWriter {
             }
         }
     }
+}
+
+/// The dataset card: Hugging Face's YAML front matter (license, task category, tags, the
+/// parquet files as the default config), then what the features are.
+fn card(info: &Info, opts: &CardOptions) -> String {
+    let yaml_str = |s: &str| serde_json::to_string(s).unwrap_or_default();
+    let mut tags = vec!["LeRobot".to_string(), "feelforce".to_string()];
+    tags.extend(
+        opts.tags
+            .iter()
+            .filter(|t| !tags.contains(t))
+            .cloned()
+            .collect::<Vec<_>>(),
+    );
+    let mut s = String::from("---\n");
+    s += &format!("license: {}\n", yaml_str(&opts.license));
+    s += "task_categories:\n- robotics\ntags:\n";
+    for t in &tags {
+        s += &format!("- {}\n", yaml_str(t));
+    }
+    s += "configs:\n- config_name: default\n  data_files: data/*/*.parquet\n---\n\n";
+    s += "This dataset was written by feelforce in the [LeRobot](https://github.com/huggingface/lerobot) v3.0 format.\n\n";
+    s += "## Dataset Description\n\n";
+    s += &opts.description;
+    s += &format!(
+        "\n\n- **Robot:** {}\n- **Episodes:** {}\n- **Frames:** {} at {} fps\n- **Tasks:** {}\n- **License:** {}\n\n",
+        info.robot_type.as_deref().unwrap_or("unspecified"),
+        info.total_episodes,
+        info.total_frames,
+        info.fps,
+        info.total_tasks,
+        opts.license
+    );
+    s += "## Features\n\n| feature | dtype | shape | what |\n| --- | --- | --- | --- |\n";
+    for (name, f) in &info.features.0 {
+        let what = feature_doc(name, f);
+        s += &format!("| `{name}` | {} | {:?} | {what} |\n", f.dtype, f.shape);
+    }
+    s += "\nPositions are in the robot's base frame, metres. Cameras are H.264 MP4 files (`videos/<feature>/chunk-XXX/file-YYY.mp4`), the episodes of one camera one after another in a file: frame `frame_index` of an episode is at `videos/<feature>/from_timestamp + timestamp` in its file. `meta/stats.json` holds per-feature statistics (cameras: per RGB channel, in [0, 1]).\n\n";
+    s += "## Dataset Structure\n\n[meta/info.json](meta/info.json):\n```json\n";
+    s += &serde_json::to_string_pretty(info).unwrap_or_default();
+    s += "\n```\n";
+    s
+}
+
+fn feature_doc(name: &str, f: &Feature) -> String {
+    let names = |f: &Feature| {
+        f.names
+            .as_ref()
+            .map(|n| {
+                if n.len() > 8 {
+                    format!(
+                        "{}, ..., {}",
+                        n[..4].join(", "),
+                        n[n.len() - 4..].join(", ")
+                    )
+                } else {
+                    n.join(", ")
+                }
+            })
+            .unwrap_or_default()
+    };
+    match name {
+        "observation.robot_points" => "robot keypoints (xyz per point)".into(),
+        "observation.object_points" => "tracked object points (xyz per point)".into(),
+        "observation.gripper" => "gripper: 1 closed, -1 open".into(),
+        "observation.gripper_width" => "gripper opening, m".into(),
+        "observation.force" => "fingertip force (the glove's, retargeted)".into(),
+        "observation.ee_pose" => "end effector pose: x, y, z (m), qw, qx, qy, qz".into(),
+        "observation.state" => format!("the robot state the policy sees: {}", names(f)),
+        "action" => format!(
+            "what the policy predicts for the next step (the next frame's state; the last frame holds): {}",
+            names(f)
+        ),
+        "timestamp" => "frame_index / fps, s".into(),
+        "frame_index" | "episode_index" | "index" | "task_index" => "LeRobot's index".into(),
+        n if f.dtype == "video" => format!(
+            "camera {} (RGB video)",
+            n.strip_prefix("observation.images.").unwrap_or(n)
+        ),
+        _ => names(f),
+    }
+}
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    let mut f = File::create(path).map_err(|e| io_err(path, "cannot create", e))?;
+    std::io::Write::write_all(&mut f, text.as_bytes())
+        .and_then(|()| f.sync_all())
+        .map_err(|e| io_err(path, "cannot write", e))
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<()> {

@@ -7,7 +7,12 @@
 //! policy at ~6 Hz), and each kept frame takes the object points and force sample nearest in
 //! capture time within `sync_ms` (never by arrival order). Invalid object points keep the last
 //! valid position; a frame with no object points seen yet is dropped from the start, and the
-//! count is reported. [`write_dataset`] writes the LeRobot v3 layout with feelforce-lerobot.
+//! count is reported. Camera images on `camera_1` / `camera_2` (any input named `camera*`)
+//! become the video features `observation.images.<input>`: each kept frame takes the image
+//! nearest in capture time, so each video has one frame per data row (H.264 MP4 in LeRobot's
+//! `videos/` layout). Raw images are held as JPEG (quality 95) until the episode is written,
+//! to keep a long demonstration in memory. [`write_dataset`] writes the LeRobot v3 layout
+//! with feelforce-lerobot (with `observation.state` and `action`).
 #![warn(missing_docs)]
 
 use std::path::PathBuf;
@@ -15,7 +20,7 @@ use std::path::PathBuf;
 use clap::Parser;
 use feelforce_lerobot::episode::EpisodeOptions;
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
-use feelforce_schemas::{ForceSample, Points3d, RobotState};
+use feelforce_schemas::{ForceSample, Image, Points3d, RobotState};
 
 /// Configuration (env `FF_WRITER_*`).
 #[derive(Debug, Clone, Parser)]
@@ -108,6 +113,17 @@ impl Node for WriterNode {
         match input {
             "state" => self.episode.states.push(msg.decode(input)?),
             "object_points" => self.episode.objects.push(msg.decode(input)?),
+            camera if camera.starts_with("camera") => {
+                let image: Image = msg.decode(input)?;
+                let image = feelforce_lerobot::video::compact(image).map_err(|e| {
+                    feelforce_node::NodeError::fatal(format!("input {camera}: {e}"))
+                })?;
+                self.episode
+                    .images
+                    .entry(camera.to_string())
+                    .or_default()
+                    .push(image);
+            }
             _ => self.episode.forces.push(msg.decode(input)?),
         }
         Ok(Flow::Continue)
@@ -124,13 +140,21 @@ impl Node for WriterNode {
 impl NodeDef for WriterNode {
     type Config = Config;
     const NAME: &'static str = "ff-dataset-writer";
-    const ABOUT: &'static str = "one demonstration's robot states, object points and force -> a LeRobot v3 episode, written when the inputs end (give every input queue_policy: backpressure)";
+    const ABOUT: &'static str = "one demonstration's robot states, object points, force and camera images -> a LeRobot v3 episode (cameras as H.264 videos), written when the inputs end (give every input queue_policy: backpressure)";
 
     fn inputs() -> Vec<Port> {
         vec![
             Port::of::<RobotState>("state", "retargeted robot states"),
             Port::of::<Points3d>("object_points", "triangulated scene points"),
             Port::of::<ForceSample>("force", "a force stream (default: the states' force)"),
+            Port::of::<Image>(
+                "camera_1",
+                "camera images -> video observation.images.camera_1 (optional)",
+            ),
+            Port::of::<Image>(
+                "camera_2",
+                "camera images -> video observation.images.camera_2 (optional)",
+            ),
         ]
     }
     fn outputs() -> Vec<Port> {
