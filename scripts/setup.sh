@@ -83,6 +83,7 @@ py_pins=(
     "zstandard"
     "lz4"
     "pyarrow"
+    "av==18.1.1"
     "numpy"
     "h5py"
 )
