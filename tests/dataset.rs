@@ -1,12 +1,15 @@
 //! ff-dataset-writer in a dataflow: a replayed demonstration (robot states at 30 Hz, object
-//! points, fingertip force) becomes a LeRobot v3 dataset whose numbers are the known trajectory
-//! subsampled by 3, checked with feelforce-lerobot's reader and with an independent pyarrow-only
-//! reader (scripts/check_lerobot.py).
+//! points, fingertip force, a camera) becomes a LeRobot v3 dataset whose numbers are the known
+//! trajectory subsampled by 3 and whose camera is an H.264 video with one frame per row,
+//! checked with feelforce-lerobot's reader and with an independent pyarrow + PyAV reader
+//! (scripts/check_lerobot.py: every frame decodes, its time matches the row's timestamp). A
+//! camera whose frames change size mid-demo is an error naming the camera and both sizes.
 
 use feelforce_lerobot::Dataset;
 use feelforce_mcap::{LogWriter, WriteOptions};
 use feelforce_schemas::{
-    ArrowMessage, ForceSample, ForceUnit, Header, Point3dObs, Points3d, RobotState,
+    ArrowMessage, ForceSample, ForceUnit, Header, Image, ImageEncoding, Point3dObs, Points3d,
+    RobotState,
 };
 use feelforce_tests::{Flow, text};
 use nalgebra::{Isometry3, Point3};
@@ -19,15 +22,27 @@ fn pose(i: usize) -> Isometry3<f64> {
     )
 }
 
-#[test]
-fn a_replayed_demo_becomes_a_dataset_with_the_known_numbers() {
-    let flow = Flow::new(
-        r#"
+/// A 64x48 camera frame (a gradient that moves with `i`); `wide` makes it 80x48.
+fn frame(i: usize, stamp: i64, wide: bool) -> Image {
+    let (w, h) = (if wide { 80 } else { 64 }, 48);
+    let data = (0..w * h * 3)
+        .map(|k| ((k / 3 % w) * 3 + i * 5) as u8)
+        .collect();
+    Image {
+        header: Header::new(stamp, "camera_1"),
+        encoding: ImageEncoding::Bgr8,
+        width: w as u32,
+        height: h as u32,
+        data,
+    }
+}
+
+const FLOW: &str = r#"
 nodes:
   - id: replay
     path: ff-replay
     env: { FF_REPLAY_PATH: "{dir}/demo.mcap", FF_REPLAY_SPEED: "0" }
-    outputs: [state, object_points, force]
+    outputs: [state, object_points, force, camera_1]
   - id: writer
     path: ff-dataset-writer
     env: { FF_WRITER_OUT: "{dir}/dataset", FF_WRITER_TASK: "pick up the bread" }
@@ -35,8 +50,11 @@ nodes:
       state: { source: replay/state, queue_size: 1000, queue_policy: backpressure }
       object_points: { source: replay/object_points, queue_size: 1000, queue_policy: backpressure }
       force: { source: replay/force, queue_size: 1000, queue_policy: backpressure }
-"#,
-    );
+      camera_1: { source: replay/camera_1, queue_size: 64, queue_policy: backpressure }
+"#;
+
+/// The demo: 60 frames at 30 Hz; frame `wide_at` of the camera (if any) is wider.
+fn write_demo(flow: &Flow, wide_at: Option<usize>) {
     let frames = 60;
     let mut w = LogWriter::create(flow.path("demo.mcap"), WriteOptions::default()).expect("mcap");
     for i in 0..frames {
@@ -75,8 +93,19 @@ nodes:
         let (a, m) = f.to_arrow().expect("arrow");
         w.write("force", &a, &m, stamp as u64, stamp as u64)
             .expect("write");
+        let (a, m) = frame(i, stamp + 2_000_000, wide_at == Some(i))
+            .to_arrow()
+            .expect("arrow");
+        w.write("camera_1", &a, &m, stamp as u64, stamp as u64)
+            .expect("write");
     }
     w.finish().expect("finish");
+}
+
+#[test]
+fn a_replayed_demo_becomes_a_dataset_with_the_known_numbers() {
+    let flow = Flow::new(FLOW);
+    write_demo(&flow, None);
 
     let out = flow.run(60);
     assert!(out.status.success(), "{}", text(&out));
@@ -107,6 +136,46 @@ nodes:
         "closed from frame 40: kept 42, 45, .., 57"
     );
 
+    // observation.state: the 2 robot points, gripper, width, force; action: the next row's
+    let state = ds.column("observation.state").expect("state");
+    let action = ds.column("action").expect("action");
+    assert_eq!(state.len(), 20 * 9);
+    assert_eq!(
+        &action[..19 * 9],
+        &state[9..],
+        "action = the next frame's state"
+    );
+    assert_eq!(&action[19 * 9..], &state[19 * 9..], "the last frame holds");
+    assert_eq!(state[15 * 9 + 8], 10.0, "frame 45's force");
+    // the camera: one frame per row, in order
+    assert_eq!(ds.video_keys(), ["observation.images.camera_1"]);
+    let (video, from) = ds
+        .episode_video(0, "observation.images.camera_1")
+        .expect("video");
+    assert_eq!(from, 0);
+    assert_eq!(
+        feelforce_lerobot::video::count_frames(&video).expect("decodes"),
+        20
+    );
+    let mut r = feelforce_lerobot::video::FrameReader::open(&video, 0).expect("video");
+    for k in 0..20 {
+        let (w, h, bgr) = r.next_bgr().expect("frame");
+        assert_eq!((w, h), (64, 48));
+        // the gradient's blue at x is 3 x + 5 i (mod 256) for source frame i = 3 k: the mean
+        // over x = 0..8 of the middle row is 10.5 + 15 k (H.264 keeps it within a few levels)
+        let row = 24 * 64 * 3;
+        let mean = (0..8).map(|x| bgr[row + 3 * x] as f64).sum::<f64>() / 8.0;
+        let want = 10.5 + 15.0 * k as f64;
+        if want < 240.0 {
+            assert!(
+                (mean - want).abs() <= 6.0,
+                "video frame {k}: blue {mean}, source frame {} has {want}",
+                3 * k
+            );
+        }
+    }
+    assert!(flow.path("dataset/README.md").exists(), "the dataset card");
+
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("root")
@@ -119,7 +188,23 @@ nodes:
     assert!(py.status.success(), "{}", text(&py));
     let summary = String::from_utf8_lossy(&py.stdout);
     assert!(
-        summary.contains("\"frames\": 20") && summary.contains("pick up the bread"),
+        summary.contains("\"frames\": 20")
+            && summary.contains("pick up the bread")
+            && summary.contains("\"video_frames\": {\"observation.images.camera_1\": 20}"),
         "{summary}"
     );
+}
+
+#[test]
+fn a_camera_that_changes_size_is_an_error_naming_it() {
+    let flow = Flow::new(FLOW);
+    write_demo(&flow, Some(30));
+    let out = flow.run(60);
+    let t = text(&out);
+    assert!(!out.status.success(), "{t}");
+    assert!(
+        t.contains("camera observation.images.camera_1 frame 10 is 80x48, the dataset's observation.images.camera_1 is 64x48"),
+        "{t}"
+    );
+    assert!(!flow.path("dataset").exists(), "no dataset: {t}");
 }

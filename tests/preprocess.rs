@@ -1,7 +1,8 @@
 //! `feelforce preprocess` end to end: two recorded demos (real hand photos from opencv-doc seen
 //! by a calibrated stereo pair, force), the shipped dataflows/preprocess.yml run per demo (hand
 //! detection, gap filling, triangulation, retargeting, scene point tracking), two at once, merged
-//! into one LeRobot v3 dataset that both readers accept; a second run skips finished demos.
+//! into one LeRobot v3 dataset (with both cameras as H.264 videos, observation.state and
+//! action) that both readers accept; a second run skips finished demos.
 //!
 //! Geometry: camera_2 sits 3 cm to the right of camera_1 with the same orientation, and sees
 //! camera_1's image shifted 50 px to the left, i.e. a flat scene at depth f * B / d = 600 * 0.03
@@ -89,6 +90,39 @@ fn demos_become_one_dataset_and_finished_demos_are_skipped() {
         assert!(robot.iter().all(|v| v.is_finite()) && robot.len() == len * 27);
         let force = ds.episode_column(e, "observation.force").unwrap();
         assert!(force.iter().any(|&f| f > 2.0) && force.contains(&0.0));
+        let state = ds.episode_column(e, "observation.state").unwrap();
+        let action = ds.episode_column(e, "action").unwrap();
+        assert_eq!(
+            state.len(),
+            len * 30,
+            "27 robot point values, gripper, width, force"
+        );
+        assert_eq!(
+            &action[..(len - 1) * 30],
+            &state[30..],
+            "action = the next state"
+        );
+        // both cameras as videos, the merged file holding the episodes one after another
+        for key in ["observation.images.camera_1", "observation.images.camera_2"] {
+            let span = ds.episodes[e].videos[key];
+            let before: u64 = ds.episodes[..e].iter().map(|x| x.length).sum();
+            assert!(
+                (span.from_s - before as f64 / ds.info.fps as f64).abs() < 1e-9,
+                "{key} episode {e}: {span:?}"
+            );
+        }
+    }
+    assert_eq!(
+        ds.video_keys(),
+        ["observation.images.camera_1", "observation.images.camera_2"]
+    );
+    for key in ds.video_keys() {
+        let (file, _) = ds.episode_video(0, key).unwrap();
+        assert_eq!(
+            feelforce_lerobot::video::count_frames(&file).unwrap(),
+            ds.info.total_frames,
+            "{key}: every row's frame, in one file"
+        );
     }
 
     // Ground truth of the hand: the photo is a plane at z = 0.36 m in the base (= camera_1)

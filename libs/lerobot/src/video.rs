@@ -328,4 +328,19 @@ impl FrameReader {
         self.next += 1;
         Ok(m)
     }
+
+    /// The next frame as `(width, height, BGR bytes row by row)`.
+    pub fn next_bgr(&mut self) -> Result<(u32, u32, Vec<u8>)> {
+        let m = self.next_frame()?;
+        let m = if m.is_continuous() {
+            m
+        } else {
+            m.try_clone()
+                .map_err(|e| verr(&self.path, format!("frame {}: {e}", self.next - 1)))?
+        };
+        let bytes = m
+            .data_bytes()
+            .map_err(|e| verr(&self.path, format!("frame {}: {e}", self.next - 1)))?;
+        Ok((m.cols() as u32, m.rows() as u32, bytes.to_vec()))
+    }
 }
