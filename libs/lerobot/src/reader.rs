@@ -47,6 +47,9 @@ pub struct Dataset {
     columns: BTreeMap<String, Vec<f64>>,
 }
 
+/// A video key and its episodes' chunk, file, from and to timestamp columns.
+type SpanColumns = (String, Vec<i64>, Vec<i64>, Vec<f64>, Vec<f64>);
+
 fn read_batches(path: &Path) -> Result<Vec<RecordBatch>> {
     let file =
         File::open(path).map_err(|e| LeRobotError::file(path, format!("cannot open: {e}")))?;
@@ -245,7 +248,7 @@ impl Dataset {
                     .filter(|(_, f)| f.dtype == "video")
                     .map(|(n, _)| n)
                     .collect();
-                let mut spans: Vec<(String, Vec<i64>, Vec<i64>, Vec<f64>, Vec<f64>)> = Vec::new();
+                let mut spans: Vec<SpanColumns> = Vec::new();
                 for key in video_keys {
                     let float = |what: &str| -> Result<Vec<f64>> {
                         let n = format!("videos/{key}/{what}");

@@ -358,8 +358,8 @@ fn videos_round_trip_with_rotation_and_card() {
     // merging: the frames are read from the files (decoded, encoded again)
     let merged = dir.path().join("merged");
     let mut w = DatasetWriter::create(&merged, 10, None, video_features()).unwrap();
-    for e in 0..lens.len() {
-        let mut ep = episode(lens[e], "t", e as f32);
+    for (e, len) in lens.iter().enumerate() {
+        let mut ep = episode(*len, "t", e as f32);
         for key in r.video_keys() {
             let (path, from) = r.episode_video(e, key).unwrap();
             ep.videos
