@@ -80,6 +80,7 @@ py_pins=(
     "mcap==1.6.0"
     "mcap-protobuf-support==0.6.0"
     "foxglove-schemas-protobuf==0.4.0"
+    "websockets"
     "zstandard"
     "lz4"
     "pyarrow"

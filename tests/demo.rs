@@ -323,16 +323,13 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     );
     let tf = &fox["foxglove/tf"];
     assert_eq!(tf["schema"], "foxglove.FrameTransform");
-    for child in ["camera_1", "camera_2", "ee", "ee_pose"] {
-        assert!(
-            tf["children"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .any(|c| c == child),
-            "{tf}"
-        );
-    }
+    assert_eq!(tf["children"], serde_json::json!(["ee", "ee_pose"]));
+    let tf_static = &fox["foxglove/tf_static"];
+    assert_eq!(
+        tf_static["children"],
+        serde_json::json!(["camera_1", "camera_2"])
+    );
+    assert_eq!(tf_static["count"], 2);
     for (topic, schema, arrow) in [
         ("foxglove/ee_pose/pose", "foxglove.PoseInFrame", "ee_pose"),
         (

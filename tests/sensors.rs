@@ -276,7 +276,7 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
             (Some("foxglove.CameraCalibration"), Some(1))
         );
     }
-    let tf = &fox["foxglove/tf"];
+    let tf = &fox["foxglove/tf_static"];
     assert_eq!(tf["children"], serde_json::json!(["camera_1", "camera_2"]));
     assert_eq!(tf["parents"], serde_json::json!(["base"]));
     let force = &fox["foxglove/force/plot"];

@@ -12,6 +12,7 @@ use feelforce_camera_source::CameraNode;
 use feelforce_dataset_writer::WriterNode;
 use feelforce_estop::EStopNode;
 use feelforce_force_controller::ForceController;
+use feelforce_foxglove_bridge::BridgeNode;
 use feelforce_franka_sink::SinkNode;
 use feelforce_gap_filler::GapFillerNode;
 use feelforce_glove_source::GloveNode;
@@ -39,7 +40,7 @@ fn boxed<N: NodeDef>(env: &Env, base: &Path) -> Result<Box<dyn Node>> {
 
 type Entry = (fn() -> Spec, fn(&Env, &Path) -> Result<Box<dyn Node>>);
 
-fn entries() -> [(&'static str, Entry); 18] {
+fn entries() -> [(&'static str, Entry); 19] {
     [
         (
             SimNode::NAME,
@@ -83,6 +84,7 @@ fn entries() -> [(&'static str, Entry); 18] {
         (SessionNode::NAME, (SessionNode::spec, boxed::<SessionNode>)),
         (ViewNode::NAME, (ViewNode::spec, boxed::<ViewNode>)),
         (EStopNode::NAME, (EStopNode::spec, boxed::<EStopNode>)),
+        (BridgeNode::NAME, (BridgeNode::spec, boxed::<BridgeNode>)),
     ]
 }
 

@@ -4,7 +4,7 @@
 apiVersion: 1
 name: ff-dataset-writer
 namespace: feelforce
-description: 'one demonstration''s robot states, object points and force -> a LeRobot v3 episode, written when the inputs end (give every input queue_policy: backpressure)'
+description: 'one demonstration''s robot states, object points, force and camera images -> a LeRobot v3 episode (cameras as H.264 videos), written when the inputs end (give every input queue_policy: backpressure)'
 categories:
 - recorder
 keywords:
@@ -18,6 +18,14 @@ platforms:
 - linux-x86_64
 dora: ^1.1
 inputs:
+  camera_1:
+    type: feelforce/msg/v1/image
+    required: false
+    description: camera images -> video observation.images.camera_1 (optional)
+  camera_2:
+    type: feelforce/msg/v1/image
+    required: false
+    description: camera images -> video observation.images.camera_2 (optional)
   force:
     type: feelforce/msg/v1/force
     required: false
@@ -58,6 +66,9 @@ types:
   feelforce/msg/v1/force:
     arrow: Struct
     description: feelforce-schemas message kind `force` (the `ff.kind` metadata key)
+  feelforce/msg/v1/image:
+    arrow: Struct
+    description: feelforce-schemas message kind `image` (the `ff.kind` metadata key)
   feelforce/msg/v1/points_3d:
     arrow: Struct
     description: feelforce-schemas message kind `points_3d` (the `ff.kind` metadata key)

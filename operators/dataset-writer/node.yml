@@ -13,6 +13,8 @@ inputs:
   state: {type: feelforce-schemas `robot_state`, doc: "from ff-retargeter; queue_policy backpressure"}
   object_points: {type: feelforce-schemas `points_3d`, optional: true, doc: "from ff-triangulator fed by ff-point-tracker; backpressure"}
   force: {type: feelforce-schemas `force`, optional: true, doc: "a force stream; default: the force in the robot state; backpressure"}
+  camera_1: {type: feelforce-schemas `image`, optional: true, doc: "a camera's images: observation.images.camera_1 as H.264 MP4 in videos/; backpressure"}
+  camera_2: {type: feelforce-schemas `image`, optional: true, doc: "the second camera: observation.images.camera_2"}
 env:
   FF_WRITER_OUT: {type: path, required: true, doc: must not hold a dataset}
   FF_WRITER_REFERENCE_HZ: {type: float, default: 30}

@@ -26,6 +26,9 @@ outputs:
     type: feelforce/msg/v1/episode_report
     description: each episode's counts once recorded, then kept or discarded (sessions); with FF_RECORDER_PATH, `recording` with the counts at each sync and `kept` once the file is closed (a watcher that sees it close without `kept` knows the recorder failed)
 env:
+  FF_RECORDER_CALIBRATION:
+    type: string
+    description: 'The cameras'' calibration YAML (`feelforce calibrate`): written once at the start as `foxglove.CameraCalibration` per camera and the `base` -> camera transforms; a path, relative to the dataflow''s folder'
   FF_RECORDER_CHUNK_MB:
     type: int
     default: 4
@@ -36,8 +39,8 @@ env:
     description: 'Close a chunk at least this often (ms): the most a crash can lose'
   FF_RECORDER_FOXGLOVE:
     type: bool
-    default: false
-    description: Also write image inputs as Foxglove RawImage/CompressedImage channels
+    default: true
+    description: 'Also write each input as Foxglove''s own messages (`foxglove/...` channels: images, calibration, transforms, poses, keypoint overlays, 3D points, plottable force and gripper values; see feelforce-foxglove), next to the lossless Arrow channels, so the file opens in Foxglove. `false`: Arrow channels only (smaller files: images are not written twice)'
   FF_RECORDER_HOLD_S:
     type: float
     default: 0.25

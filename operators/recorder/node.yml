@@ -40,11 +40,19 @@ file_format:
   metadata: 'JSON in the IPC schema metadata key `ff.meta`, tagged by type ({"stamp_ns": {"int": 5}})'
   log_time: "receive time, ns since the UNIX epoch (in-process runs: the simulated clock)"
   publish_time: "the sender's timestamp, ns (dora: since the UNIX epoch; in-process: the simulated clock)"
-  foxglove: with FF_RECORDER_FOXGLOVE, images also as `<input>/foxglove` (foxglove.RawImage / CompressedImage, JSON)
+  foxglove: >
+    with FF_RECORDER_FOXGLOVE (on by default), every input also as Foxglove's messages on
+    `foxglove/...` channels (protobuf with the schema in the file, or JSON with a JSON schema;
+    the table is in libs/foxglove/src/lib.rs): `foxglove/<input>/image` (RawImage /
+    CompressedImage), `foxglove/<camera>/calibration` and `foxglove/tf_static` from
+    FF_RECORDER_CALIBRATION, `foxglove/tf` (base -> ee, targets), `foxglove/<input>/pose`,
+    `foxglove/<camera>/<input>` (ImageAnnotations), `foxglove/<input>/points` and `/tracks`
+    (SceneUpdate), `foxglove/<input>/log` (Log), `foxglove/<input>/plot` (JSON)
 env:
   FF_RECORDER_PATH: {type: path, doc: "output file; unset with a session's control (each episode's file comes from it)"}
   FF_RECORDER_OVERWRITE: {type: bool, default: false, doc: replace an existing file}
-  FF_RECORDER_FOXGLOVE: {type: bool, default: false, doc: also write Foxglove image channels}
+  FF_RECORDER_FOXGLOVE: {type: bool, default: true, doc: "also write every input as Foxglove's messages (foxglove/... channels); false: Arrow only"}
+  FF_RECORDER_CALIBRATION: {type: path, doc: "the cameras' calibration YAML: their calibration and poses for Foxglove, once at the start"}
   FF_RECORDER_CHUNK_MB: {type: int, default: 4, doc: close a chunk at this size}
   FF_RECORDER_FLUSH_MS: {type: int, default: 500, doc: close a chunk at least this often; bounds what a crash loses}
   FF_RECORDER_SYNC_MS: {type: int, default: 2000, doc: "fsync (with the counters) at least this often in log time; bounds what a power loss loses"}

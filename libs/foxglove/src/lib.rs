@@ -10,7 +10,7 @@
 //! |---|---|---|
 //! | `image` | `foxglove/<input>/image` | `foxglove.RawImage` (`foxglove.CompressedImage` for JPEG) |
 //! | calibration (file or `camera_calibration`) | `foxglove/<camera>/calibration` | `foxglove.CameraCalibration` |
-//! | the same | `foxglove/tf` | `foxglove.FrameTransform` (`base` -> `<camera>`) |
+//! | the same | `foxglove/tf_static` | `foxglove.FrameTransform` (`base` -> `<camera>`) |
 //! | `robot_state` | `foxglove/tf` | `foxglove.FrameTransform` (`base` -> `ee`) |
 //! | `robot_state`, `points_3d` | `foxglove/<input>/points` | `foxglove.SceneUpdate` |
 //! | `ee_pose` (a target) | `foxglove/<input>/pose` | `foxglove.PoseInFrame`, and a `FrameTransform` to frame `<input>` |
@@ -39,8 +39,10 @@ use foxglove::messages as fg;
 use nalgebra::{Isometry3, Point3};
 use serde_json::json;
 
-/// The topic of every transform.
+/// The topic of the transforms that move (the end-effector, targets).
 pub const TF_TOPIC: &str = "foxglove/tf";
+/// The topic of the transforms that do not (the cameras' extrinsics), sent once.
+pub const TF_STATIC_TOPIC: &str = "foxglove/tf_static";
 
 /// One Foxglove message, ready for a channel: its topic, schema, encoding and bytes.
 #[derive(Debug, Clone)]
@@ -67,7 +69,7 @@ pub enum FoxgloveError {
         /// Declared kind.
         kind: String,
         /// Why.
-        source: SchemaError,
+        source: Box<SchemaError>,
     },
     /// Protobuf encoding failed (cannot happen with a `Vec` buffer; kept as an error).
     #[error("encoding `{topic}`: {reason}")]
@@ -245,7 +247,7 @@ fn spheres(points: impl Iterator<Item = Point3<f64>>, c: &fg::Color) -> Vec<fg::
                 }),
             }),
             size: Some(vector3(0.015, 0.015, 0.015)),
-            color: Some(c.clone()),
+            color: Some(*c),
         })
         .collect()
 }
@@ -339,7 +341,7 @@ impl Translator {
             &camera_calibration(stamp_ns, camera),
         )?);
         out.push(proto(
-            TF_TOPIC.to_owned(),
+            TF_STATIC_TOPIC.to_owned(),
             &transform(stamp_ns, parent, &camera.id, &camera.base_from_camera),
         )?);
         self.cameras_sent.insert(camera.id.clone());
@@ -363,7 +365,7 @@ impl Translator {
         let bad = |source| FoxgloveError::Decode {
             input: input.to_owned(),
             kind: kind.clone(),
-            source,
+            source: Box::new(source),
         };
         let first_stamp = feelforce_schemas::declared_stamp_ns(meta).unwrap_or(0);
         if !self.calibration_sent {
@@ -515,7 +517,7 @@ impl Translator {
                                 }
                             })
                             .collect(),
-                        color: Some(col.clone()),
+                        color: Some(col),
                         colors: vec![],
                         indices: vec![],
                     })
@@ -699,9 +701,9 @@ pub fn annotations(k: &Keypoints2d, input: &str) -> fg::ImageAnnotations {
             timestamp: ts,
             r#type: fg::points_annotation::Type::Points as i32,
             points: pts,
-            outline_color: Some(c.clone()),
+            outline_color: Some(c),
             outline_colors: vec![],
-            fill_color: fill.then(|| c.clone()),
+            fill_color: fill.then_some(c),
             thickness: 6.0,
             metadata: vec![],
         });

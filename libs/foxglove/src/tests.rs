@@ -72,7 +72,7 @@ fn an_image_becomes_a_raw_image_and_the_calibration_comes_first_once() {
         vec![615.0, 0.0, 320.0, 0.0, 612.0, 240.0, 0.0, 0.0, 1.0]
     );
     assert_eq!(c.p[..4], [615.0, 0.0, 320.0, 0.0]);
-    let tf = fg::FrameTransform::decode(one(&out, TF_TOPIC).data.as_slice()).unwrap();
+    let tf = fg::FrameTransform::decode(one(&out, TF_STATIC_TOPIC).data.as_slice()).unwrap();
     assert_eq!(
         (tf.parent_frame_id.as_str(), tf.child_frame_id.as_str()),
         ("base", "camera_1")
@@ -283,7 +283,7 @@ fn a_camera_calibration_message_gives_calibration_and_transform() {
             .unwrap();
     assert_eq!(cal.distortion_model, "rational_polynomial");
     assert_eq!(cal.d.len(), 8);
-    one(&out, TF_TOPIC);
+    one(&out, TF_STATIC_TOPIC);
 }
 
 #[test]
