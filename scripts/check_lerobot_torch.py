@@ -7,7 +7,9 @@ scripts/check_lerobot.py). In a separate venv:
     /tmp/lerobot/bin/python scripts/check_lerobot_torch.py DATASET
 
 Prints the dataset's size and features, checks every episode's frames come back in order with
-the right episode index, and draws one batch through a torch DataLoader.
+the right episode index and, for every camera (video feature), a decoded frame of the declared
+size (LeRobot seeks from_timestamp + timestamp in the MP4 within its 1e-4 s tolerance), and
+draws one batch through a torch DataLoader.
 """
 import sys
 
@@ -23,7 +25,8 @@ def main() -> int:
     except ImportError as e:
         print(f"check_lerobot_torch.py: {e}: install lerobot (see the docstring)", file=sys.stderr)
         return 2
-    ds = LeRobotDataset("local/feelforce", root=root)
+    ds = LeRobotDataset("local/feelforce", root=root, video_backend="pyav")
+    cameras = [k for k, f in ds.features.items() if f["dtype"] == "video"]
     print(f"{root}: {ds.num_episodes} episodes, {ds.num_frames} frames at {ds.fps} fps")
     for name, f in ds.features.items():
         print(f"  {name}: {f['dtype']} {f['shape']}")
@@ -37,6 +40,11 @@ def main() -> int:
                 print(f"  frame {i}: episode {int(item['episode_index'])}, "
                       f"frame index {int(item['frame_index'])}; expected {e}, {i - start}")
                 bad += 1
+            for key in cameras:
+                h, w, c = ds.features[key]["shape"]
+                if tuple(item[key].shape) != (c, h, w):
+                    print(f"  frame {i}: {key} is {tuple(item[key].shape)}, expected {(c, h, w)}")
+                    bad += 1
     loader = torch.utils.data.DataLoader(ds, batch_size=min(8, len(ds)), shuffle=True)
     batch = next(iter(loader))
     print("  batch:", {k: tuple(v.shape) for k, v in batch.items() if hasattr(v, "shape")})
