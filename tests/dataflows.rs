@@ -50,9 +50,13 @@ fn replay_into_recorder_reproduces_every_message_exactly() {
     let (input, p_in) = read_recording(&flow.path("input.mcap"));
     let (output, p_out) = read_recording(&flow.path("output.mcap"));
     assert!(p_in.is_empty() && p_out.is_empty(), "{p_in:?} {p_out:?}");
+    // (the recorder also writes each message's Foxglove view on `foxglove/...` channels)
     assert_eq!(
         input.keys().collect::<Vec<_>>(),
-        output.keys().collect::<Vec<_>>()
+        output
+            .keys()
+            .filter(|k| !k.starts_with("foxglove/"))
+            .collect::<Vec<_>>()
     );
     let mut total = 0;
     for (topic, msgs) in &input {
@@ -204,7 +208,12 @@ fn a_truncated_recording_replays_what_is_readable_and_reports_the_offset() {
     assert!(out.status.success(), "{}", text(&out));
     assert!(text(&out).contains("at byte offset"), "{}", text(&out));
     let (output, _) = read_recording(&flow.path("output.mcap"));
-    assert_eq!(output.values().map(Vec::len).sum::<usize>(), readable);
+    let arrow: usize = output
+        .iter()
+        .filter(|(k, _)| !k.starts_with("foxglove/"))
+        .map(|(_, v)| v.len())
+        .sum();
+    assert_eq!(arrow, readable);
 }
 
 /// A file that is not MCAP at all fails the replay node with a message naming the file.

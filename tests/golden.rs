@@ -1039,9 +1039,17 @@ fn recorder() {
             .collect::<std::collections::BTreeMap<_, _>>()
     };
     let (a, b) = (messages(&dora_dir), messages(&local_dir));
+    // the Arrow channels, and the Foxglove view of each message (issue #22)
     assert_eq!(
         a.keys().collect::<Vec<_>>(),
-        ["force", "robot_state"],
+        [
+            "force",
+            "foxglove/force/plot",
+            "foxglove/robot_state/plot",
+            "foxglove/robot_state/points",
+            "foxglove/tf",
+            "robot_state"
+        ],
         "recorded channels"
     );
     assert_eq!(a["robot_state"].len(), 6);

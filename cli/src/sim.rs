@@ -126,8 +126,14 @@ pub fn parallel<T: Sync, R: Send>(
     v.into_iter().map(|(_, r)| r).collect()
 }
 
-/// The collection graph for one demo: task, seed and the recording's path filled in.
-fn collect_yaml(task: Task, seed: u64, recording: &Path) -> anyhow::Result<String> {
+/// The collection graph for one demo: task, seed, the recording's path and the cameras'
+/// calibration (the copy beside the demos: the graph runs in a work folder) filled in.
+fn collect_yaml(
+    task: Task,
+    seed: u64,
+    recording: &Path,
+    calibration: &Path,
+) -> anyhow::Result<String> {
     let mut doc: serde_yaml::Value = serde_yaml::from_str(COLLECT_SIM)?;
     let nodes = doc
         .get_mut("nodes")
@@ -152,6 +158,10 @@ fn collect_yaml(task: Task, seed: u64, recording: &Path) -> anyhow::Result<Strin
                 env.insert(
                     "FF_RECORDER_PATH".into(),
                     recording.display().to_string().into(),
+                );
+                env.insert(
+                    "FF_RECORDER_CALIBRATION".into(),
+                    calibration.display().to_string().into(),
                 );
             }
             _ => {}
@@ -206,7 +216,10 @@ fn record_one(
 ) -> anyhow::Result<()> {
     let work = out.join(".work").join(format!("{task}_{seed:04}"));
     std::fs::create_dir_all(&work)?;
-    std::fs::write(work.join("collect-sim.yml"), collect_yaml(task, seed, rec)?)?;
+    std::fs::write(
+        work.join("collect-sim.yml"),
+        collect_yaml(task, seed, rec, &out.join("calibration.yml"))?,
+    )?;
     let log = work.join("dora.log");
     let status = std::process::Command::new("dora")
         .args(["run", "collect-sim.yml", "--stop-after", "300s"])

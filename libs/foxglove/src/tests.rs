@@ -1,4 +1,5 @@
 use super::*;
+
 use feelforce_schemas::{
     ActionStep, ControllerEventKind, ForceUnit, Header, Keypoint2d, Point3dObs,
 };
@@ -322,4 +323,138 @@ fn a_message_that_lies_about_its_kind_is_an_error_and_odd_names_are_not_topics()
     };
     let out = run(&mut t, "hands", &k);
     one(&out, "foxglove/camera/hands");
+}
+
+/// Every topic the shipped Foxglove layout (`examples/foxglove/feelforce-layout.json`) shows is
+/// one the translator writes for the inputs the shipped dataflows record.
+#[test]
+fn the_shipped_layout_names_topics_the_translator_writes() {
+    let layout: serde_json::Value = serde_json::from_str(include_str!(
+        "../../../examples/foxglove/feelforce-layout.json"
+    ))
+    .unwrap();
+    fn strings(v: &serde_json::Value, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::String(s) => out.push(s.clone()),
+            serde_json::Value::Array(a) => a.iter().for_each(|x| strings(x, out)),
+            serde_json::Value::Object(m) => m.iter().for_each(|(k, x)| {
+                out.push(k.clone());
+                strings(x, out)
+            }),
+            _ => {}
+        }
+    }
+    let mut all = Vec::new();
+    strings(&layout, &mut all);
+    let topics: BTreeSet<String> = all
+        .iter()
+        .filter_map(|s| {
+            let s = s.trim_start_matches('"');
+            s.starts_with("foxglove/")
+                .then(|| s.split('"').next().unwrap().to_owned())
+        })
+        .collect();
+    assert!(topics.len() >= 10, "{topics:?}");
+    let mut t = Translator::new(Some(calibration()));
+    let mut made = BTreeSet::new();
+    let mut add = |out: Vec<Encoded>| made.extend(out.into_iter().map(|e| e.topic));
+    for cam in ["camera_1", "camera_2"] {
+        let img = Image {
+            header: Header::new(1, cam),
+            encoding: ImageEncoding::Bgr8,
+            width: 1,
+            height: 1,
+            data: vec![0; 3],
+        };
+        add(run(&mut t, cam, &img));
+        for input in ["hands", "scene_keypoints"] {
+            let k = Keypoints2d {
+                header: Header::new(1, cam),
+                point_set: "scene".into(),
+                width: 1,
+                height: 1,
+                points: vec![],
+            };
+            add(run(&mut t, input, &k));
+        }
+        let mut c = calibration();
+        let mut cam1 = c.cameras.remove("camera_1").unwrap();
+        cam1.id = cam.into();
+        let msg = CameraCalibration {
+            header: Header::new(1, "base"),
+            camera_id: cam.into(),
+            width: cam1.width,
+            height: cam1.height,
+            k: cam1.k,
+            dist: cam1.dist.to_vec(),
+            base_from_camera: cam1.base_from_camera,
+        };
+        add(run(&mut t, "calibration", &msg));
+    }
+    let f = ForceSample {
+        header: Header::new(1, "glove"),
+        force: 1.0,
+        unit: ForceUnit::RawNorm,
+    };
+    add(run(&mut t, "force", &f));
+    let glove = AnySkinFrame {
+        header: Header::new(1, "glove"),
+        magnetometers: vec![
+            feelforce_schemas::Magnetometer {
+                temperature_c: 20.0,
+                bx: 1.0,
+                by: 2.0,
+                bz: 3.0
+            };
+            5
+        ],
+        unit: "raw".into(),
+    };
+    add(run(&mut t, "glove", &glove));
+    let s = RobotState {
+        header: Header::new(1, "base"),
+        base_from_ee: Isometry3::identity(),
+        gripper_closed: false,
+        gripper_width_m: 0.08,
+        force: 0.0,
+        force_unit: ForceUnit::RawNorm,
+        keypoints: vec![Point3::origin()],
+    };
+    add(run(&mut t, "robot_state", &s));
+    let p = EePose {
+        header: Header::new(1, "base"),
+        child_frame_id: "ee".into(),
+        base_from_ee: Isometry3::identity(),
+    };
+    add(run(&mut t, "ee_pose", &p));
+    let pts = Points3d {
+        header: Header::new(1, "base"),
+        point_set: "scene".into(),
+        points: vec![],
+    };
+    add(run(&mut t, "object_points", &pts));
+    let c = ActionChunk {
+        header: Header::new(1, "base"),
+        force_unit: ForceUnit::RawNorm,
+        steps: vec![ActionStep {
+            robot_points: vec![Point3::origin()],
+            gripper: 0.0,
+            force: 0.0,
+        }],
+    };
+    add(run(&mut t, "chunk", &c));
+    let g = GripperCommand {
+        header: Header::new(1, "force_controller"),
+        action: feelforce_schemas::GripperAction::Move,
+        width_m: 0.08,
+        speed_m_s: 0.1,
+        force_n: 0.0,
+        target_force: Some(2.0),
+    };
+    add(run(&mut t, "gripper", &g));
+    let missing: Vec<_> = topics.difference(&made).collect();
+    assert!(
+        missing.is_empty(),
+        "the layout shows {missing:?}, never written; written: {made:?}"
+    );
 }
