@@ -93,8 +93,12 @@ nodes:
     env:
       FF_RECORDER_PATH: keypoints.mcap
       FF_RECORDER_OVERWRITE: "true"
+      # Foxglove: open keypoints.mcap with the demo's recording: the hands and scene points
+      # over the images, the cameras, the retargeted robot in 3D
+      FF_RECORDER_CALIBRATION: calibration.yml
     inputs:
       hands: { source: gap_filler/keypoints, queue_size: 100000, queue_policy: backpressure }
+      state: { source: retargeter/state, queue_size: 100000, queue_policy: backpressure }
       scene: { source: scene/points, queue_size: 100000, queue_policy: backpressure }
       hand_3d: { source: hand_3d/points, queue_size: 100000, queue_policy: backpressure }
       scene_3d: { source: scene_3d/points, queue_size: 100000, queue_policy: backpressure }

@@ -133,6 +133,21 @@ fn demos_become_one_dataset_and_finished_demos_are_skipped() {
     assert!(problems.is_empty(), "{problems:?}");
     let hand_3d: Vec<feelforce_schemas::Points3d> = feelforce_tests::decode_all(&rec["hand_3d"]);
     assert_eq!(hand_3d.len(), FRAMES, "one 3D hand per frame pair");
+    // Foxglove's view of the preprocessing (issue #22; opened with the demo's recording): the
+    // hand over each camera, the cameras from the calibration, the retargeted robot in 3D
+    let fox = feelforce_tests::foxglove_topics(&dir.path().join("work/demo_a/keypoints.mcap"));
+    for cam in ["camera_1", "camera_2"] {
+        let hands = &fox[&format!("foxglove/{cam}/hands")];
+        assert_eq!(hands["schema"], "foxglove.ImageAnnotations");
+        assert!(hands["points"].as_u64().unwrap() > 0, "{hands}");
+    }
+    assert_eq!(
+        fox["foxglove/tf_static"]["children"],
+        serde_json::json!(["camera_1", "camera_2"])
+    );
+    assert_eq!(fox["foxglove/tf"]["children"], serde_json::json!(["ee"]));
+    assert_eq!(fox["foxglove/state/points"]["count"], rec["state"].len());
+    assert!(fox.contains_key("foxglove/hand_3d/points"));
     let cams = stereo::calibration();
     let inside = |p: &nalgebra::Point3<f64>| {
         cams.cameras.values().all(|c| {
