@@ -78,3 +78,34 @@ fn the_flags_that_had_no_help_have_it() {
         }
     }
 }
+
+/// `feelforce completions <shell>` prints a completion script that knows the subcommands
+/// (clap_complete); an unknown shell is a usage error listing the shells.
+#[test]
+fn completions_name_the_subcommands() {
+    let out = feelforce(&["completions", "bash"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let script = String::from_utf8(out.stdout).unwrap();
+    assert!(script.contains("_feelforce()"), "{script}");
+    for sub in [
+        "collect",
+        "preprocess",
+        "train",
+        "eval",
+        "inspect",
+        "completions",
+    ] {
+        assert!(script.contains(sub), "bash completion lacks {sub}");
+    }
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        let out = feelforce(&["completions", shell]);
+        assert!(out.status.success(), "{shell}: {}", text(&out));
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("preprocess"),
+            "{shell}"
+        );
+    }
+    let out = feelforce(&["completions", "tcsh"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bash"));
+}

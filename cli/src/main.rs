@@ -157,6 +157,14 @@ enum Command {
         #[command(subcommand)]
         command: dataset::DatasetCommand,
     },
+    /// Print the shell completion script for `shell`. Bash:
+    /// `feelforce completions bash > ~/.local/share/bash-completion/completions/feelforce`;
+    /// zsh: `_feelforce` in a folder on $fpath; fish:
+    /// `~/.config/fish/completions/feelforce.fish`.
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
     /// Summarise a recording: channels, message counts, rates, and any damage (exit 1 if damaged).
     Inspect {
         /// The MCAP file.
@@ -209,6 +217,16 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { file, show_meta } => inspect(&file, show_meta),
+        Command::Completions { shell } => {
+            use clap::CommandFactory;
+            clap_complete::generate(
+                shell,
+                &mut Cli::command(),
+                "feelforce",
+                &mut std::io::stdout(),
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Command::ExampleDataset {
             out,
             episodes,
