@@ -198,6 +198,15 @@ pub fn run(a: &CollectArgs) -> anyhow::Result<()> {
     {
         bail!("--calibration {}: no such file", c.display());
     }
+    if let Some(c) = &a.calibration {
+        // read now: the recordings carry it, and a bad file would fail the recorder mid-start
+        feelforce_geometry::Calibration::load(c).with_context(|| {
+            format!(
+                "--calibration {}: not a camera calibration (`feelforce calibrate` writes one)",
+                c.display()
+            )
+        })?;
+    }
     let calibration = a.calibration.as_deref().map(absolute).transpose()?;
     if let Some(c) = &calibration {
         // the recordings carry it too: Foxglove shows each camera's calibration and pose
