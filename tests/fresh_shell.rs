@@ -125,6 +125,42 @@ impl Shell {
         }
         child.wait_with_output().unwrap()
     }
+
+    /// `dora start <yaml> --name <name> --detach`, then `dora list` until the dataflow is
+    /// finished or failed; after `timeout` it is stopped (`dora stop`). Returns whether it
+    /// finished, and the last `dora list`. (`--attach` does not return after deploy-sim.yml
+    /// has finished under dora 1.1, though `dora list` says `Finished`: see the test.)
+    fn start_and_wait(&self, yaml: &Path, name: &str, timeout: Duration) -> (bool, String) {
+        let dir = yaml.parent().unwrap();
+        let start = self.dora(
+            &["start", yaml.to_str().unwrap(), "--name", name, "--detach"],
+            dir,
+        );
+        assert!(start.status.success(), "dora start: {}", text(&start));
+        let t0 = Instant::now();
+        loop {
+            let list = text(&self.dora(&["list"], dir));
+            let status = list
+                .lines()
+                .find(|l| l.split_whitespace().nth(1) == Some(name))
+                .and_then(|l| l.split_whitespace().nth(2))
+                .unwrap_or("")
+                .to_owned();
+            match status.as_str() {
+                "Finished" => return (true, list),
+                "Failed" => return (false, list),
+                _ => {}
+            }
+            if t0.elapsed() > timeout {
+                let stop = self.dora(&["stop", "--name", name], dir);
+                return (
+                    false,
+                    format!("stopped after {timeout:?}: {list}\n{}", text(&stop)),
+                );
+            }
+            std::thread::sleep(Duration::from_millis(500));
+        }
+    }
 }
 
 impl Drop for Shell {
@@ -146,7 +182,11 @@ fn copy(from: &Path, to: &Path) {
 
 /// The temp tree (the shipped files, a policy, `examples/` linked) and a clean shell that ran
 /// `dora up`.
-fn prepare() -> (tempfile::TempDir, Shell) {
+/// (The guard comes first: dropped last, after `dora down`.)
+fn prepare() -> (std::sync::MutexGuard<'static, ()>, tempfile::TempDir, Shell) {
+    // one `dora up` at a time: the daemon's local listen port is fixed
+    static ONE_DAEMON: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let guard = ONE_DAEMON.lock().unwrap_or_else(|e| e.into_inner());
     let root = repo();
     let data = root.join("examples/data");
     if !data.join("cam_1.avi").exists() || !data.join("cam_2.avi").exists() {
@@ -182,7 +222,7 @@ fn prepare() -> (tempfile::TempDir, Shell) {
     let shell = Shell::new();
     let up = shell.dora(&["up"], t);
     assert!(up.status.success(), "dora up: {}", text(&up));
-    (tree, shell)
+    (guard, tree, shell)
 }
 
 /// `dora up && dora start dataflows/collect-human-files.yml --attach` in a clean environment:
@@ -190,7 +230,7 @@ fn prepare() -> (tempfile::TempDir, Shell) {
 /// loads ONNX Runtime and the hand models without their variables).
 #[test]
 fn collection_runs_under_dora_up_and_start_from_a_clean_environment() {
-    let (tree, shell) = prepare();
+    let (_one, tree, shell) = prepare();
     let t = tree.path();
     let tag = std::process::id();
     let run = shell.start_attached(
@@ -220,31 +260,27 @@ fn collection_runs_under_dora_up_and_start_from_a_clean_environment() {
     assert!(list.status.success(), "dora list: {}", text(&list));
 }
 
-/// deploy-sim.yml the same way. Ignored: under `dora start` with this test's constant policy
-/// the lockstep trial did not end in 180 s, nor within 30 s of `dora stop` (while the
-/// recorder logged seq gaps of the triangulator's points); the same file with a trained
-/// policy ends in 18 s from a clean shell. Run alone (one `dora up` at a time):
-/// `cargo test -p feelforce-tests --test fresh_shell -- --ignored`.
+/// deploy-sim.yml the same way, started detached (`dora start --detach`; under dora 1.1
+/// `--attach` did not return after this dataflow had finished, though `dora list` said
+/// `Finished` and every node had ended), its end seen in `dora list`: the 15 s trial in
+/// lockstep with a constant policy, the outcome and the recording written.
 #[test]
-#[ignore]
 fn deploy_sim_runs_under_dora_up_and_start_from_a_clean_environment() {
-    let (tree, shell) = prepare();
+    let (_one, tree, shell) = prepare();
     let t = tree.path();
     let tag = std::process::id();
     // the deployment in the simulator (ONNX Runtime in ff-policy, MuJoCo and the Panda model
-    // in ff-sim): 15 s of simulated time in lockstep with the policy, or what of it runs in
-    // 60 s before `dora stop` (the nodes end cleanly on Stop: the outcome and the recording
-    // are written either way)
-    let run = shell.start_attached(
+    // in ff-sim): 15 s of simulated time in lockstep with the policy (about 16 s here); past
+    // 180 s it is stopped and the test fails
+    let (finished, list) = shell.start_and_wait(
         &t.join("dataflows/deploy-sim.yml"),
         &format!("deploy-{tag}"),
-        Duration::from_secs(60),
+        Duration::from_secs(180),
     );
-    assert!(run.status.success(), "deploy-sim.yml: {}", tail(&run));
+    assert!(finished, "deploy-sim.yml: {list}");
     let outcome = t.join("dataflows/out/outcome.json");
     let outcome: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(&outcome)
-            .unwrap_or_else(|e| panic!("{}: {e}\n{}", outcome.display(), tail(&run))),
+        &std::fs::read_to_string(&outcome).unwrap_or_else(|e| panic!("{}: {e}", outcome.display())),
     )
     .unwrap();
     assert_eq!(outcome["task"], "bread", "{outcome}");
