@@ -86,7 +86,11 @@ fn a_session_in_a_terminal_records_rerecords_marks_and_quits() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("session");
     let calibration = dir.path().join("cameras.yml");
-    std::fs::copy(root.join("examples/calibration/two_cameras.yml"), &calibration).unwrap();
+    std::fs::copy(
+        root.join("examples/calibration/two_cameras.yml"),
+        &calibration,
+    )
+    .unwrap();
 
     // a raw pty (the emulator's), its slave the program's terminal
     let mut pty = feelforce_anyskin::emulator::Pty::open(&dir.path().join("tty")).unwrap();
