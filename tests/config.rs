@@ -137,6 +137,12 @@ const CASES: &[Case] = &[
         bad: &[("FF_VIEW_FORCE_S", "-1")],
         names: "FF_VIEW_FORCE_S=-1",
     },
+    Case {
+        bin: "ff-foxglove",
+        needs: &[("FF_FOXGLOVE_PORT", "0")],
+        bad: &[("FF_FOXGLOVE_MAX_CLIENTS", "0")],
+        names: "FF_FOXGLOVE_MAX_CLIENTS=0",
+    },
 ];
 
 /// Runs `bin` with the process's environment less every `FF_*` variable (`.env.sh` sets

@@ -282,7 +282,8 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
     let md = metadata_records(&rec);
     let counters = &md["feelforce.recorder"];
     assert_eq!(counters["final"], "true");
-    for (topic, msgs) in &channels {
+    // (per input: its Foxglove views on `foxglove/...` channels are not inputs)
+    for (topic, msgs) in channels.iter().filter(|(t, _)| !t.starts_with("foxglove/")) {
         assert_eq!(
             counters[&format!("{topic}.received")],
             msgs.len().to_string(),
