@@ -91,6 +91,8 @@ pub struct Translator {
     calibration: Option<Calibration>,
     calibration_sent: bool,
     cameras_sent: BTreeSet<String>,
+    /// Inputs warned about by [`Translator::translate_or_warn`].
+    warned: BTreeSet<String>,
 }
 
 /// The MediaPipe hand's bones (landmark pairs), drawn over `mediapipe21` keypoints.
@@ -325,6 +327,7 @@ impl Translator {
             calibration,
             calibration_sent: false,
             cameras_sent: BTreeSet::new(),
+            warned: BTreeSet::new(),
         }
     }
 
@@ -660,6 +663,22 @@ impl Translator {
             _ => {}
         }
         Ok(())
+    }
+
+    /// [`Translator::translate`] for a stream (the recorder, the live bridge): a message that
+    /// does not decode as its kind gets no view and is logged as a warning, once per input.
+    pub fn translate_or_warn(
+        &mut self,
+        input: &str,
+        array: &dyn Array,
+        meta: &Meta,
+        out: &mut Vec<Encoded>,
+    ) {
+        if let Err(e) = self.translate(input, array, meta, out)
+            && self.warned.insert(input.to_owned())
+        {
+            tracing::warn!(input, "{e} (warned once for this input)");
+        }
     }
 
     /// The cameras whose calibration was sent.

@@ -211,7 +211,7 @@ impl Hub {
 
     /// Publishes one message: advertises its channel when new, sends it to every subscriber,
     /// keeps it as the channel's last.
-    pub fn publish(&self, m: &Encoded, log_ns: u64) {
+    pub fn publish(&self, m: Encoded, log_ns: u64) {
         let mut st = self.lock();
         let key = (m.topic.clone(), m.schema.name.clone());
         if !st.channels.contains_key(&key) {
@@ -242,7 +242,8 @@ impl Hub {
                 },
             );
         }
-        let data = Arc::new(m.data.clone());
+        // the message's bytes move in: kept once as the channel's last, framed per subscriber
+        let data = Arc::new(m.data);
         let ch = st.channels.get_mut(&key).expect("inserted above");
         ch.last = Some((log_ns, data.clone()));
         let id = ch.id;

@@ -107,7 +107,6 @@ impl Config {
 pub struct BridgeNode {
     hub: Arc<Hub>,
     translator: Translator,
-    failed: std::collections::BTreeSet<String>,
     buf: Vec<Encoded>,
     url: String,
 }
@@ -130,15 +129,10 @@ impl Node for BridgeNode {
             return Ok(Flow::Continue);
         }
         self.buf.clear();
-        if let Err(e) =
-            self.translator
-                .translate(input, msg.data.as_ref(), &msg.meta, &mut self.buf)
-            && self.failed.insert(input.to_owned())
-        {
-            tracing::warn!(input, "{e} (warned once for this input)");
-        }
+        self.translator
+            .translate_or_warn(input, msg.data.as_ref(), &msg.meta, &mut self.buf);
         let log_ns = ctx.log_ns();
-        for m in &self.buf {
+        for m in self.buf.drain(..) {
             self.hub.publish(m, log_ns);
         }
         Ok(Flow::Continue)
@@ -219,7 +213,6 @@ impl NodeDef for BridgeNode {
         Ok(BridgeNode {
             hub,
             translator: Translator::new(calibration),
-            failed: Default::default(),
             buf: Vec::new(),
             url,
         })

@@ -71,7 +71,7 @@ fn publish<M: ArrowMessage>(hub: &Hub, t: &mut Translator, input: &str, m: &M, l
     let (a, meta) = m.to_arrow().unwrap();
     let mut out = Vec::new();
     t.translate(input, a.as_ref(), &meta, &mut out).unwrap();
-    for e in &out {
+    for e in out {
         hub.publish(e, log_ns);
     }
 }

@@ -14,7 +14,7 @@
 
 pub mod session;
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -136,8 +136,6 @@ pub struct Recorder {
     writer: LogWriter,
     /// Foxglove's view of each message (`FF_RECORDER_FOXGLOVE`).
     foxglove: Option<Translator>,
-    /// Inputs whose messages Foxglove's view could not take (warned once each).
-    foxglove_failed: BTreeSet<String>,
     foxglove_buf: Vec<Encoded>,
     counts: BTreeMap<String, InputCounts>,
     syncs: u64,
@@ -185,7 +183,6 @@ impl Recorder {
         Ok(Self {
             writer: LogWriter::create(path, opts)?,
             foxglove,
-            foxglove_failed: BTreeSet::new(),
             foxglove_buf: Vec::new(),
             counts: BTreeMap::new(),
             syncs: 0,
@@ -238,14 +235,8 @@ impl Recorder {
             return Ok(());
         };
         self.foxglove_buf.clear();
-        if let Err(e) = t.translate(input, array.as_ref(), meta, &mut self.foxglove_buf)
-            && self.foxglove_failed.insert(input.to_owned())
-        {
-            tracing::warn!(
-                input,
-                "{e} (warned once for this input; its Arrow channel has every message)"
-            );
-        }
+        // (a message that does not decode keeps its Arrow record; its view is warned once)
+        t.translate_or_warn(input, array.as_ref(), meta, &mut self.foxglove_buf);
         for m in &self.foxglove_buf {
             self.writer.write_encoded(
                 &feelforce_mcap::Encoded {
