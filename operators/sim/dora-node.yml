@@ -104,6 +104,10 @@ env:
   FF_SIM_OUTCOME_FILE:
     type: string
     description: Where to write the task's outcome at the end (JSON), if set; a path, relative to the dataflow's folder
+  FF_SIM_RENDER_MESH_RATIO:
+    type: float
+    default: 0.1
+    description: 'Share of the robot meshes'' triangles the cameras draw (1: the model''s own meshes; docs/performance.md, "Simulator")'
   FF_SIM_SEED:
     type: int
     default: 1

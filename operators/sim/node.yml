@@ -23,6 +23,7 @@ env:
   FF_PANDA_ASSETS: {type: path, doc: "the Panda model folder (written to .env.sh by scripts/setup.sh)"}
   FF_SIM_TICK_S: {type: float, default: 0.01, range: "> 0, <= 0.1"}
   FF_SIM_CAMERA_HZ: {type: float, default: 30, doc: "0 = no images", range: "0 to 120"}
+  FF_SIM_RENDER_MESH_RATIO: {type: float, default: 0.1, doc: "share of the robot meshes' triangles the cameras draw (1 = the model's own meshes)", range: "> 0, <= 1"}
   FF_SIM_DURATION_S: {type: float, default: 0, doc: "end after this many simulated seconds (0 = until stopped)", range: "0 to 1000000"}
   FF_SIM_SKIN_ID: {type: string, default: robot_finger, range: "not empty"}
   FF_SIM_SKIN_GAIN: {type: float, default: 12, doc: raw units per newton on the pad, range: "0 to 10000"}

@@ -1,7 +1,8 @@
 //! Simulator speed: `cargo bench -p feelforce-sim --bench sim` prints physics steps per second
-//! (arm following a moving target, hand squeezing) and offscreen rendering frames per second for
-//! both cameras at 640x480, next to rendering one camera, in the same run. With
-//! `FF_SIM_SNAPSHOT=DIR` it also writes each camera's image as a PPM file there.
+//! (arm following a moving target, hand squeezing) and the rendering benchmark
+//! ([`feelforce_sim::bench::rendering`]: both 640x480 cameras with the model's meshes and with
+//! the simplified render meshes, in the same run). With `FF_SIM_SNAPSHOT=DIR` it also writes
+//! each camera's image as a PPM file there.
 
 use std::time::Instant;
 
@@ -32,24 +33,18 @@ fn main() {
     }
     let phys = t0.elapsed().as_secs_f64();
     let steps = ticks * steps_per_tick;
-    let cams = sim.camera_names();
-    let frames = 30;
-    sim.render(&cams[0]).unwrap(); // context creation
-    let t0 = Instant::now();
-    for _ in 0..frames {
-        std::hint::black_box(sim.render(&cams[0]).unwrap());
-    }
-    let one = t0.elapsed().as_secs_f64() / frames as f64;
-    let t0 = Instant::now();
-    for _ in 0..frames {
-        for c in &cams {
-            std::hint::black_box(sim.render(c).unwrap());
-        }
-    }
-    let both = t0.elapsed().as_secs_f64() / frames as f64;
+    let report = feelforce_sim::bench::rendering(
+        &PandaAssets::from_env().unwrap(),
+        feelforce_sim::DEFAULT_RENDER_MESH_RATIO,
+        60,
+    )
+    .unwrap();
     if let Some(dir) = std::env::var_os("FF_SIM_SNAPSHOT") {
-        for c in &cams {
-            let rgb = sim.render(c).unwrap();
+        for (c, rgb) in sim
+            .camera_names()
+            .iter()
+            .zip(sim.render_all(feelforce_sim::Channels::Rgb).unwrap())
+        {
             let (w, h) = spec.image_px;
             let mut ppm = format!("P6\n{w} {h}\n255\n").into_bytes();
             ppm.extend_from_slice(&rgb);
@@ -65,13 +60,5 @@ fn main() {
         steps as f64 / phys,
         5.0 / phys
     );
-    println!(
-        "| render 1 camera 640x480 (baseline) | {:.1} fps | 1.00 |",
-        1.0 / one
-    );
-    println!(
-        "| render 2 cameras 640x480 | {:.1} fps (frame pairs) | {:.2} of the baseline's time per camera |",
-        1.0 / both,
-        both / 2.0 / one
-    );
+    println!("\n{}", report.table());
 }

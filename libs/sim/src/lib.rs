@@ -3,14 +3,19 @@
 //! on the CPU, end-effector targets, the hand's width or squeezing force, the fingertip pad's
 //! contact force. [`scene`] writes the MJCF, [`sim`] runs it.
 
+pub mod bench;
 mod gains;
 pub mod observe;
+pub mod render;
 pub mod scene;
 pub mod sim;
 pub mod tasks;
 pub mod trace;
 
-pub use scene::{BoxSpec, CameraSpec, PandaAssets, SceneSpec, build_mjcf};
+pub use render::Channels;
+pub use scene::{
+    BoxSpec, CameraSpec, DEFAULT_RENDER_MESH_RATIO, PandaAssets, SceneSpec, build_mjcf,
+};
 pub use sim::{HOME_Q, HandCommand, MAX_WIDTH_M, Sim};
 pub use tasks::{Disturbance, Grip, Monitor, Outcome, Script, Style, Task, TaskSetup};
 pub use trace::TraceRow;

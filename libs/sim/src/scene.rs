@@ -102,6 +102,10 @@ pub struct SceneSpec {
     pub human_hand: bool,
     /// Image size of the offscreen buffer.
     pub image_px: (u32, u32),
+    /// The share of the model's mesh triangles the cameras draw (0 < r <= 1): the render
+    /// model's meshes are simplified copies (see [`crate::render`]); 1 draws the physics
+    /// model's own meshes. The physics always uses the full meshes.
+    pub render_mesh_ratio: f32,
     /// Physics time step, seconds.
     pub timestep_s: f64,
 }
@@ -136,6 +140,7 @@ impl Default for SceneSpec {
                 rgba: [0.1, 0.5, 0.9, 1.0],
             }],
             image_px: (640, 480),
+            render_mesh_ratio: DEFAULT_RENDER_MESH_RATIO,
             timestep_s: 0.002,
             objects_xml: String::new(),
             equality_xml: String::new(),
@@ -209,8 +214,22 @@ fn xyaxes(c: &CameraSpec) -> [f64; 6] {
     [x.x, x.y, x.z, y.x, y.y, y.z]
 }
 
+/// The default [`SceneSpec::render_mesh_ratio`] (docs/performance.md, "Simulator": what it
+/// costs and changes in the images).
+pub const DEFAULT_RENDER_MESH_RATIO: f32 = 0.1;
+
 /// Builds the scene's MJCF text.
 pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
+    write_mjcf(assets, spec, Some(&assets.dir))
+}
+
+/// The scene's MJCF with `meshdir`/`texturedir` set to `files` (none: the mesh and texture
+/// files are found next to the MJCF, as in the render model's virtual file system).
+pub(crate) fn write_mjcf(
+    assets: &PandaAssets,
+    spec: &SceneSpec,
+    files: Option<&Path>,
+) -> Result<String> {
     let arm_path = assets.dir.join("panda.xml");
     let hand_path = assets.dir.join("panda_hand.xml");
     let arm_src = std::fs::read_to_string(&arm_path).map_err(|e| xml_err(&arm_path, e))?;
@@ -281,12 +300,17 @@ pub fn build_mjcf(assets: &PandaAssets, spec: &SceneSpec) -> Result<String> {
 
     let (w, h) = spec.image_px;
     let mut x = String::new();
-    let dir = assets.dir.display();
     writeln!(x, "<mujoco model=\"feelforce_panda\">")?;
-    writeln!(
-        x,
-        "  <compiler angle=\"radian\" meshdir=\"{dir}\" texturedir=\"{dir}\"/>"
-    )?;
+    match files {
+        Some(dir) => {
+            let dir = dir.display();
+            writeln!(
+                x,
+                "  <compiler angle=\"radian\" meshdir=\"{dir}\" texturedir=\"{dir}\"/>"
+            )?
+        }
+        None => writeln!(x, "  <compiler angle=\"radian\"/>")?,
+    }
     writeln!(
         x,
         "  <option timestep=\"{}\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"10\"/>",

@@ -4,11 +4,13 @@
 //! reports its contact force. Cameras render offscreen (EGL, Mesa's software renderer).
 
 use mujoco_rs::prelude::*;
-use mujoco_rs::renderer::MjRenderer;
+use std::sync::Arc;
+
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 use crate::gains::{HUMAN_HAND, HandGains, MIN_CTRL, PANDA_HAND};
-use crate::scene::{PandaAssets, SceneSpec, build_mjcf};
+use crate::render::{Channels, Pose, Renderers};
+use crate::scene::{PandaAssets, SceneSpec, build_mjcf, write_mjcf};
 use crate::{Result, SimError};
 
 /// The Panda's usual home configuration (joints 1-7, radians).
@@ -30,7 +32,9 @@ pub enum HandCommand {
 pub struct Sim {
     data: MjData<std::sync::Arc<MjModel>>,
     model: std::sync::Arc<MjModel>,
-    renderer: Option<MjRenderer>,
+    renderers: Option<Renderers>,
+    /// Where the render model comes from (built at the first render).
+    render_source: RenderSource,
     image_px: (u32, u32),
     cameras: Vec<(String, usize)>,
     hand_body: usize,
@@ -45,6 +49,18 @@ pub struct Sim {
     width_force_cap_n: f64,
     ee_mocap: usize,
     human: Option<Human>,
+}
+
+/// The model the cameras draw.
+enum RenderSource {
+    /// The physics model itself.
+    Physics,
+    /// The scene's MJCF (no mesh folder) with the assets' meshes simplified to a ratio.
+    Simplified {
+        xml: String,
+        assets: std::path::PathBuf,
+        ratio: f32,
+    },
 }
 
 /// The synthetic human hand's parts (scenes with [`SceneSpec::human_hand`]).
@@ -87,10 +103,24 @@ impl Sim {
     /// Builds the scene from the Panda model files and puts the arm at home, the hand open.
     pub fn new(assets: &PandaAssets, spec: &SceneSpec) -> Result<Self> {
         let xml = build_mjcf(assets, spec)?;
-        Self::from_xml(&xml, spec)
+        let mut sim = Self::from_xml(&xml, spec)?;
+        let ratio = spec.render_mesh_ratio;
+        if !(ratio > 0.0 && ratio <= 1.0) {
+            return Err(SimError::Model(format!(
+                "render_mesh_ratio {ratio} is outside (0, 1]: the share of mesh triangles drawn"
+            )));
+        }
+        if ratio < 1.0 {
+            sim.render_source = RenderSource::Simplified {
+                xml: write_mjcf(assets, spec, None)?,
+                assets: assets.dir.clone(),
+                ratio,
+            };
+        }
+        Ok(sim)
     }
 
-    /// [`Sim::new`] from MJCF text (what [`build_mjcf`] writes).
+    /// [`Sim::new`] from MJCF text (what [`build_mjcf`] writes); the cameras draw this model.
     pub fn from_xml(xml: &str, spec: &SceneSpec) -> Result<Self> {
         let model = std::sync::Arc::new(
             MjModel::from_xml_string(xml).map_err(|e| SimError::Model(e.to_string()))?,
@@ -169,7 +199,8 @@ impl Sim {
         let mut sim = Self {
             data,
             model,
-            renderer: None,
+            renderers: None,
+            render_source: RenderSource::Physics,
             image_px: spec.image_px,
             cameras,
             hand_body,
@@ -496,6 +527,11 @@ impl Sim {
         ]
     }
 
+    /// The cameras' image size, pixels.
+    pub fn image_px(&self) -> (u32, u32) {
+        self.image_px
+    }
+
     /// The camera names.
     pub fn camera_names(&self) -> Vec<String> {
         self.cameras.iter().map(|(n, _)| n.clone()).collect()
@@ -503,33 +539,58 @@ impl Sim {
 
     /// Renders a camera: RGB rows top first, `width * height * 3` bytes.
     pub fn render(&mut self, camera: &str) -> Result<Vec<u8>> {
-        let id = self
+        let i = self
             .cameras
             .iter()
-            .find(|(n, _)| n == camera)
-            .map(|(_, i)| *i)
+            .position(|(n, _)| n == camera)
             .ok_or_else(|| {
                 SimError::Model(format!(
                     "no camera {camera:?} (cameras: {:?})",
                     self.camera_names()
                 ))
             })?;
-        if self.renderer.is_none() {
-            let (w, h) = self.image_px;
-            let r = MjRenderer::builder()
-                .width(w)
-                .height(h)
-                .build(&self.model)
-                .map_err(|e| SimError::Render(format!("{e:?}")))?;
-            self.renderer = Some(r);
+        let mut f = self.render_cameras(&[i], Channels::Rgb)?;
+        Ok(Arc::unwrap_or_clone(f.remove(0)))
+    }
+
+    /// Renders every camera, in the order of
+    /// [`Sim::camera_names`]: `width * height * 3` bytes each, rows top first. A camera whose
+    /// scene has not moved since its last frame gives that frame again (the same buffer).
+    pub fn render_all(&mut self, channels: Channels) -> Result<Vec<Arc<Vec<u8>>>> {
+        self.render_cameras(&[], channels)
+    }
+
+    /// Frames drawn and frames given again because nothing had moved, over all cameras.
+    pub fn render_counts(&self) -> (u64, u64) {
+        self.renderers
+            .as_ref()
+            .map(|r| (r.drawn, r.reused))
+            .unwrap_or((0, 0))
+    }
+
+    fn render_cameras(&mut self, which: &[usize], channels: Channels) -> Result<Vec<Arc<Vec<u8>>>> {
+        if self.renderers.is_none() {
+            let model = match &self.render_source {
+                RenderSource::Physics => self.model.clone(),
+                RenderSource::Simplified { xml, assets, ratio } => {
+                    let m = crate::render::render_model(xml, assets, *ratio)?;
+                    if (m.ffi().nq, m.ffi().nmocap)
+                        != (self.model.ffi().nq, self.model.ffi().nmocap)
+                    {
+                        return Err(SimError::Model(
+                            "the render model's joints differ from the physics model's".into(),
+                        ));
+                    }
+                    Arc::new(m)
+                }
+            };
+            let ids: Vec<usize> = self.cameras.iter().map(|(_, i)| *i).collect();
+            self.renderers = Some(Renderers::start(model, &ids, self.image_px)?);
         }
-        let r = self.renderer.as_mut().expect("renderer");
-        r.set_camera(MjvCamera::new_fixed(id));
-        r.sync_data(&mut self.data)
-            .map_err(|e| SimError::Render(format!("{e:?}")))?;
-        r.render().map_err(|e| SimError::Render(format!("{e:?}")))?;
-        r.rgb_flat()
-            .map(<[u8]>::to_vec)
-            .ok_or_else(|| SimError::Render("the renderer gave no RGB buffer".into()))
+        let pose = Pose::of(&self.data);
+        self.renderers
+            .as_mut()
+            .expect("renderers")
+            .render(pose, which, channels)
     }
 }

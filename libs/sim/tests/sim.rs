@@ -3,7 +3,7 @@
 //! (the fingertip pad feels it), the cube lifts with the hand, and both cameras render the
 //! scene offscreen.
 
-use feelforce_sim::{HandCommand, MAX_WIDTH_M, PandaAssets, SceneSpec, Sim};
+use feelforce_sim::{Channels, HandCommand, MAX_WIDTH_M, PandaAssets, SceneSpec, Sim};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 fn sim() -> Sim {
@@ -90,6 +90,89 @@ fn both_cameras_render_the_scene() {
         );
     }
     assert!(s.render("camera_9").is_err());
+}
+
+#[test]
+fn all_cameras_render_in_one_call_bgr_or_rgb_and_a_still_scene_is_not_drawn_again() {
+    let mut s = sim();
+    let rgb = s.render_all(Channels::Rgb).unwrap();
+    let bgr = s.render_all(Channels::Bgr).unwrap();
+    assert_eq!(rgb.len(), 2);
+    for (a, b) in rgb.iter().zip(&bgr) {
+        assert_eq!(a.len(), 640 * 480 * 3);
+        let swapped: Vec<u8> = a.chunks(3).flat_map(|p| [p[2], p[1], p[0]]).collect();
+        assert_eq!(&swapped, &**b, "bgr is rgb with red and blue swapped");
+    }
+    assert_eq!(s.render_counts(), (4, 0));
+    // nothing moved: the same frames, the same buffers
+    let again = s.render_all(Channels::Bgr).unwrap();
+    assert!(
+        again
+            .iter()
+            .zip(&bgr)
+            .all(|(a, b)| std::sync::Arc::ptr_eq(a, b))
+    );
+    assert_eq!(s.render_counts(), (4, 2));
+    // the arm moves: drawn again, and the image changes
+    s.set_tcp_target(&down_at(Vector3::new(0.45, 0.15, 0.55)));
+    s.advance(1.0);
+    let moved = s.render_all(Channels::Bgr).unwrap();
+    assert_eq!(s.render_counts(), (6, 2));
+    let diff = moved[0]
+        .iter()
+        .zip(bgr[0].iter())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(diff > 1000, "{diff} bytes changed after the arm moved");
+}
+
+#[test]
+fn simplified_render_meshes_draw_nearly_the_same_image_as_the_models_own() {
+    let assets = PandaAssets::from_env().unwrap();
+    let mut frames = Vec::new();
+    for ratio in [1.0, feelforce_sim::DEFAULT_RENDER_MESH_RATIO] {
+        let spec = SceneSpec {
+            render_mesh_ratio: ratio,
+            ..SceneSpec::default()
+        };
+        let mut s = Sim::new(&assets, &spec).unwrap();
+        s.set_tcp_target(&down_at(Vector3::new(0.5, -0.1, 0.6)));
+        s.advance(0.5);
+        frames.push(s.render("camera_1").unwrap());
+    }
+    let (a, b) = (&frames[0], &frames[1]);
+    let mean = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| x.abs_diff(*y) as f64)
+        .sum::<f64>()
+        / a.len() as f64;
+    let changed = a
+        .chunks(3)
+        .zip(b.chunks(3))
+        .filter(|(p, q)| (0..3).any(|k| p[k].abs_diff(q[k]) > 40))
+        .count() as f64
+        / (640.0 * 480.0);
+    assert!(a != b, "the simplified meshes are drawn");
+    assert!(
+        mean < 2.0 && changed < 0.01,
+        "mean difference {mean} levels, {:.2}% of pixels changed by > 40",
+        changed * 100.0
+    );
+}
+
+#[test]
+fn a_render_mesh_ratio_outside_0_1_is_refused() {
+    for ratio in [0.0, -0.5, 1.5, f32::NAN] {
+        let spec = SceneSpec {
+            render_mesh_ratio: ratio,
+            ..SceneSpec::default()
+        };
+        let e = Sim::new(&PandaAssets::from_env().unwrap(), &spec)
+            .err()
+            .unwrap_or_else(|| panic!("ratio {ratio} accepted"));
+        assert!(e.to_string().contains("render_mesh_ratio"), "{e}");
+    }
 }
 
 #[test]

@@ -68,6 +68,10 @@ pub struct Config {
     /// Camera image rate, Hz (0: no images).
     #[arg(long, env = "FF_SIM_CAMERA_HZ", default_value_t = 30.0)]
     pub camera_hz: f64,
+    /// Share of the robot meshes' triangles the cameras draw (1: the model's own meshes;
+    /// docs/performance.md, "Simulator").
+    #[arg(long, env = "FF_SIM_RENDER_MESH_RATIO", default_value_t = feelforce_sim::DEFAULT_RENDER_MESH_RATIO)]
+    pub render_mesh_ratio: f32,
     /// End the node after this many simulated seconds (0: run until stopped).
     #[arg(long, env = "FF_SIM_DURATION_S", default_value_t = 0.0)]
     pub duration_s: f64,
@@ -237,6 +241,12 @@ impl Config {
                 0.0,
                 120.0,
             ))
+            .and(check::above_up_to(
+                "FF_SIM_RENDER_MESH_RATIO",
+                self.render_mesh_ratio,
+                0.0,
+                1.0,
+            ))
             .and(check::seconds_or_zero("FF_SIM_DURATION_S", self.duration_s))
             .and(check::seconds_or_zero(
                 "FF_SIM_LOCKSTEP_RESEND_S",
@@ -315,10 +325,11 @@ impl SimNode {
             .transpose()
             .map_err(|e| anyhow::anyhow!("FF_SIM_TASK: {e}"))?;
         let human = cfg.mode == Mode::Human;
-        let spec = match &setup {
+        let mut spec = match &setup {
             Some(s) => s.scene(human),
             None => SceneSpec::default(),
         };
+        spec.render_mesh_ratio = cfg.render_mesh_ratio;
         let assets = match &cfg.panda_assets {
             Some(dir) => PandaAssets::new(dir)?,
             // in-process runs see the YAML's env only: the process's (.env.sh) then
@@ -648,20 +659,16 @@ impl SimNode {
         out.skin = Some(skin);
         if self.cfg.camera_hz > 0.0 && self.sim.time_s() + 1e-9 >= self.next_frame_s {
             self.next_frame_s += 1.0 / self.cfg.camera_hz;
-            for cam in self.sim.camera_names() {
-                let rgb = self.sim.render(&cam)?;
-                // bgr8, like ff-camera-source
-                let mut data = rgb;
-                for px in data.chunks_exact_mut(3) {
-                    px.swap(0, 2);
-                }
-                let (w, h) = self.spec.image_px;
+            // bgr8, like ff-camera-source
+            let frames = self.sim.render_all(feelforce_sim::Channels::Bgr)?;
+            let (w, h) = self.spec.image_px;
+            for (cam, data) in self.sim.camera_names().into_iter().zip(frames) {
                 out.images.push(Image {
                     header: Header::new(stamp_ns, cam).with_seq(seq),
                     encoding: ImageEncoding::Bgr8,
                     width: w,
                     height: h,
-                    data,
+                    data: std::sync::Arc::unwrap_or_clone(data),
                 });
             }
         }
@@ -924,6 +931,14 @@ mod tests {
             (&["--tick-s", "0"][..], "FF_SIM_TICK_S=0"),
             (&["--tick-s", "nan"][..], "FF_SIM_TICK_S=NaN"),
             (&["--camera-hz", "500"][..], "FF_SIM_CAMERA_HZ=500"),
+            (
+                &["--render-mesh-ratio", "0"][..],
+                "FF_SIM_RENDER_MESH_RATIO=0",
+            ),
+            (
+                &["--render-mesh-ratio", "1.5"][..],
+                "FF_SIM_RENDER_MESH_RATIO=1.5",
+            ),
             (&["--duration-s=-1"][..], "FF_SIM_DURATION_S=-1"),
             (&["--duration-s", "nan"][..], "FF_SIM_DURATION_S=NaN"),
             (&["--skin-id", ""][..], "FF_SIM_SKIN_ID"),

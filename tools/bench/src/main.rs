@@ -56,9 +56,6 @@ enum Bench {
         #[arg(long, default_value_t = 3)]
         runs: usize,
     },
-    /// Transport through our operators' Arrow conversions (feelforce `Image` and `ForceSample`
-    /// encoded, sent, decoded) vs a raw two-node dora dataflow sending the same bytes:
-    /// latency p50/p99 at a camera-like rate, and unpaced throughput.
     /// The deploy loop in the simulator: the policy step in process (triangulated points in,
     /// limited pose out; feelforce eval's loop) and dataflows/deploy-sim.yml as dora nodes
     /// (robot state -> policy -> arm command latency, and the rate the policy keeps up when
@@ -90,6 +87,13 @@ enum Bench {
     },
     /// Policy training steps/s on the CPU, the paper-sized model next to the small one.
     Training,
+    /// The simulator's two cameras rendered on the CPU: the model's meshes (baseline) next to
+    /// the simplified render meshes, and how much the images differ.
+    Render {
+        /// Frames of each kind.
+        #[arg(long, default_value_t = 60)]
+        frames: usize,
+    },
     /// The force controller next to the paper's bare loop on the same randomised objects
     /// (soft foam to a hard plastic cap), noise and sensor delays: convergence, iterations,
     /// worst true-force overshoot of the ceiling and of the target's band.
@@ -107,6 +111,9 @@ enum Bench {
     /// How costs grow: the paper-sized policy's inference with 0-10 object points, and the
     /// triangulation of one frame of 9 hand points seen by 2, 3 or 4 cameras.
     Scaling,
+    /// Transport through our operators' Arrow conversions (feelforce `Image` and `ForceSample`
+    /// encoded, sent, decoded) vs a raw two-node dora dataflow sending the same bytes:
+    /// latency p50/p99 at a camera-like rate, and unpaced throughput.
     Transport {
         /// Messages per run.
         #[arg(long, default_value_t = 300)]
@@ -372,6 +379,25 @@ fn preprocess_bench(seconds: f64, runs: usize) -> anyhow::Result<Vec<Goal>> {
 
 /// `ff-bench force`: the controller's benchmark (feelforce_control::bench) with the shipped
 /// defaults; its goals (issue #25) as rows of the summary.
+fn render_bench(frames: usize) -> anyhow::Result<Vec<Goal>> {
+    let assets = feelforce_sim::PandaAssets::from_env()?;
+    let report =
+        feelforce_sim::bench::rendering(&assets, feelforce_sim::DEFAULT_RENDER_MESH_RATIO, frames)?;
+    print!("{}", report.table());
+    let base = 1e3 / report.rows[0].pair_ms;
+    Ok(vec![Goal {
+        figure: "simulator: two 640x480 cameras rendered on 2 CPU cores (frame pairs/s)".into(),
+        measured: format!(
+            "{:.1} pairs/s ({:.2}x the model's meshes, {:.1} pairs/s)",
+            report.pairs_s(),
+            report.pairs_s() / base,
+            base
+        ),
+        goal: ">= 30",
+        met: report.pairs_s() >= 30.0,
+    }])
+}
+
 fn force_bench(cases: usize, seed: u64) -> anyhow::Result<Vec<Goal>> {
     use feelforce_control::{ControllerConfig, bench};
     let cfg = ControllerConfig::default();
@@ -419,6 +445,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Bench::Scaling => scaling_bench()?,
         Bench::Training => training::training_bench()?,
+        Bench::Render { frames } => {
+            render_bench(frames)?;
+        }
         Bench::Force { cases, seed } => {
             force_bench(cases, seed)?;
         }
@@ -449,7 +478,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             parallel::parallel_bench(4, 5.0)?;
             println!("\n## force controller vs the paper's bare loop\n");
             goals.extend(force_bench(3000, 1)?);
-            println!("\n## summary: each goal measured by this command (issues #10, #25)\n");
+            println!("\n## simulator rendering\n");
+            goals.extend(render_bench(60)?);
+            println!("\n## summary: each goal measured by this command (issues #10, #23, #25)\n");
             println!("| figure | measured | goal | met |");
             println!("|---|---|---|---|");
             for g in &goals {
@@ -462,7 +493,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             println!(
-                "\nNot measured by this command: candle's inference next to ONNX Runtime's (`cargo bench -p feelforce-policy --bench policy`), the detector on static photos and with 2 threads (`cargo bench -p feelforce-hands --bench detector`), the simulator (`cargo bench -p feelforce-sim --bench sim`); see docs/performance.md."
+                "\nNot measured by this command: candle's inference next to ONNX Runtime's (`cargo bench -p feelforce-policy --bench policy`), the detector on static photos and with 2 threads (`cargo bench -p feelforce-hands --bench detector`), the simulator's physics (`cargo bench -p feelforce-sim --bench sim`); see docs/performance.md."
             );
         }
         Bench::Recorder { frames, hz, runs } => {
