@@ -857,7 +857,7 @@ fn point_tracker() {
             encoding: ImageEncoding::Bgr8,
             width: 640,
             height: 480,
-            data: feelforce_synth::camera_frame(0, i, 640, 480),
+            data: feelforce_synth::camera_frame(0, i, 640, 480).into(),
         }
     };
     let first = feelforce_vision::convert::mat_from_image(&frame(0)).unwrap();

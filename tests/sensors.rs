@@ -235,7 +235,7 @@ fn the_file_sourced_collection_dataflow_records_everything_and_the_file_replays(
         use feelforce_vision::opencv::prelude::*;
         assert_eq!(
             images[0].data,
-            first.data_bytes().unwrap(),
+            first.data_bytes().unwrap().into(),
             "{cam}: frame 0 bytes"
         );
         // Paced at the file's 30 fps: 110 frames take about 3.6 s.

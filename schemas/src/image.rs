@@ -7,6 +7,7 @@
 use std::sync::Arc;
 
 use arrow::array::{Array, ArrayRef, UInt8Array};
+use arrow::buffer::{Buffer, ScalarBuffer};
 use arrow::datatypes::DataType;
 
 use crate::meta::{MetaReader, MetaValue, header_meta, keys};
@@ -57,6 +58,77 @@ impl ImageEncoding {
     }
 }
 
+/// An image's bytes: a shared, immutable Arrow buffer. Cloning it, encoding it into an Arrow
+/// array and decoding it from one share the bytes (no copy); a `Vec<u8>` becomes one without a
+/// copy too. It reads as a `&[u8]`.
+#[derive(Clone, PartialEq, Eq, Default)]
+pub struct Pixels(Buffer);
+
+impl Pixels {
+    /// The bytes' address (for tests that check that a path shares rather than copies).
+    pub fn as_ptr(&self) -> *const u8 {
+        self.0.as_ptr()
+    }
+
+    /// The Arrow buffer.
+    pub fn buffer(&self) -> &Buffer {
+        &self.0
+    }
+
+    /// The bytes as a vector: without a copy when this is their only owner and they were
+    /// allocated by a `Vec` (then the vector can be changed in place), else a copy.
+    pub fn into_vec(self) -> Vec<u8> {
+        self.0
+            .into_vec::<u8>()
+            .unwrap_or_else(|b| b.as_slice().to_vec())
+    }
+}
+
+impl std::ops::Deref for Pixels {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        self.0.as_slice()
+    }
+}
+
+impl AsRef<[u8]> for Pixels {
+    fn as_ref(&self) -> &[u8] {
+        self.0.as_slice()
+    }
+}
+
+impl From<Vec<u8>> for Pixels {
+    /// The vector's allocation becomes the buffer: no copy.
+    fn from(v: Vec<u8>) -> Self {
+        Self(Buffer::from_vec(v))
+    }
+}
+
+impl FromIterator<u8> for Pixels {
+    fn from_iter<I: IntoIterator<Item = u8>>(iter: I) -> Self {
+        Vec::from_iter(iter).into()
+    }
+}
+
+impl From<&[u8]> for Pixels {
+    /// A copy of the bytes.
+    fn from(v: &[u8]) -> Self {
+        Self(Buffer::from(v))
+    }
+}
+
+impl From<Buffer> for Pixels {
+    fn from(b: Buffer) -> Self {
+        Self(b)
+    }
+}
+
+impl std::fmt::Debug for Pixels {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Pixels({} bytes)", self.0.len())
+    }
+}
+
 /// One camera frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image {
@@ -68,8 +140,8 @@ pub struct Image {
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
-    /// Pixel bytes (raw) or the JPEG file.
-    pub data: Vec<u8>,
+    /// Pixel bytes (raw) or the JPEG file, shared (see [`Pixels`]).
+    pub data: Pixels,
 }
 
 impl Image {
@@ -122,14 +194,15 @@ impl ArrowMessage for Image {
     }
 
     fn to_arrow(&self) -> Result<(ArrayRef, Meta)> {
-        let meta = self.checked_meta()?;
-        Ok((Arc::new(UInt8Array::from(self.data.clone())), meta))
+        // the array shares the pixel buffer: no copy
+        self.clone().into_arrow()
     }
 
     fn into_arrow(self) -> Result<(ArrayRef, Meta)> {
         let meta = self.checked_meta()?;
         // the pixel buffer becomes the Arrow buffer: no copy
-        Ok((Arc::new(UInt8Array::from(self.data)), meta))
+        let values = ScalarBuffer::<u8>::from(self.data.0);
+        Ok((Arc::new(UInt8Array::new(values, None)), meta))
     }
 
     fn from_arrow(array: &dyn Array, meta: &Meta) -> Result<Self> {
@@ -153,7 +226,8 @@ impl ArrowMessage for Image {
             encoding,
             width: r.u32(keys::WIDTH)?,
             height: r.u32(keys::HEIGHT)?,
-            data: bytes.values().to_vec(),
+            // the array's buffer, shared (a slice of it when the array is one): no copy
+            data: Pixels(bytes.values().inner().clone()),
         };
         img.check_size(img.data.len())?;
         Ok(img)

@@ -51,7 +51,7 @@ pub use calibration::{CameraCalibration, isometry_from_row_major, isometry_to_ro
 pub use control::{ControllerEvent, ControllerEventKind, GripperAction, GripperCommand};
 pub use error::{Result, SchemaError};
 pub use force::{ForceSample, ForceUnit};
-pub use image::{Image, ImageEncoding};
+pub use image::{Image, ImageEncoding, Pixels};
 pub use keypoints::{Keypoint2d, Keypoints2d, Point3dObs, Points3d};
 pub use meta::{Meta, MetaValue};
 pub use pose::{EePose, RobotState};

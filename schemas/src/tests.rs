@@ -251,9 +251,9 @@ fn image_with_unknown_encoding_is_refused() {
 fn jpeg_image_must_start_with_soi() {
     let mut img = image();
     img.encoding = ImageEncoding::Jpeg;
-    img.data = vec![1, 2, 3, 4, 5];
+    img.data = vec![1, 2, 3, 4, 5].into();
     assert!(img.to_arrow().is_err());
-    img.data = vec![0xFF, 0xD8, 0xFF, 0xE0, 0, 0];
+    img.data = vec![0xFF, 0xD8, 0xFF, 0xE0, 0, 0].into();
     assert_eq!(roundtrip(&img), img);
 }
 
@@ -455,7 +455,7 @@ fn an_image_moved_into_arrow_is_the_same_message_and_still_checked() {
     assert_eq!(copied.to_data(), moved.to_data());
     assert_eq!(Image::from_arrow(moved.as_ref(), &meta_m).unwrap(), img);
     let mut bad = image();
-    bad.data.pop();
+    bad.data = bad.data[..bad.data.len() - 1].into();
     assert!(matches!(
         bad.into_arrow(),
         Err(SchemaError::WrongShape { .. })
@@ -475,4 +475,46 @@ fn a_tick_refuses_another_payload_and_needs_its_stamp() {
     meta.remove(keys::STAMP_NS);
     let err = Tick::from_arrow(arr.as_ref(), &meta).unwrap_err();
     assert!(err.to_string().contains("stamp_ns"), "{err}");
+}
+
+#[test]
+fn image_pixels_are_shared_not_copied_through_arrow() {
+    let img = image();
+    let ptr = img.data.as_ptr();
+    // encoding by reference or by value: the array's values are the image's bytes
+    let (by_ref, _) = img.to_arrow().unwrap();
+    let (array, meta) = img.clone().into_arrow().unwrap();
+    for a in [&by_ref, &array] {
+        let v = a.as_any().downcast_ref::<UInt8Array>().unwrap();
+        assert_eq!(v.values().as_ptr(), ptr);
+    }
+    // decoding: the image's bytes are the array's
+    let back = Image::from_arrow(array.as_ref(), &meta).unwrap();
+    assert_eq!(back.data.as_ptr(), ptr);
+    assert_eq!(back, img);
+    // a slice of a larger array decodes to that slice, still shared
+    let big = UInt8Array::from((0..48u8).collect::<Vec<_>>());
+    let slice = big.slice(24, 24);
+    let part = Image::from_arrow(&slice, &meta).unwrap();
+    assert_eq!(&part.data[..], &(24..48u8).collect::<Vec<_>>()[..]);
+    assert_eq!(part.data.as_ptr(), unsafe { big.values().as_ptr().add(24) });
+}
+
+#[test]
+fn pixels_give_their_vec_back_without_a_copy_when_they_own_it() {
+    let v: Vec<u8> = vec![1, 2, 3];
+    let ptr = v.as_ptr();
+    let p = Pixels::from(v);
+    assert_eq!(p.as_ptr(), ptr);
+    assert_eq!(p.clone().as_ptr(), ptr, "clones share");
+    let shared = p.clone();
+    let copied = p.into_vec();
+    assert_ne!(copied.as_ptr(), ptr, "shared: a copy");
+    assert_eq!(copied, [1, 2, 3]);
+    let owned = shared.into_vec();
+    assert_eq!(owned.as_ptr(), ptr, "sole owner: the same allocation");
+    assert_eq!(
+        format!("{:?}", Pixels::from(&[0u8; 5][..])),
+        "Pixels(5 bytes)"
+    );
 }

@@ -395,7 +395,7 @@ impl Translator {
                             height: img.height,
                             encoding: img.encoding.as_str().to_owned(),
                             step: img.width * bpp as u32,
-                            data: bytes::Bytes::from(img.data),
+                            data: bytes::Bytes::from_owner(img.data),
                         },
                     )?),
                     None => {
@@ -405,7 +405,7 @@ impl Translator {
                             &fg::CompressedImage {
                                 timestamp: ts,
                                 frame_id: img.header.frame_id,
-                                data: bytes::Bytes::from(img.data),
+                                data: bytes::Bytes::from_owner(img.data),
                                 format: "jpeg".to_owned(),
                             },
                         )?)

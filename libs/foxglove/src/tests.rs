@@ -104,7 +104,7 @@ fn a_jpeg_image_becomes_a_compressed_image() {
         encoding: ImageEncoding::Jpeg,
         width: 8,
         height: 8,
-        data: vec![0xff, 0xd8, 0xff, 0xd9],
+        data: vec![0xff, 0xd8, 0xff, 0xd9].into(),
     };
     let out = run(&mut t, "camera_2", &img);
     let c =
@@ -364,7 +364,7 @@ fn the_shipped_layout_names_topics_the_translator_writes() {
             encoding: ImageEncoding::Bgr8,
             width: 1,
             height: 1,
-            data: vec![0; 3],
+            data: vec![0; 3].into(),
         };
         add(run(&mut t, cam, &img));
         for input in ["hands", "scene_keypoints"] {

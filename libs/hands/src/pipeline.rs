@@ -148,18 +148,19 @@ impl HandDetector {
         image: &Mat,
         track: &mut Option<NormRect>,
     ) -> Result<Option<Hand>> {
-        let bgr = checked_bgr(image)?;
+        let converted = checked_bgr(image)?;
+        let bgr = converted.as_ref().unwrap_or(image);
         let (w, h) = (bgr.cols() as u32, bgr.rows() as u32);
         if self.cfg.mode == Mode::Tracking
             && let Some(roi) = track.take()
         {
-            let lm = self.landmark.run(&bgr, &roi)?;
+            let lm = self.landmark.run(bgr, &roi)?;
             if lm.presence >= self.cfg.min_presence {
                 return Ok(Some(self.accept(lm, roi, None, w, h, track)));
             }
         }
         self.palm_runs += 1;
-        let palms = self.palm.detect(&bgr)?;
+        let palms = self.palm.detect(bgr)?;
         let Some(best) = palms.first() else {
             return Ok(None);
         };
@@ -168,7 +169,7 @@ impl HandDetector {
         if !roi.is_valid() {
             return Ok(None);
         }
-        let lm = self.landmark.run(&bgr, &roi)?;
+        let lm = self.landmark.run(bgr, &roi)?;
         if lm.presence < self.cfg.min_presence {
             return Ok(None);
         }
@@ -200,8 +201,10 @@ impl HandDetector {
     }
 }
 
-/// The image as continuous 8-bit BGR, or an error that says what is wrong with it.
-fn checked_bgr(image: &Mat) -> Result<Mat> {
+/// Checks the image: 8-bit BGR frames are used as they are (`None`: no copy; the networks'
+/// inputs are warped out of them), grey ones come back converted to BGR; anything else is an
+/// error that says what is wrong with it.
+fn checked_bgr(image: &Mat) -> Result<Option<Mat>> {
     let (w, h) = (image.cols(), image.rows());
     if image.empty() || w <= 0 || h <= 0 {
         return Err(HandsError::Input(
@@ -214,20 +217,15 @@ fn checked_bgr(image: &Mat) -> Result<Mat> {
         )));
     }
     let t = image.typ();
-    let bgr = if t == CV_8UC3 {
-        if image.is_continuous() {
-            image.clone()
-        } else {
-            image.try_clone()?
-        }
+    if t == CV_8UC3 {
+        Ok(None)
     } else if t == CV_8UC1 {
         let mut out = Mat::default();
         opencv::imgproc::cvt_color_def(image, &mut out, opencv::imgproc::COLOR_GRAY2BGR)?;
-        out
+        Ok(Some(out))
     } else {
-        return Err(HandsError::Input(format!(
+        Err(HandsError::Input(format!(
             "image of OpenCV type {t}: the hand detector takes 8-bit BGR or grey frames"
-        )));
-    };
-    Ok(bgr)
+        )))
+    }
 }

@@ -158,7 +158,7 @@ fn an_authors_demo_folder_imports_with_its_stamps_frames_and_forces() {
             assert_eq!(im.header.seq, Some(i as i64));
             let frame = cap.read().unwrap().unwrap();
             assert_eq!(
-                im.data,
+                &im.data[..],
                 frame.data_bytes().unwrap(),
                 "{cam} frame {i}: pixels"
             );

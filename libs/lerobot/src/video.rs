@@ -46,11 +46,16 @@ pub fn compact(image: Image) -> Result<Image> {
     if image.encoding == feelforce_schemas::ImageEncoding::Jpeg {
         return Ok(image);
     }
-    let m = frame_mat(&image)?;
+    let m = feelforce_vision::convert::mat_view(&image).map_err(|e| {
+        LeRobotError::Invalid(format!(
+            "camera {} frame at {} ns: {e}",
+            image.header.frame_id, image.header.stamp_ns
+        ))
+    })?;
     let mut buf = opencv::core::Vector::<u8>::new();
     let params =
         opencv::core::Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 95]);
-    let ok = opencv::imgcodecs::imencode(".jpg", &m, &mut buf, &params).map_err(|e| {
+    let ok = opencv::imgcodecs::imencode(".jpg", &*m, &mut buf, &params).map_err(|e| {
         LeRobotError::Invalid(format!(
             "camera {}: cannot encode a JPEG: {e}",
             image.header.frame_id
@@ -67,7 +72,7 @@ pub fn compact(image: Image) -> Result<Image> {
         encoding: feelforce_schemas::ImageEncoding::Jpeg,
         width: image.width,
         height: image.height,
-        data: buf.to_vec(),
+        data: buf.to_vec().into(),
     })
 }
 

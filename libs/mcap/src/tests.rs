@@ -377,7 +377,7 @@ proptest::proptest! {
         use feelforce_schemas::{ArrowMessage, Header, Image, ImageEncoding, Point3dObs, Points3d, RobotState, ForceUnit};
         memory_limit();
         let (a, meta) = match which {
-            0 => Image { header: Header::new(5, "camera_1"), encoding: ImageEncoding::Bgr8, width: 8, height: 4, data: vec![7; 96] }.to_arrow(),
+            0 => Image { header: Header::new(5, "camera_1"), encoding: ImageEncoding::Bgr8, width: 8, height: 4, data: vec![7; 96].into() }.to_arrow(),
             1 => RobotState { header: Header::new(5, "base"), base_from_ee: nalgebra::Isometry3::identity(), gripper_closed: true, gripper_width_m: 0.02, force: 1.0, force_unit: ForceUnit::Newton, keypoints: vec![nalgebra::Point3::new(0.1, 0.2, 0.3); 9] }.to_arrow(),
             _ => Points3d { header: Header::new(5, "base"), point_set: "scene".into(), points: vec![Point3dObs { position_m: nalgebra::Point3::new(0.5, 0.0, 0.1), valid: true, reprojection_error_px: Some(0.3) }; 3] }.to_arrow(),
         }.unwrap();

@@ -17,6 +17,8 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 use mujoco_rs::wrappers::mj_auxiliary::MjVfs;
 
+use feelforce_schemas::Pixels;
+
 use crate::{Result, SimError};
 
 /// The name of the render model's MJCF in its virtual file system.
@@ -50,7 +52,7 @@ pub enum Channels {
 }
 
 /// A camera's last frame: the pose and channel order it was drawn at.
-type LastFrame = (Arc<Pose>, Channels, Arc<Vec<u8>>);
+type LastFrame = (Arc<Pose>, Channels, Pixels);
 
 /// Mesh and texture files by name.
 type Files = Arc<Vec<(String, Vec<u8>)>>;
@@ -96,7 +98,7 @@ impl Renderers {
         pose: Pose,
         which: &[usize],
         channels: Channels,
-    ) -> Result<Vec<Arc<Vec<u8>>>> {
+    ) -> Result<Vec<Pixels>> {
         let err = |e: &dyn std::fmt::Debug| SimError::Render(format!("{e:?}"));
         let pose = Arc::new(pose);
         let chosen: Vec<usize> = if which.is_empty() {
@@ -148,7 +150,7 @@ impl Renderers {
                     p.swap(0, 2);
                 }
             }
-            let px = Arc::new(px);
+            let px = Pixels::from(px);
             self.last[i] = Some((pose.clone(), channels, px.clone()));
             self.drawn += 1;
             out.push(px);

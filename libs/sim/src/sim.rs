@@ -550,13 +550,14 @@ impl Sim {
                 ))
             })?;
         let mut f = self.render_cameras(&[i], Channels::Rgb)?;
-        Ok(Arc::unwrap_or_clone(f.remove(0)))
+        Ok(f.remove(0).into_vec())
     }
 
     /// Renders every camera, in the order of
     /// [`Sim::camera_names`]: `width * height * 3` bytes each, rows top first. A camera whose
-    /// scene has not moved since its last frame gives that frame again (the same buffer).
-    pub fn render_all(&mut self, channels: Channels) -> Result<Vec<Arc<Vec<u8>>>> {
+    /// scene has not moved since its last frame gives that frame again (the same shared buffer,
+    /// which an `Image` takes without a copy).
+    pub fn render_all(&mut self, channels: Channels) -> Result<Vec<feelforce_schemas::Pixels>> {
         self.render_cameras(&[], channels)
     }
 
@@ -568,7 +569,11 @@ impl Sim {
             .unwrap_or((0, 0))
     }
 
-    fn render_cameras(&mut self, which: &[usize], channels: Channels) -> Result<Vec<Arc<Vec<u8>>>> {
+    fn render_cameras(
+        &mut self,
+        which: &[usize],
+        channels: Channels,
+    ) -> Result<Vec<feelforce_schemas::Pixels>> {
         if self.renderers.is_none() {
             let model = match &self.render_source {
                 RenderSource::Physics => self.model.clone(),

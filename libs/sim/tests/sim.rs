@@ -110,7 +110,7 @@ fn all_cameras_render_in_one_call_bgr_or_rgb_and_a_still_scene_is_not_drawn_agai
         again
             .iter()
             .zip(&bgr)
-            .all(|(a, b)| std::sync::Arc::ptr_eq(a, b))
+            .all(|(a, b)| a.as_ptr() == b.as_ptr())
     );
     assert_eq!(s.render_counts(), (4, 2));
     // the arm moves: drawn again, and the image changes

@@ -74,7 +74,7 @@ fn render(
         encoding: ImageEncoding::Bgr8,
         width: CAMERA_WIDTH,
         height: CAMERA_HEIGHT,
-        data,
+        data: data.into(),
     }
 }
 

@@ -176,7 +176,7 @@ pub fn demo_messages(spec: &DemoSpec) -> Vec<DemoMessage> {
                 encoding: ImageEncoding::Bgr8,
                 width: spec.width,
                 height: spec.height,
-                data: camera_frame(c, i, spec.width, spec.height),
+                data: camera_frame(c, i, spec.width, spec.height).into(),
             }));
         }
     }

@@ -97,6 +97,22 @@ pub struct Capture {
     backend: Backend,
     /// Frames read since open (or since the last rewind for files).
     position: u64,
+    /// The size of the last BGR video frame (cols, rows): the next is read into a buffer of it.
+    last_px: Option<(i32, i32)>,
+    /// Frames OpenCV decoded straight into the message buffer, and frames copied once into it.
+    direct: u64,
+    copied: u64,
+}
+
+/// A BGR frame whose bytes are a `Vec` of its own (rows top first, 3 bytes per pixel).
+#[derive(Debug, Clone)]
+pub struct BgrFrame {
+    /// Pixel bytes.
+    pub data: Vec<u8>,
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
 }
 
 fn video_devices() -> String {
@@ -184,6 +200,9 @@ impl Capture {
             spec: spec.clone(),
             backend,
             position: 0,
+            last_px: None,
+            direct: 0,
+            copied: 0,
         })
     }
 
@@ -255,6 +274,88 @@ impl Capture {
         };
         self.position += 1;
         Ok(Some(frame))
+    }
+
+    /// The next frame as bytes of its own, or `None` at the end of a file or folder: a video
+    /// frame of the same size as the last one is written by OpenCV straight into a new buffer
+    /// that becomes the frame (no copy after the decoder's own); the first frame, a frame of a
+    /// new size and image files are copied once out of OpenCV's `Mat`.
+    pub fn read_bgr(&mut self) -> Result<Option<BgrFrame>> {
+        if let (Backend::Video(cap), Some((w, h))) = (&mut self.backend, self.last_px) {
+            let mut data = vec![0u8; w as usize * h as usize * 3];
+            let ptr = data.as_ptr();
+            enum Got {
+                End,
+                Direct,
+                Reallocated(Mat),
+            }
+            let got = {
+                let mut m =
+                    Mat::new_rows_cols_with_bytes_mut::<opencv::core::Vec3b>(h, w, &mut data)?;
+                if !cap.read(&mut m)? || m.empty() {
+                    Got::End
+                } else if m.data() == ptr && m.cols() == w && m.rows() == h {
+                    Got::Direct
+                } else {
+                    // OpenCV reallocated the Mat: the frame's size or type changed
+                    Got::Reallocated(m.try_clone()?)
+                }
+            };
+            return match got {
+                Got::End if self.spec.is_live() => Err(VisionError::Capture(format!(
+                    "{}: the device stopped delivering frames (unplugged?)",
+                    self.spec
+                ))),
+                Got::End => Ok(None),
+                Got::Direct => {
+                    self.position += 1;
+                    self.direct += 1;
+                    Ok(Some(BgrFrame {
+                        data,
+                        width: w as u32,
+                        height: h as u32,
+                    }))
+                }
+                Got::Reallocated(m) => {
+                    self.position += 1;
+                    self.frame_of(&m).map(Some)
+                }
+            };
+        }
+        match self.read()? {
+            Some(m) => self.frame_of(&m).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// (frames decoded straight into their buffer, frames copied once) by [`Capture::read_bgr`].
+    pub fn read_counts(&self) -> (u64, u64) {
+        (self.direct, self.copied)
+    }
+
+    fn frame_of(&mut self, m: &Mat) -> Result<BgrFrame> {
+        if m.typ() != opencv::core::CV_8UC3 {
+            return Err(VisionError::Capture(format!(
+                "{}: a frame of OpenCV type {} (expected 8-bit BGR)",
+                self.spec,
+                m.typ()
+            )));
+        }
+        self.last_px =
+            Some((m.cols(), m.rows())).filter(|_| matches!(self.backend, Backend::Video(_)));
+        self.copied += 1;
+        let owned;
+        let m = if m.is_continuous() {
+            m
+        } else {
+            owned = m.try_clone()?;
+            &owned
+        };
+        Ok(BgrFrame {
+            data: m.data_bytes()?.to_vec(),
+            width: m.cols() as u32,
+            height: m.rows() as u32,
+        })
     }
 
     /// Back to the first frame (files and folders); errors for a live camera.

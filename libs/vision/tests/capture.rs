@@ -141,3 +141,56 @@ fn drop_counter_counts_gaps_in_capture_stamps() {
     assert_eq!(d.frame(6 * p), 0);
     assert_eq!(d.dropped(), 2);
 }
+
+#[test]
+fn bgr_frames_are_decoded_into_buffers_of_their_own_and_match_the_mat_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cam_1.avi");
+    let mut sink = VideoSink::create(&path, 640, 480, 30.0, *b"MJPG").unwrap();
+    for i in 0..6 {
+        sink.write(&frame(i)).unwrap();
+    }
+    sink.finish().unwrap();
+    let spec = SourceSpec::parse(path.to_str().unwrap()).unwrap();
+    let mut by_mat = Capture::open(&spec, CaptureRequest::default()).unwrap();
+    let mut by_vec = Capture::open(&spec, CaptureRequest::default()).unwrap();
+    let mut n = 0;
+    while let Some(f) = by_vec.read_bgr().unwrap() {
+        let m = by_mat.read().unwrap().unwrap();
+        assert_eq!((f.width, f.height), (640, 480));
+        assert_eq!(
+            f.data,
+            m.data_bytes().unwrap(),
+            "frame {n}: the same pixels"
+        );
+        n += 1;
+    }
+    assert!(by_mat.read().unwrap().is_none());
+    assert_eq!(n, 6);
+    // the first frame is copied out of OpenCV's Mat (its size was unknown), the rest are
+    // decoded straight into their buffers
+    assert_eq!(by_vec.read_counts(), (5, 1));
+    by_vec.rewind().unwrap();
+    assert!(by_vec.read_bgr().unwrap().is_some());
+}
+
+#[test]
+fn a_folders_images_are_read_as_bgr_frames_with_one_copy() {
+    let dir = tempfile::tempdir().unwrap();
+    for i in 0..2 {
+        let p = dir.path().join(format!("frame_{i:03}.png"));
+        feelforce_vision::opencv::imgcodecs::imwrite(
+            p.to_str().unwrap(),
+            &frame(i),
+            &feelforce_vision::opencv::core::Vector::new(),
+        )
+        .unwrap();
+    }
+    let spec = SourceSpec::parse(dir.path().to_str().unwrap()).unwrap();
+    let mut cap = Capture::open(&spec, CaptureRequest::default()).unwrap();
+    let f = cap.read_bgr().unwrap().unwrap();
+    assert_eq!(f.data.len(), 640 * 480 * 3);
+    assert!(cap.read_bgr().unwrap().is_some());
+    assert!(cap.read_bgr().unwrap().is_none());
+    assert_eq!(cap.read_counts(), (0, 2));
+}

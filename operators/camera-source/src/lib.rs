@@ -190,13 +190,23 @@ impl CameraSource {
         } else if let Some(p) = self.period {
             self.next_due = Some(Instant::now() + p);
         }
-        let mat = match self.capture.read()? {
-            Some(m) => m,
+        // bgr8 frames are decoded straight into the message's buffer; jpeg and rgb8 ones are
+        // converted from OpenCV's Mat
+        let bgr = self.cfg.encoding == "bgr8";
+        let read = |c: &mut Capture| -> Result<Option<Read>> {
+            Ok(if bgr {
+                c.read_bgr()?.map(Read::Bgr)
+            } else {
+                c.read()?.map(Read::Mat)
+            })
+        };
+        let frame = match read(&mut self.capture)? {
+            Some(f) => f,
             None if self.cfg.r#loop && self.capture.position() > 0 => {
                 self.capture.rewind()?;
                 self.loops += 1;
-                match self.capture.read()? {
-                    Some(m) => m,
+                match read(&mut self.capture)? {
+                    Some(f) => f,
                     None => return Ok(None),
                 }
             }
@@ -214,6 +224,23 @@ impl CameraSource {
             seq: Some(self.seq as i64),
         };
         self.seq += 1;
+        let mat = match frame {
+            Read::Bgr(f) => {
+                let image = feelforce_vision::convert::image_from_vec(
+                    f.data,
+                    f.width,
+                    f.height,
+                    feelforce_schemas::ImageEncoding::Bgr8,
+                    header,
+                )?;
+                return Ok(Some(Frame {
+                    image,
+                    dropped_before,
+                    dropped_total: self.drops.dropped(),
+                }));
+            }
+            Read::Mat(m) => m,
+        };
         let image = match self.cfg.encoding.as_str() {
             "jpeg" => {
                 let mut buf = feelforce_vision::opencv::core::Vector::<u8>::new();
@@ -228,7 +255,7 @@ impl CameraSource {
                     encoding: feelforce_schemas::ImageEncoding::Jpeg,
                     width: mat.cols() as u32,
                     height: mat.rows() as u32,
-                    data: buf.to_vec(),
+                    data: buf.to_vec().into(),
                 }
             }
             enc => image_from_mat(&mat, header, enc == "rgb8")?,
@@ -239,6 +266,12 @@ impl CameraSource {
             dropped_total: self.drops.dropped(),
         }))
     }
+}
+
+/// A frame as read: bytes of its own (bgr8) or OpenCV's Mat (to convert).
+enum Read {
+    Bgr(feelforce_vision::capture::BgrFrame),
+    Mat(feelforce_vision::opencv::core::Mat),
 }
 
 /// The camera as a node: output `image` (metadata `dropped_frames`: the running count of a

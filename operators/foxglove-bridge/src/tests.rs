@@ -98,7 +98,7 @@ fn a_viewer_gets_server_info_adverts_and_the_messages_it_subscribes_to() {
         encoding: ImageEncoding::Rgb8,
         width: 2,
         height: 1,
-        data: vec![1, 2, 3, 4, 5, 6],
+        data: vec![1, 2, 3, 4, 5, 6].into(),
     };
     publish(&hub, &mut t, "camera_1", &img, 7);
     let mut ws = connect(port, &[PROTO]).unwrap();

@@ -266,7 +266,7 @@ impl KeypointDetector {
                 want_h: h,
             });
         }
-        let mat = feelforce_vision::convert::mat_from_image(image)?;
+        let mat = feelforce_vision::convert::mat_view(image)?;
         let track = self.tracks.entry(camera.clone()).or_default();
         let hand = self.detector.detect_tracked(&mat, track)?;
         let c = self.counts.entry(camera).or_default();

@@ -13,7 +13,7 @@ fn image(camera: &str, w: u32, h: u32) -> Image {
         encoding: ImageEncoding::Bgr8,
         width: w,
         height: h,
-        data: vec![0; (w * h * 3) as usize],
+        data: vec![0; (w * h * 3) as usize].into(),
     }
 }
 
@@ -76,7 +76,7 @@ fn frames_without_a_hand_keep_their_rows_and_bad_frames_are_refused() {
         "{e}"
     );
     let mut short = image("camera_2", 64, 48);
-    short.data.truncate(100);
+    short.data = short.data[..100].into();
     let e = det.push(&short).unwrap_err();
     assert!(e.to_string().contains("bytes"), "{e}");
     assert_eq!(det.counts()["camera_1"], (1, 0));

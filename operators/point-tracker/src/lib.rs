@@ -280,7 +280,7 @@ impl SceneTracker {
                 want: format!("{}x{}", ca.width, ca.height),
             });
         }
-        let frame = feelforce_vision::convert::mat_from_image(image)?;
+        let frame = feelforce_vision::convert::mat_view(image)?;
         let own: Vec<Keypoint2d> = match self.cameras.get_mut(&camera) {
             Some(t) => t
                 .tracker

@@ -668,7 +668,7 @@ impl SimNode {
                     encoding: ImageEncoding::Bgr8,
                     width: w,
                     height: h,
-                    data: std::sync::Arc::unwrap_or_clone(data),
+                    data,
                 });
             }
         }

@@ -114,7 +114,7 @@ impl Source {
                     encoding: ImageEncoding::Bgr8,
                     width: self.cfg.width,
                     height: self.cfg.height,
-                    data,
+                    data: data.into(),
                 }
                 .to_arrow()
             }

@@ -68,9 +68,9 @@ fn state_json(s: &State) -> Vec<u8> {
 
 fn jpeg(image: &Image) -> Result<Vec<u8>, String> {
     use feelforce_vision::opencv::core::VectorToVec;
-    let mat = feelforce_vision::convert::mat_from_image(image).map_err(|e| e.to_string())?;
+    let mat = feelforce_vision::convert::mat_view(image).map_err(|e| e.to_string())?;
     let mut buf = feelforce_vision::opencv::core::Vector::<u8>::new();
-    feelforce_vision::opencv::imgcodecs::imencode_def(".jpg", &mat, &mut buf)
+    feelforce_vision::opencv::imgcodecs::imencode_def(".jpg", &*mat, &mut buf)
         .map_err(|e| e.to_string())?;
     Ok(buf.to_vec())
 }

@@ -59,7 +59,7 @@ fn the_page_serves_its_holder_only() {
         encoding: ImageEncoding::Bgr8,
         width: 8,
         height: 6,
-        data: vec![200; 8 * 6 * 3],
+        data: vec![200; 8 * 6 * 3].into(),
     };
     send(&mut n, "camera_1", &image);
     let hand = Keypoints2d {

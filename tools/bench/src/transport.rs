@@ -77,7 +77,7 @@ fn source(codec: &str, payload: &str) -> anyhow::Result<()> {
                     encoding: ImageEncoding::Bgr8,
                     width: w,
                     height: h,
-                    data: bytes.clone(),
+                    data: bytes.clone().into(),
                 };
                 if codec == "ff" {
                     feelforce_dora::send(&mut node, "out", &img)?;
