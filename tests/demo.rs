@@ -44,6 +44,18 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     for stage in ["[1/4]", "[2/4]", "[3/4]", "[4/4]"] {
         assert!(t.contains(stage), "stage {stage} missing:\n{t}");
     }
+    // the stages' wall times, printed and kept
+    assert!(t.contains("| stage | wall s | share |"), "{t}");
+    let timings: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timings.json")).unwrap()).unwrap();
+    let stages = timings["stages"].as_array().unwrap();
+    assert_eq!(stages.len(), 4, "{timings}");
+    let sum: f64 = stages.iter().map(|s| s["wall_s"].as_f64().unwrap()).sum();
+    let total = timings["total_s"].as_f64().unwrap();
+    assert!(
+        stages.iter().all(|s| s["wall_s"].as_f64().unwrap() > 0.0) && (sum - total).abs() < 1.0,
+        "{timings}"
+    );
     // demos and dataset
     let demos = out.join("demos/chips");
     assert_eq!(

@@ -97,6 +97,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
     };
     let robot = a.methods.iter().any(|m| m == "ftf_robot");
     let t0 = std::time::Instant::now();
+    let mut times = StageTimes::start();
     stage(1, 4, &format!("{} synthetic human demos per task", a.demos));
     for &task in &tasks {
         let dir = a.out.join("demos").join(task.name());
@@ -117,6 +118,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
             },
         )?;
     }
+    times.end("demos (collect-sim.yml)");
     stage(
         2,
         4,
@@ -166,6 +168,11 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
             }
         }
     }
+    times.end(if robot {
+        "preprocessing, and robot demos"
+    } else {
+        "preprocessing (preprocess-sim.yml)"
+    });
     stage(3, 4, "training (one policy per task and method)");
     for &task in &tasks {
         for m in &a.methods {
@@ -199,6 +206,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
             })?;
         }
     }
+    times.end("training");
     stage(
         4,
         4,
@@ -218,10 +226,59 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         runner: eval::Runner::InProcess,
         keep_trials: false,
     })?;
+    times.end("trials (deploy-sim.yml)");
+    let path = a.out.join("timings.json");
+    println!("\n{}", times.table());
+    std::fs::write(&path, times.json(t0.elapsed().as_secs_f64()) + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
     println!(
-        "feelforce demo: done in {:.0} s; everything is in {}",
+        "feelforce demo: done in {:.0} s (stage times in {}); everything is in {}",
         t0.elapsed().as_secs_f64(),
+        path.display(),
         a.out.display()
     );
     Ok(())
+}
+
+/// Wall time of each stage of a run (a stage a re-run found done costs next to nothing).
+struct StageTimes {
+    since: std::time::Instant,
+    stages: Vec<(&'static str, f64)>,
+}
+
+impl StageTimes {
+    fn start() -> Self {
+        Self {
+            since: std::time::Instant::now(),
+            stages: Vec::new(),
+        }
+    }
+
+    /// Ends the stage running since the last call (or since the start).
+    fn end(&mut self, name: &'static str) {
+        let now = std::time::Instant::now();
+        self.stages.push((name, (now - self.since).as_secs_f64()));
+        self.since = now;
+    }
+
+    fn table(&self) -> String {
+        let total: f64 = self.stages.iter().map(|s| s.1).sum();
+        let mut t = String::from("| stage | wall s | share |\n|---|---:|---:|\n");
+        for (name, s) in &self.stages {
+            t += &format!(
+                "| {name} | {s:.1} | {:.0}% |\n",
+                100.0 * s / total.max(1e-9)
+            );
+        }
+        t + &format!("| all | {total:.1} | 100% |")
+    }
+
+    fn json(&self, total_s: f64) -> String {
+        let stages: Vec<serde_json::Value> = self
+            .stages
+            .iter()
+            .map(|(n, s)| serde_json::json!({"stage": n, "wall_s": s}))
+            .collect();
+        serde_json::json!({"stages": stages, "total_s": total_s}).to_string()
+    }
 }

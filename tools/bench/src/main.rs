@@ -588,9 +588,9 @@ fn transport_bench(messages: u64, hz: f64, runs: usize) -> anyhow::Result<Vec<Go
         "transport: {messages} messages per run, {runs} rounds (the paths interleaved; latencies pooled, throughput the median); latency at {hz} Hz, throughput unpaced (backpressure)\n"
     );
     println!(
-        "| payload | path | latency p50 (ms) | p99 (ms) | throughput (msg/s) | p50 vs raw | p99 vs raw | throughput vs raw |"
+        "| payload | path | latency p50 (ms) | p99 (ms) | throughput (msg/s) | p50 vs raw | p99 vs raw | throughput vs raw | p50 vs raw, each round |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---|");
     for (payload, what) in [
         ("image", "640x480x3 image"),
         ("small", "force sample (small)"),
@@ -598,7 +598,7 @@ fn transport_bench(messages: u64, hz: f64, runs: usize) -> anyhow::Result<Vec<Go
         let paths: &[(&str, &str)] = if payload == "image" {
             &[
                 ("raw", "raw dora (bytes)"),
-                ("ff", "feelforce `Image`: send (copy) + decode"),
+                ("ff", "feelforce `Image`: send + decode"),
                 ("ff-owned", "feelforce `Image`: send_owned (moved) + decode"),
             ]
         } else {
@@ -609,12 +609,15 @@ fn transport_bench(messages: u64, hz: f64, runs: usize) -> anyhow::Result<Vec<Go
         };
         // rounds of every path, so that a slow minute of the machine touches them alike
         let mut lat = vec![Vec::new(); paths.len()];
+        let mut round_p50 = vec![Vec::new(); paths.len()];
         let mut tput = vec![Vec::new(); paths.len()];
         for round in 0..runs {
             for (i, &(codec, path)) in paths.iter().enumerate() {
                 eprintln!("transport round {}/{runs}: {what}, {path}", round + 1);
                 let (l, _) = transport_run(codec, payload, messages, hz)?;
-                lat[i].extend(l.iter().map(|&ns| ns as f64 / 1e6));
+                let ms: Vec<f64> = l.iter().map(|&ns| ns as f64 / 1e6).collect();
+                round_p50[i].push(p50_p99(ms.clone()).0);
+                lat[i].extend(ms);
                 let (_, recv) = transport_run(codec, payload, messages, 0.0)?;
                 let secs = (recv[recv.len() - 1] - recv[0]) as f64 / 1e9;
                 tput[i].push((recv.len() - 1) as f64 / secs.max(1e-9));
@@ -625,13 +628,33 @@ fn transport_bench(messages: u64, hz: f64, runs: usize) -> anyhow::Result<Vec<Go
             let (p50, p99) = p50_p99(lat[i].clone());
             let (t, _) = p50_p99(tput[i].clone());
             let (b50, b99, bt) = *raw.get_or_insert((p50, p99, t));
+            let rounds: Vec<f64> = round_p50[i]
+                .iter()
+                .zip(&round_p50[0])
+                .map(|(a, b)| a / b)
+                .collect();
+            let rounds_text = rounds
+                .iter()
+                .map(|r| format!("{r:.2}"))
+                .collect::<Vec<_>>()
+                .join(" / ");
             println!(
-                "| {what} | {path} | {p50:.3} | {p99:.3} | {t:.0} | {:.2} | {:.2} | {:.2} |",
+                "| {what} | {path} | {p50:.3} | {p99:.3} | {t:.0} | {:.2} | {:.2} | {:.2} | {rounds_text} |",
                 p50 / b50,
                 p99 / b99,
                 t / bt
             );
-            if codec != "raw" && codec != "ff" || payload == "small" && codec == "ff" {
+            let worst = rounds.iter().cloned().fold(0.0, f64::max);
+            if payload == "image" && codec != "raw" {
+                goals.push(Goal {
+                    figure: format!(
+                        "transport latency, {what}: {path}, vs raw dora, in each of {runs} interleaved rounds (#23)"
+                    ),
+                    measured: format!("p50 {rounds_text} (p99 {:.2}x pooled)", p99 / b99),
+                    goal: "<= 1.1x in every round",
+                    met: worst <= 1.1,
+                });
+            } else if payload == "small" && codec == "ff" {
                 goals.push(Goal {
                     figure: format!("transport latency, {what}: {path}, vs raw dora"),
                     measured: format!("p50 {:.2}x, p99 {:.2}x", p50 / b50, p99 / b99),
