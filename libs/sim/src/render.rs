@@ -3,11 +3,11 @@
 //! physics state maps onto it one to one), drawn with its own state; and a camera whose scene
 //! did not move since its last frame gives that frame again instead of drawing it.
 //!
-//! Measured (docs/performance.md, "Simulator"): llvmpipe's cost per frame here is mostly
-//! per-vertex work (a 160x120 frame of the Panda cost 70% of a 640x480 one), and the Panda's
-//! visual meshes have 133 000 triangles. Two contexts drawing at once in one process were
-//! slower than the same two frames one after the other (41 ms vs 14 ms a pair: the contexts
-//! share llvmpipe's screen), so the cameras are drawn in turn from one context.
+//! Measured (docs/performance.md, "Simulator rendering"): llvmpipe's cost per frame here is
+//! mostly per-vertex work (with the model's meshes a 160x120 frame cost 70% of a 640x480 one,
+//! and llvmpipe's thread count changed nothing), and the Panda's visual meshes have 133 000
+//! triangles. The cameras are drawn in turn from one context, on one core: the other is left to
+//! the physics and the perception nodes.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
