@@ -31,16 +31,22 @@ fn bright_x(m: &Mat) -> i32 {
         .unwrap_or(-1)
 }
 
-#[test]
-fn a_video_written_by_opencv_reads_back_frame_by_frame_and_rewinds() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("cam_1.avi");
+/// A 640x480 30 fps MJPG video of `n` frames of the moving square, and its source spec.
+fn square_video(dir: &std::path::Path, n: i32) -> (std::path::PathBuf, SourceSpec) {
+    let path = dir.join("cam_1.avi");
     let mut sink = VideoSink::create(&path, 640, 480, 30.0, *b"MJPG").unwrap();
-    for i in 0..25 {
+    for i in 0..n {
         sink.write(&frame(i)).unwrap();
     }
     sink.finish().unwrap();
     let spec = SourceSpec::parse(path.to_str().unwrap()).unwrap();
+    (path, spec)
+}
+
+#[test]
+fn a_video_written_by_opencv_reads_back_frame_by_frame_and_rewinds() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, spec) = square_video(dir.path(), 25);
     assert_eq!(spec, SourceSpec::Video(path.clone()));
     let mut cap = Capture::open(&spec, CaptureRequest::default()).unwrap();
     assert_eq!(cap.fps(), Some(30.0));
@@ -145,13 +151,7 @@ fn drop_counter_counts_gaps_in_capture_stamps() {
 #[test]
 fn bgr_frames_are_decoded_into_buffers_of_their_own_and_match_the_mat_read() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("cam_1.avi");
-    let mut sink = VideoSink::create(&path, 640, 480, 30.0, *b"MJPG").unwrap();
-    for i in 0..6 {
-        sink.write(&frame(i)).unwrap();
-    }
-    sink.finish().unwrap();
-    let spec = SourceSpec::parse(path.to_str().unwrap()).unwrap();
+    let (_, spec) = square_video(dir.path(), 6);
     let mut by_mat = Capture::open(&spec, CaptureRequest::default()).unwrap();
     let mut by_vec = Capture::open(&spec, CaptureRequest::default()).unwrap();
     let mut n = 0;
