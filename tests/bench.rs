@@ -72,14 +72,29 @@ fn the_transport_bench_compares_every_path_with_raw_dora() {
     ]);
     for path in [
         "raw dora (bytes)",
-        "feelforce `Image`: send (copy) + decode",
+        "feelforce `Image`: send + decode",
         "feelforce `Image`: send_owned (moved) + decode",
         "feelforce `ForceSample`: send + decode",
     ] {
         assert!(t.contains(path), "{path} missing:\n{t}");
     }
-    // the raw rows are the baseline of their payload: ratio 1.00
-    assert_eq!(t.matches("| 1.00 | 1.00 | 1.00 |").count(), 2, "{t}");
+    // the raw rows are the baseline of their payload: ratio 1.00, in the one round too
+    assert_eq!(t.matches("| 1.00 | 1.00 | 1.00 | 1.00 |").count(), 2, "{t}");
+    assert!(t.contains("| p50 vs raw, each round |"), "{t}");
+}
+
+#[test]
+fn the_render_bench_compares_simplified_meshes_with_the_models_own() {
+    let t = bench(&["render", "--frames", "3"]);
+    let full = row(
+        &t,
+        "full (the model's meshes, 133 000 triangles for the Panda; baseline)",
+    );
+    let small = row(&t, "simplified to 10% of the triangles");
+    // frame pairs/s, and the baseline's ratio to itself
+    assert!(leading_number(&full[4]) > 0.0 && full[5] == "1.00x", "{t}");
+    assert!(leading_number(&small[4]) > 0.0, "{t}");
+    assert!(t.contains("mean absolute difference"), "{t}");
 }
 
 #[test]
