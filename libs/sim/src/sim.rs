@@ -102,14 +102,15 @@ fn quat_of(q: [f64; 4]) -> UnitQuaternion<f64> {
 impl Sim {
     /// Builds the scene from the Panda model files and puts the arm at home, the hand open.
     pub fn new(assets: &PandaAssets, spec: &SceneSpec) -> Result<Self> {
-        let xml = build_mjcf(assets, spec)?;
-        let mut sim = Self::from_xml(&xml, spec)?;
+        // checked before the physics model is compiled
         let ratio = spec.render_mesh_ratio;
         if !(ratio > 0.0 && ratio <= 1.0) {
             return Err(SimError::Model(format!(
                 "render_mesh_ratio {ratio} is outside (0, 1]: the share of mesh triangles drawn"
             )));
         }
+        let xml = build_mjcf(assets, spec)?;
+        let mut sim = Self::from_xml(&xml, spec)?;
         if ratio < 1.0 {
             sim.render_source = RenderSource::Simplified {
                 xml: write_mjcf(assets, spec, None)?,

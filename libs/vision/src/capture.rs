@@ -247,13 +247,7 @@ impl Capture {
             Backend::Video(cap) => {
                 let mut m = Mat::default();
                 if !cap.read(&mut m)? || m.empty() {
-                    if self.spec.is_live() {
-                        return Err(VisionError::Capture(format!(
-                            "{}: the device stopped delivering frames (unplugged?)",
-                            self.spec
-                        )));
-                    }
-                    return Ok(None);
+                    return self.ended();
                 }
                 m
             }
@@ -302,11 +296,7 @@ impl Capture {
                 }
             };
             return match got {
-                Got::End if self.spec.is_live() => Err(VisionError::Capture(format!(
-                    "{}: the device stopped delivering frames (unplugged?)",
-                    self.spec
-                ))),
-                Got::End => Ok(None),
+                Got::End => self.ended(),
                 Got::Direct => {
                     self.position += 1;
                     self.direct += 1;
@@ -326,6 +316,17 @@ impl Capture {
             Some(m) => self.frame_of(&m).map(Some),
             None => Ok(None),
         }
+    }
+
+    /// A video that gave no frame: the end of a file, an error for a live camera.
+    fn ended<T>(&self) -> Result<Option<T>> {
+        if self.spec.is_live() {
+            return Err(VisionError::Capture(format!(
+                "{}: the device stopped delivering frames (unplugged?)",
+                self.spec
+            )));
+        }
+        Ok(None)
     }
 
     /// (frames decoded straight into their buffer, frames copied once) by [`Capture::read_bgr`].

@@ -43,6 +43,19 @@ fn square_video(dir: &std::path::Path, n: i32) -> (std::path::PathBuf, SourceSpe
     (path, spec)
 }
 
+/// PNG files `frame_NNN.png` of the moving square, written in the order given.
+fn png_frames(dir: &std::path::Path, order: &[i32]) {
+    for &i in order {
+        let p = dir.join(format!("frame_{i:03}.png"));
+        feelforce_vision::opencv::imgcodecs::imwrite(
+            p.to_str().unwrap(),
+            &frame(i),
+            &feelforce_vision::opencv::core::Vector::new(),
+        )
+        .unwrap();
+    }
+}
+
 #[test]
 fn a_video_written_by_opencv_reads_back_frame_by_frame_and_rewinds() {
     let dir = tempfile::tempdir().unwrap();
@@ -71,15 +84,7 @@ fn a_video_written_by_opencv_reads_back_frame_by_frame_and_rewinds() {
 #[test]
 fn a_folder_of_images_reads_in_name_order() {
     let dir = tempfile::tempdir().unwrap();
-    for i in [3, 0, 2, 1] {
-        let p = dir.path().join(format!("frame_{i:03}.png"));
-        feelforce_vision::opencv::imgcodecs::imwrite(
-            p.to_str().unwrap(),
-            &frame(i),
-            &feelforce_vision::opencv::core::Vector::new(),
-        )
-        .unwrap();
-    }
+    png_frames(dir.path(), &[3, 0, 2, 1]);
     std::fs::write(dir.path().join("notes.txt"), "not an image").unwrap();
     let spec = SourceSpec::parse(dir.path().to_str().unwrap()).unwrap();
     let mut cap = Capture::open(&spec, CaptureRequest::default()).unwrap();
@@ -177,15 +182,7 @@ fn bgr_frames_are_decoded_into_buffers_of_their_own_and_match_the_mat_read() {
 #[test]
 fn a_folders_images_are_read_as_bgr_frames_with_one_copy() {
     let dir = tempfile::tempdir().unwrap();
-    for i in 0..2 {
-        let p = dir.path().join(format!("frame_{i:03}.png"));
-        feelforce_vision::opencv::imgcodecs::imwrite(
-            p.to_str().unwrap(),
-            &frame(i),
-            &feelforce_vision::opencv::core::Vector::new(),
-        )
-        .unwrap();
-    }
+    png_frames(dir.path(), &[0, 1]);
     let spec = SourceSpec::parse(dir.path().to_str().unwrap()).unwrap();
     let mut cap = Capture::open(&spec, CaptureRequest::default()).unwrap();
     let f = cap.read_bgr().unwrap().unwrap();
