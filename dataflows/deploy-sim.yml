@@ -48,6 +48,10 @@ nodes:
       FF_SIM_CLOCK_HZ: "10"
       FF_SIM_CAMERA_HZ: "0"
       FF_SIM_OUTCOME_FILE: out/outcome.json
+      # the fingertip's own AnySkin (not the glove's: another gain, saturation, shear and
+      # offsets), read in newtons through its force calibration, as the glove is in
+      # collect-sim.yml: `feelforce sim force-calibration --sensor robot_finger`
+      FF_SIM_SKIN_CALIBRATION: sim-finger-force.yml
 
   - id: triangulator
     path: ff-triangulator
@@ -61,6 +65,10 @@ nodes:
     env:
       FF_POLICY_MODEL: policy/policy.onnx   # feelforce train ... --out policy
       FF_POLICY_TRIGGER: tick
+      # the binary-gripper baseline's one grasp force for every task, as a robot is set up
+      # (chosen before any run of this table; `feelforce eval --binary-force-n 5,10,20,40,70`
+      # sweeps it beside the table)
+      FF_POLICY_BINARY_FORCE_N: "20"
     inputs:
       robot_state: { source: sim/robot_state, queue_size: 1, queue_policy: drop_oldest }
       object_points: { source: triangulator/points, queue_size: 1, queue_policy: drop_oldest }
@@ -75,9 +83,14 @@ nodes:
     env:
       FF_FORCE_SETTLE_SAMPLES: "4"        # the sim's AnySkin sends 100 Hz
       FF_FORCE_MAX_STEP: "0.05"
+      # the force is in newtons (both skins calibrated): the paper's settings in its sensor
+      # units (k = 0.001, eps = 5, ceiling 250) at the 12 units/N those were set for
+      FF_FORCE_KP: "0.012"
+      FF_FORCE_EPS: "0.42"
+      FF_FORCE_CEILING: "20.8"
       # the sim's stiffest contact: the hand's position servo (750 N/m of finger force per metre
-      # of width, x 12 units/N x the 0.08 m stroke = 720 per unit of closure), twice for margin
-      FF_FORCE_MAX_STIFFNESS: "1500"
+      # of width x the 0.08 m stroke = 60 N per unit of closure), twice for margin
+      FF_FORCE_MAX_STIFFNESS: "125"
       FF_FORCE_STALE_S: "1"               # under dora the simulator may run slower than real time
     inputs:
       policy: policy/gripper_command

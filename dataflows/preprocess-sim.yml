@@ -49,6 +49,11 @@ nodes:
     path: ff-retargeter
     env:
       FF_RETARGET_TOOL_OFFSET_M: "0,0,0"   # the simulator's end effector is the TCP
+      # the continuous gripper's opening: the human's range onto the gripper's, as the
+      # authors rescale it (the tips' keypoints sit on the finger axes: touching pads are
+      # 2 x 8 mm apart; the simulated hand opens its pads 10 cm)
+      FF_RETARGET_WIDTH_CLOSED_M: "0.016"
+      FF_RETARGET_WIDTH_OPEN_M: "0.116"
     inputs:
       hand: { source: hand_3d/points, queue_size: 100000, queue_policy: backpressure }
       force: { source: replay/force, queue_size: 100000, queue_policy: backpressure }

@@ -480,3 +480,53 @@ fn the_shipped_sim_calibration_is_the_simulators() {
         "dataflows/sim-calibration.yml is stale: `feelforce sim calibration --out dataflows/sim-calibration.yml`"
     );
 }
+
+/// The two skins' shipped force calibrations are what the project's calibration step gives
+/// for the simulator's sensors; the two differ (two sensors, not one), and each maps its own
+/// scale press to newtons.
+#[test]
+fn the_shipped_skin_calibrations_are_the_simulators() {
+    use feelforce_anyskin::calibration::ForceCalibration;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let dir = tempfile::tempdir().unwrap();
+    let mut cals = Vec::new();
+    for (sensor, file) in [
+        ("glove", "sim-glove-force.yml"),
+        ("robot_finger", "sim-finger-force.yml"),
+    ] {
+        let shipped = std::fs::read_to_string(root.join("dataflows").join(file)).unwrap();
+        let fresh = dir.path().join(file);
+        let pairs = dir.path().join(format!("{sensor}.csv"));
+        let out = Command::new(node_bin("feelforce"))
+            .args(["sim", "force-calibration", "--sensor", sensor, "--out"])
+            .arg(&fresh)
+            .arg("--pairs")
+            .arg(&pairs)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        assert_eq!(
+            shipped,
+            std::fs::read_to_string(&fresh).unwrap(),
+            "dataflows/{file} is stale: `feelforce sim force-calibration --sensor {sensor} --out dataflows/{file}`"
+        );
+        // the pairs are the scale's readings against the sensor norm, and the fit maps them
+        let csv = std::fs::read_to_string(&pairs).unwrap();
+        let cal = ForceCalibration::from_yaml(&shipped, &fresh).unwrap();
+        let mut worst: f64 = 0.0;
+        for line in csv.lines().skip(1) {
+            let (x, n) = line.split_once(',').unwrap();
+            let (x, n): (f64, f64) = (x.parse().unwrap(), n.parse().unwrap());
+            if n > 0.5 {
+                worst = worst.max((cal.apply(x).unwrap() - n).abs());
+            }
+        }
+        assert!(worst < 1.5, "{sensor}: worst residual {worst} N");
+        assert!(cal.rms_residual_n < 0.3, "{sensor}: {}", cal.rms_residual_n);
+        cals.push(cal);
+    }
+    // the same sensor norm is not the same force on the two skins
+    let (g, r) = (&cals[0], &cals[1]);
+    let (fg, fr) = (g.apply(40.0).unwrap(), r.apply(40.0).unwrap());
+    assert!(fr > 1.3 * fg, "40 units: glove {fg} N, robot finger {fr} N");
+}

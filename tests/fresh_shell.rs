@@ -204,6 +204,7 @@ fn prepare() -> (std::sync::MutexGuard<'static, ()>, tempfile::TempDir, Shell) {
         "collect-human-files.yml",
         "deploy-sim.yml",
         "sim-calibration.yml",
+        "sim-finger-force.yml",
     ] {
         copy(
             &root.join("dataflows").join(f),

@@ -52,9 +52,14 @@ pub struct DemoArgs {
     /// Disturbance tests on the chips task (hold, press, reorient).
     #[arg(long, value_delimiter = ',')]
     pub disturb: Vec<String>,
-    /// Grasp force of the robot-teleoperation demos, N.
-    #[arg(long, default_value_t = 10.0)]
-    pub teleop_grasp_force_n: f64,
+    /// Grasp force of the robot-teleoperation demos, N (default: the middle of each task's
+    /// safe window, so the demos succeed and compare like with like with the human's).
+    #[arg(long)]
+    pub teleop_grasp_force_n: Option<f64>,
+    /// The binary gripper's sweep of grasp forces beside its one fixed force, N (comma
+    /// separated, e.g. 5,10,20,40,70).
+    #[arg(long, value_delimiter = ',')]
+    pub binary_force_n: Vec<f64>,
     /// Parallel jobs (demos, preprocessing, trials).
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
@@ -225,6 +230,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         dataflow: None,
         runner: eval::Runner::InProcess,
         keep_trials: false,
+        binary_force_n: a.binary_force_n.clone(),
     })?;
     times.end("trials (deploy-sim.yml)");
     let path = a.out.join("timings.json");

@@ -56,6 +56,10 @@ pub struct EvalArgs {
     /// simulator in lockstep with the policy when the file wires ff-sim's `sync`, as shipped).
     #[arg(long, value_enum, default_value_t = Runner::InProcess)]
     pub runner: Runner,
+    /// Also run each binary-gripper policy with these grasp forces, N (comma separated; the
+    /// sweep beside the table's one fixed force): a column per force.
+    #[arg(long, value_delimiter = ',')]
+    pub binary_force_n: Vec<f64>,
     /// Keep each trial's folder (its outcome, physics trace and any recordings the dataflow
     /// makes) under `<out>/trials/`.
     #[arg(long)]
@@ -90,7 +94,31 @@ const METHODS: [(&str, &str); 4] = [
     ("ftf_robot", "FTF (robot demos)"),
 ];
 
+/// The method name of the binary gripper run with grasp force `n` N.
+fn binary_at(n: f64) -> String {
+    format!("binary_gripper@{n}N")
+}
+
+/// The grasp force of a method named by [`binary_at`].
+fn binary_force(m: &str) -> Option<f64> {
+    m.strip_prefix("binary_gripper@")?
+        .strip_suffix('N')?
+        .parse()
+        .ok()
+}
+
+/// Where a method's column goes: the paper's order, the binary sweep after its baseline.
+fn method_order(m: &str) -> (usize, u64) {
+    match binary_force(m) {
+        Some(n) => (1, (n * 1000.0) as u64 + 1),
+        None => (METHODS.iter().position(|(k, _)| *k == m).unwrap_or(99), 0),
+    }
+}
+
 fn method_title(m: &str) -> String {
+    if let Some(n) = binary_force(m) {
+        return format!("Binary gripper ({n} N)");
+    }
     METHODS
         .iter()
         .find(|(k, _)| *k == m)
@@ -191,7 +219,7 @@ pub fn table(done: &[Done]) -> String {
             methods.push(d.method.clone());
         }
     }
-    methods.sort_by_key(|m| METHODS.iter().position(|(k, _)| k == m).unwrap_or(99));
+    methods.sort_by_key(|m| method_order(m));
     let mut rows: Vec<Row> = done
         .iter()
         .map(|d| Row {
@@ -306,12 +334,12 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
     let width = pts(&|r| r.width_m * 100.0);
     let z = pts(&|r| r.tcp_z_m * 100.0);
     let yaw = pts(&|r| r.tcp_yaw_rad * 10.0);
-    // the simulated AnySkin reads 12 sensor units per newton (ff-sim's FF_SIM_SKIN_GAIN)
-    let object = pts(&|r| r.object_force_n * 12.0);
+    // the fingertip's force is in newtons (deploy-sim.yml calibrates its AnySkin)
+    let object = pts(&|r| r.object_force_n);
     let limit: Vec<(f64, f64)> = d
         .row_task
         .crush_n()
-        .map(|c| tr.iter().map(|r| (r.t_s, c * 12.0)).collect())
+        .map(|c| tr.iter().map(|r| (r.t_s, c)).collect())
         .unwrap_or_default();
     let title = format!(
         "{} / {} / seed {}: {} (max {:.1} N on the object)",
@@ -327,7 +355,7 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
         "simulated time (s)",
         &[
             Panel {
-                y_label: "fingertip force (sensor units)",
+                y_label: "fingertip force (N)",
                 series: vec![
                     Series {
                         name: "measured",
@@ -342,7 +370,7 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
                         markers: false,
                     },
                     Series {
-                        name: "on the object (physics, N x 12)",
+                        name: "on the object (physics)",
                         points: &object,
                         color: RGBColor(240, 160, 40),
                         markers: false,
@@ -412,6 +440,25 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_default();
+    if let Some(n) = a
+        .binary_force_n
+        .iter()
+        .find(|n| !(n.is_finite() && **n > 0.0 && **n <= 70.0))
+    {
+        bail!("--binary-force-n {n}: the Franka Hand grasps with 0-70 N");
+    }
+    // the binary gripper's sweep: its policies again, once per grasp force
+    let mut found = found;
+    let sweep: Vec<_> = found
+        .iter()
+        .filter(|(_, m, _)| m == "binary_gripper")
+        .flat_map(|(t, _, p)| {
+            a.binary_force_n
+                .iter()
+                .map(move |n| (*t, binary_at(*n), p.clone()))
+        })
+        .collect();
+    found.extend(sweep);
     // (task, disturbance, method, policy, seed)
     let mut jobs = Vec::new();
     for (task, method, policy) in &found {
@@ -454,6 +501,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         let spec = TrialSpec {
             duration_s: a.duration_s,
             disturbance: *dist,
+            binary_force_n: binary_force(method),
             ..TrialSpec::new(*task, *seed)
         };
         let name = format!(

@@ -28,7 +28,11 @@ fn sim_node(task: Task, seed: u64) -> anyhow::Result<SimNode> {
     env.insert("FF_SIM_SEED".into(), seed.to_string());
     env.insert("FF_SIM_CAMERA_HZ".into(), "0".into());
     env.insert("FF_SIM_CLOCK".into(), "sim".into());
-    Ok(SimNode::from_env(&env, std::path::Path::new("."))?)
+    let mut node = SimNode::from_env(&env, std::path::Path::new("."))?;
+    // the fingertip's AnySkin read in newtons, as in deploy-sim.yml (the same calibration
+    // step as its shipped sim-finger-force.yml)
+    node.set_skin_calibration(Some(crate::sim::calibrate_skin("robot_finger")?));
+    Ok(node)
 }
 
 fn stamp(node: &SimNode) -> i64 {

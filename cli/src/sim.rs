@@ -24,6 +24,22 @@ pub enum SimCommand {
         #[arg(long, default_value = "calibration.yml")]
         out: PathBuf,
     },
+    /// Calibrate a simulated AnySkin as on the rig: press its pad onto a scale from 0 to 20 N
+    /// and back (1 N levels), pair each frame's sensor norm (ff-glove-source's baseline rule)
+    /// with the scale's reading, write the pairs as CSV and fit them with `feelforce
+    /// force-calibration` (degree 3: the pads saturate).
+    ForceCalibration {
+        /// The sensor: glove (the human thumb's skin) or robot_finger (the Franka fingertip's).
+        #[arg(long, value_parser = ["glove", "robot_finger"])]
+        sensor: String,
+        /// Output YAML (FF_GLOVE_CALIBRATION of ff-glove-source, FF_SIM_SKIN_CALIBRATION of
+        /// ff-sim).
+        #[arg(long)]
+        out: PathBuf,
+        /// Keep the pairs (CSV `sensor_norm,newtons`) in this file.
+        #[arg(long)]
+        pairs: Option<PathBuf>,
+    },
     /// Synthetic demonstrations of a task: human demos as recordings (collect-sim.yml, one
     /// `dora run` per seed) plus `calibration.yml`, or with `--robot` scripted robot
     /// teleoperation demos as one LeRobot v3 dataset.
@@ -47,9 +63,11 @@ pub struct DemosArgs {
     /// Robot teleoperation instead of a human hand.
     #[arg(long)]
     pub robot: bool,
-    /// Grasp force of the robot's gripper in teleoperation, N per finger.
-    #[arg(long, default_value_t = 10.0)]
-    pub grasp_force_n: f64,
+    /// Grasp force of the robot's gripper in teleoperation, N per finger (default: the middle
+    /// of the task's safe window, as an operator sets the Franka Hand's force for the object:
+    /// demos that succeed).
+    #[arg(long)]
+    pub grasp_force_n: Option<f64>,
     /// Demos recorded at once.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
@@ -62,6 +80,17 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
             println!("wrote {}", out.display());
             Ok(())
         }
+        SimCommand::ForceCalibration { sensor, out, pairs } => {
+            let keep = pairs.is_some();
+            let pairs = pairs.unwrap_or_else(|| {
+                std::env::temp_dir().join(format!("ff-{sensor}-pairs-{}.csv", std::process::id()))
+            });
+            let r = skin_calibration(&sensor, &out, &pairs);
+            if !keep {
+                std::fs::remove_file(&pairs).ok();
+            }
+            r
+        }
         SimCommand::Demos(a) => {
             let task = Task::parse(&a.task)?;
             if a.robot {
@@ -71,6 +100,63 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
             }
         }
     }
+}
+
+/// The glove's force calibration beside the human demos.
+pub const GLOVE_CALIBRATION: &str = "glove-force.yml";
+
+/// Seed of the simulated scale presses (the shipped calibrations are reproducible).
+const SCALE_SEED: u64 = 20;
+
+/// The calibration press of a simulated sensor: `(sensor_norm, newtons)` per frame after the
+/// baseline, the norm taken as ff-glove-source does (magnetometer 0, baseline of the first 5
+/// frames).
+pub fn scale_pairs(model: &feelforce_sim::SkinModel) -> anyhow::Result<Vec<(f64, f64)>> {
+    let levels = feelforce_sim::skin::scale_levels(20.0, 20);
+    let frames = feelforce_sim::skin::scale_press(model, &levels, 5, 20, 100.0, SCALE_SEED);
+    let mut est = feelforce_anyskin::force::ForceEstimator::new(0, 5)?;
+    let mut pairs = Vec::new();
+    for (newtons, frame) in &frames {
+        if let Some(norm) = est.push(frame)? {
+            pairs.push((norm, *newtons));
+        }
+    }
+    Ok(pairs)
+}
+
+/// The force calibration of simulated sensor `sensor` (glove, robot_finger), in memory: the
+/// same fit as [`skin_calibration`] writes.
+pub fn calibrate_skin(
+    sensor: &str,
+) -> anyhow::Result<feelforce_anyskin::calibration::ForceCalibration> {
+    let model = feelforce_sim::SkinModel::preset(sensor)
+        .with_context(|| format!("sensor {sensor:?}: glove or robot_finger"))?;
+    // the pairs as the CSV holds them (4 decimals), so the fit is the file's
+    let pairs: Vec<(f64, f64)> = scale_pairs(&model)?
+        .into_iter()
+        .map(|(x, n)| (format!("{x:.4}").parse().unwrap_or(x), n))
+        .collect();
+    Ok(feelforce_anyskin::calibration::ForceCalibration::fit(
+        &pairs, 3,
+    )?)
+}
+
+/// The force calibration of simulated sensor `sensor` (glove, robot_finger): its scale press's
+/// pairs to `pairs`, fitted by `feelforce force-calibration` (degree 3) into `out`.
+pub fn skin_calibration(sensor: &str, out: &Path, pairs: &Path) -> anyhow::Result<()> {
+    let model = feelforce_sim::SkinModel::preset(sensor)
+        .with_context(|| format!("sensor {sensor:?}: glove or robot_finger"))?;
+    let mut csv = String::from("sensor_norm,newtons\n");
+    for (x, n) in scale_pairs(&model)? {
+        csv.push_str(&format!("{x:.4},{n}\n"));
+    }
+    for p in [out, pairs] {
+        if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+        }
+    }
+    std::fs::write(pairs, csv).with_context(|| format!("writing {}", pairs.display()))?;
+    crate::calibrate::force_calibration(pairs, 3, out)
 }
 
 /// Writes the simulated cameras' calibration.
@@ -133,6 +219,7 @@ fn collect_yaml(
     seed: u64,
     recording: &Path,
     calibration: &Path,
+    glove_calibration: &Path,
 ) -> anyhow::Result<String> {
     let mut doc: serde_yaml::Value = serde_yaml::from_str(COLLECT_SIM)?;
     let nodes = doc
@@ -153,6 +240,12 @@ fn collect_yaml(
             "sim" => {
                 env.insert("FF_SIM_TASK".into(), task.name().into());
                 env.insert("FF_SIM_SEED".into(), seed.to_string().into());
+            }
+            "glove" => {
+                env.insert(
+                    "FF_GLOVE_CALIBRATION".into(),
+                    glove_calibration.display().to_string().into(),
+                );
             }
             "recorder" => {
                 env.insert(
@@ -179,6 +272,12 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let out = absolute(&a.out)?;
     write_calibration(&out.join("calibration.yml"))?;
+    // the glove's force calibration, as on the rig: a press on a scale, fitted
+    skin_calibration(
+        "glove",
+        &out.join(GLOVE_CALIBRATION),
+        &out.join("glove-force-pairs.csv"),
+    )?;
     let path = node_path()?;
     let seeds: Vec<u64> = (a.first_seed..a.first_seed + a.count).collect();
     let b = bar(seeds.len() as u64, &format!("{task} demos"));
@@ -200,7 +299,7 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
     }
     let files: Vec<PathBuf> = files.into_iter().filter_map(Result::ok).collect();
     println!(
-        "{task}: {} human demos in {} (+ calibration.yml)",
+        "{task}: {} human demos in {} (+ calibration.yml, {GLOVE_CALIBRATION})",
         files.len(),
         out.display()
     );
@@ -218,7 +317,13 @@ fn record_one(
     std::fs::create_dir_all(&work)?;
     std::fs::write(
         work.join("collect-sim.yml"),
-        collect_yaml(task, seed, rec, &out.join("calibration.yml"))?,
+        collect_yaml(
+            task,
+            seed,
+            rec,
+            &out.join("calibration.yml"),
+            &out.join(GLOVE_CALIBRATION),
+        )?,
     )?;
     let log = work.join("dora.log");
     let status = std::process::Command::new("dora")
@@ -253,8 +358,12 @@ pub fn robot_demos(task: Task, a: &DemosArgs) -> anyhow::Result<usize> {
     let b = bar(a.count, &format!("{task} robot"));
     let mut episodes = Vec::new();
     let mut good = 0;
+    let grasp_force_n = a.grasp_force_n.unwrap_or_else(|| {
+        let (lo, hi) = task.safe_force_n();
+        0.5 * (lo + hi)
+    });
     for seed in a.first_seed..a.first_seed + a.count {
-        let (mut ep, outcome) = crate::robot_demo::robot_demo(task, seed, a.grasp_force_n)?;
+        let (mut ep, outcome) = crate::robot_demo::robot_demo(task, seed, grasp_force_n)?;
         good += usize::from(outcome == feelforce_sim::Outcome::Success);
         let dir = work.join(format!("{task}_{seed:04}"));
         if dir.exists() {
@@ -271,7 +380,7 @@ pub fn robot_demos(task: Task, a: &DemosArgs) -> anyhow::Result<usize> {
     println!(
         "{task}: {} robot-teleoperation demos ({good} of them succeeded at {} N), {frames} frames in {}",
         a.count,
-        a.grasp_force_n,
+        grasp_force_n,
         a.out.display()
     );
     Ok(good)

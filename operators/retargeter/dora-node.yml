@@ -53,6 +53,14 @@ env:
     type: string
     default: 0,0,-0.127
     description: Gripper point -> end-effector origin in the end-effector frame, "x,y,z" metres
+  FF_RETARGET_WIDTH_CLOSED_M:
+    type: float
+    default: 0.0
+    description: 'Index-thumb tip distance read as a closed gripper, metres (the authors'' rescaling of the human''s distance onto the gripper''s range; 0: the distance as it is)'
+  FF_RETARGET_WIDTH_OPEN_M:
+    type: float
+    default: 0.08
+    description: Tip distance read as the gripper fully open (0.08 m), metres
 types:
   feelforce/msg/v1/force:
     arrow: Struct

@@ -81,6 +81,13 @@ env:
     type: float
     default: 0.0
     description: 'End the node after this many simulated seconds (0: run until stopped)'
+  FF_SIM_GLOVE_PORT:
+    type: string
+    description: 'Human mode: publish a pseudo-terminal at this path and write the glove''s frames into it as an AnySkin board does (binary frames), for ff-glove-source to read; a path, relative to the dataflow''s folder'
+  FF_SIM_GLOVE_READER_TIMEOUT_S:
+    type: float
+    default: 30.0
+    description: How long the first tick waits for a reader of FF_SIM_GLOVE_PORT, s
   FF_SIM_KEYPOINT_DROPOUT:
     type: float
     default: 0.02
@@ -112,22 +119,30 @@ env:
     type: int
     default: 1
     description: Seed of the sensor noise, the task layout and the demonstrator
+  FF_SIM_SKIN_CALIBRATION:
+    type: string
+    description: 'Force calibration of the simulated skin (`feelforce sim force-calibration`, YAML as `feelforce force-calibration` writes): the `force` output and the robot state''s force in N; unset: raw norm units; a path, relative to the dataflow''s folder'
   FF_SIM_SKIN_DRIFT:
     type: float
-    default: 0.05
-    description: Baseline drift, raw units per second
+    description: 'Baseline drift, raw units per second (default: the model''s)'
   FF_SIM_SKIN_GAIN:
     type: float
-    default: 12.0
-    description: Raw magnetometer units per newton on the pad
+    description: 'Raw magnetometer units per newton on the pad at small forces (default: the model''s)'
   FF_SIM_SKIN_ID:
     type: string
-    default: robot_finger
-    description: Sensor id of the fingertip AnySkin
+    description: 'Sensor id of the simulated AnySkin (default: robot_finger for the robot, glove for the human)'
+  FF_SIM_SKIN_MODEL:
+    type: string
+    description: 'Which sensor''s model: robot_finger (the Franka fingertip''s skin) or glove (the thumb''s); default: the one of the mode. The two differ in gain, saturation, shear, offsets, noise and drift (feelforce-sim''s `skin`); one of: robot_finger, glove'
   FF_SIM_SKIN_NOISE:
     type: float
-    default: 0.4
-    description: Noise of each magnetometer axis, raw units (standard deviation)
+    description: 'Noise of each magnetometer axis, raw units (standard deviation; default: the model''s)'
+  FF_SIM_SKIN_SATURATION_N:
+    type: float
+    description: 'Force at which the pad''s response has halved its slope, N (default: the model''s)'
+  FF_SIM_SKIN_SHEAR_GAIN:
+    type: float
+    description: 'Raw units per newton of shear on the pad (default: the model''s)'
   FF_SIM_TASK:
     type: string
     description: 'Task scene (bread, cups, egg, chips, cap); unset: a cube on the table'

@@ -11,11 +11,11 @@ inputs:
   gripper: {type: feelforce-schemas `gripper_command`, doc: "franka-sink's sim_gripper: move -> width, grasp -> squeeze with force_n per finger (<= 70 N)"}
   sync: {type: feelforce-schemas `tick`, optional: true, doc: "lockstep: wired (to ff-policy's step), the timer tick that sent a clock tick is simulated only once this answer with its stamp is back (on its arrival); timer ticks meanwhile only wait"}
 outputs:
-  robot_state: {type: feelforce-schemas `robot_state`, note: "TCP in the base frame, opening, fingertip force (raw norm); route to franka-sink's sim_state"}
+  robot_state: {type: feelforce-schemas `robot_state`, note: "TCP in the base frame, opening, fingertip force (N with FF_SIM_SKIN_CALIBRATION, else raw norm); route to franka-sink's sim_state"}
   camera_1: {type: feelforce-schemas `image` (bgr8 640x480), keys: frame_id = camera_1}
   camera_2: {type: feelforce-schemas `image` (bgr8 640x480), keys: frame_id = camera_2}
   skin: {type: feelforce-schemas `anyskin_frame` (5 magnetometers, raw units), keys: frame_id = FF_SIM_SKIN_ID}
-  force: {type: feelforce-schemas `force` (raw_norm; baseline = mean of the first 5 frames, as ff-glove-source)}
+  force: {type: feelforce-schemas `force` (N with FF_SIM_SKIN_CALIBRATION, else raw_norm; baseline = mean of the first 5 frames, as ff-glove-source)}
   scene_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the task's object points projected into both cameras with pixel noise (with FF_SIM_TASK)"}
   hand_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the human hand's 9 keypoints in both cameras (FF_SIM_MODE=human)"}
   clock: {type: feelforce-schemas `tick`, doc: "simulated time at FF_SIM_CLOCK_HZ (the stamp of the last simulated tick), sent at the next timer tick before it is simulated, so what the last tick sent has been handled: a policy's tick"}
@@ -25,10 +25,16 @@ env:
   FF_SIM_CAMERA_HZ: {type: float, default: 30, doc: "0 = no images", range: "0 to 120"}
   FF_SIM_RENDER_MESH_RATIO: {type: float, default: 0.1, doc: "share of the robot meshes' triangles the cameras draw (1 = the model's own meshes)", range: "> 0, <= 1"}
   FF_SIM_DURATION_S: {type: float, default: 0, doc: "end after this many simulated seconds (0 = until stopped)", range: "0 to 1000000"}
-  FF_SIM_SKIN_ID: {type: string, default: robot_finger, range: "not empty"}
-  FF_SIM_SKIN_GAIN: {type: float, default: 12, doc: raw units per newton on the pad, range: "0 to 10000"}
-  FF_SIM_SKIN_NOISE: {type: float, default: 0.4, doc: per axis, standard deviation, range: "0 to 10000"}
-  FF_SIM_SKIN_DRIFT: {type: float, default: 0.05, doc: raw units per second, range: "-10000 to 10000"}
+  FF_SIM_SKIN_ID: {type: string, doc: "sensor id of the skin's messages (default: robot_finger in robot mode, glove in human mode)", range: "not empty"}
+  FF_SIM_SKIN_MODEL: {type: "robot_finger | glove", doc: "the sensor model (default: the mode's): the two differ in gain, saturation, shear response, offsets, noise and drift"}
+  FF_SIM_SKIN_GAIN: {type: float, doc: "raw units per newton on the pad at small forces (default: the model's: robot_finger 8, glove 12)", range: "0 to 10000"}
+  FF_SIM_SKIN_SHEAR_GAIN: {type: float, doc: "raw units per newton of shear (default: the model's: robot_finger 3.5, glove 5)", range: "0 to 10000"}
+  FF_SIM_SKIN_SATURATION_N: {type: float, doc: "force at which the response has halved its slope (default: the model's: robot_finger 18, glove 30)", range: "> 0, <= 1e6"}
+  FF_SIM_SKIN_NOISE: {type: float, doc: "per axis, standard deviation (default: the model's: robot_finger 0.6, glove 0.4)", range: "0 to 10000"}
+  FF_SIM_SKIN_DRIFT: {type: float, doc: "raw units per second (default: the model's: robot_finger -0.08, glove 0.05)", range: "-10000 to 10000"}
+  FF_SIM_SKIN_CALIBRATION: {type: path, doc: "force calibration of the skin (feelforce sim force-calibration; the YAML of feelforce force-calibration): force in N; unset: raw_norm"}
+  FF_SIM_GLOVE_PORT: {type: path, doc: "human mode: publish a pseudo-terminal here and write the glove's frames into it as an AnySkin board (binary frames), for ff-glove-source", range: "needs FF_SIM_MODE=human"}
+  FF_SIM_GLOVE_READER_TIMEOUT_S: {type: float, default: 30, doc: "how long the first tick waits for the glove port's reader", range: "0 to 1000000"}
   FF_SIM_SEED: {type: int, default: 1}
   FF_SIM_TASK: {type: "bread | cups | egg | chips | cap", doc: "a task scene (layout seeded by FF_SIM_SEED); unset: a cube on the table"}
   FF_SIM_MODE: {type: "robot | human", default: robot, doc: "human: the synthetic demonstrator (needs FF_SIM_TASK)", range: "human needs FF_SIM_TASK"}

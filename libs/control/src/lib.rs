@@ -401,6 +401,7 @@ pub struct Controller {
     target: f64,
     iteration: u32,
     ignored: u64,
+    regulated: u64,
     contact: Contact,
 }
 
@@ -415,6 +416,7 @@ impl Controller {
             target: 0.0,
             iteration: 0,
             ignored: 0,
+            regulated: 0,
             contact: Contact::new(cfg.max_stiffness),
         })
     }
@@ -557,6 +559,41 @@ impl Controller {
         step.clamp(-cfg.max_step, cfg.max_step)
     }
 
+    /// Holding: one step toward the target from settled window `m`, if it is outside the
+    /// band (eps plus its standard error).
+    fn regulate(&mut self, m: Measured) -> Step {
+        let c = self.cfg;
+        let err = self.target - m.force;
+        if err.abs() <= c.eps + m.se {
+            return Step::default();
+        }
+        self.contact.update(
+            Point {
+                closure: self.closure,
+                force: m.force,
+                se: m.se,
+                sd: m.sd,
+            },
+            c.eps,
+        );
+        let next = (self.closure + self.step_size(self.closure, m.force, 0.0))
+            .clamp(c.min_closure, c.max_closure);
+        if next == self.closure {
+            return Step::default();
+        }
+        self.closure = next;
+        self.regulated += 1;
+        Step {
+            closure: Some(next),
+            event: None,
+        }
+    }
+
+    /// Regulating steps taken while holding, over the controller's life.
+    pub fn regulated(&self) -> u64 {
+        self.regulated
+    }
+
     /// A fingertip force reading at time `t_s`.
     pub fn on_force(&mut self, t_s: f64, force: f64) -> Step {
         if !force.is_finite() {
@@ -575,13 +612,14 @@ impl Controller {
         }
         match &mut self.mode {
             Mode::Holding { window } => {
-                // Re-regulate if the settled force drifts well away from the target (a slip).
-                if let Some(m) = window.push(c.settle_samples, force, c.eps)
-                    && (self.target - m.force).abs() > 3.0 * (c.eps + m.se)
-                {
-                    self.start(t_s, self.target);
-                }
-                Step::default()
+                // Keeps regulating, as the authors' code does (a step toward the target at every
+                // iteration while the policy says closed): a settled window outside the band
+                // (a push or a pull on the held object, a slip) gets one step, the arm is not
+                // held and no new episode starts.
+                let Some(m) = window.push(c.settle_samples, force, c.eps) else {
+                    return Step::default();
+                };
+                self.regulate(m)
             }
             Mode::Open | Mode::Stopped => Step::default(),
             Mode::Closing {

@@ -528,3 +528,44 @@ mod quasi_static {
         }
     }
 }
+
+/// After converging, the controller keeps regulating while it holds (the authors' code steps
+/// toward the target at every iteration): the object's contact moving away (a pull, a slip:
+/// the force drops by 40%) is answered by steps in place, without a new closing episode, and
+/// noise alone inside the band takes no step.
+#[test]
+fn a_held_grasp_keeps_regulating_after_it_converged() {
+    let cfg = ControllerConfig::default();
+    let mut c = Controller::new(cfg).unwrap();
+    let mut plant = Plant::new(GripperModel::default(), 3);
+    c.on_policy(0.0, true, 80.0);
+    let mut converged_at = None;
+    let mut t = 0.0;
+    while t < 6.0 {
+        let s = c.on_force(t, plant.step(DT, c.closure()));
+        if s.event == Some(Event::Converged) && converged_at.is_none() {
+            converged_at = Some(t);
+        }
+        t += DT;
+    }
+    assert!(converged_at.is_some(), "never converged");
+    assert_eq!(c.regulated(), 0, "noise inside the band took steps");
+    let held = plant.true_force();
+    // the object slides 1.5 mm out of the fingers
+    plant.model.object_width_m -= 0.0015;
+    let mut events = Vec::new();
+    let end = t + 4.0;
+    while t < end {
+        let s = c.on_force(t, plant.step(DT, c.closure()));
+        events.extend(s.event);
+        assert!(!c.is_closing(), "a new episode started at {t:.2} s");
+        t += DT;
+    }
+    assert!(c.regulated() > 0, "no regulating step");
+    assert!(events.is_empty(), "{events:?}");
+    let f = plant.true_force();
+    assert!(
+        (f - 80.0).abs() <= cfg.eps + 3.0,
+        "held {held:.1}, after the slip and the regulation {f:.1}"
+    );
+}

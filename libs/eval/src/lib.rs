@@ -44,6 +44,9 @@ pub struct TrialSpec {
     pub duration_s: f64,
     /// A disturbance, if any.
     pub disturbance: Option<Disturbance>,
+    /// The binary-gripper baseline's grasp force, N (ff-policy's FF_POLICY_BINARY_FORCE_N);
+    /// `None`: the file's.
+    pub binary_force_n: Option<f64>,
 }
 
 impl TrialSpec {
@@ -54,6 +57,7 @@ impl TrialSpec {
             seed,
             duration_s: 15.0,
             disturbance: None,
+            binary_force_n: None,
         }
     }
 }
@@ -170,6 +174,15 @@ pub fn overlay(
     .map_err(setup)?;
     f.set_env(&pol, "FF_POLICY_MODEL", abs(policy).display().to_string())
         .map_err(setup)?;
+    if let Some(n) = spec.binary_force_n {
+        if !(n.is_finite() && n > 0.0 && n <= 70.0) {
+            return Err(EvalError::Setup(format!(
+                "binary grasp force {n} N: the Franka Hand grasps with 0-70 N"
+            )));
+        }
+        f.set_env(&pol, "FF_POLICY_BINARY_FORCE_N", n.to_string())
+            .map_err(setup)?;
+    }
     for rec in f.nodes_running("ff-recorder") {
         let name = f
             .node(&rec)

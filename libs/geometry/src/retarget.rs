@@ -100,6 +100,13 @@ pub struct RetargetConfig {
     pub keypoint_offsets_m: Vec<Vector3<f64>>,
     /// Largest continuous gripper opening, metres (Franka Hand: 0.08).
     pub max_width_m: f64,
+    /// The index-thumb tip distance read as a closed gripper, metres (the authors rescale the
+    /// human's distance to the gripper's range: the tips' keypoints sit inside the fingers, so
+    /// touching pads are two finger half-widths apart). Default 0: the distance as it is.
+    pub width_closed_m: f64,
+    /// The tip distance read as the gripper fully open (`max_width_m`), metres. Default 0.08:
+    /// with `width_closed_m` 0, the distance as it is.
+    pub width_open_m: f64,
 }
 
 /// The authors' robot keypoints: wrist, then fingers and the gripper body.
@@ -126,6 +133,8 @@ impl Default for RetargetConfig {
             tool_offset_m: Vector3::new(0.0, 0.0, -0.127),
             keypoint_offsets_m: default_keypoint_offsets(),
             max_width_m: 0.08,
+            width_closed_m: 0.0,
+            width_open_m: 0.08,
         }
     }
 }
@@ -137,6 +146,17 @@ impl RetargetConfig {
             return Err(GeometryError::Config(format!(
                 "close threshold must be > 0 m, got {}",
                 self.close_threshold_m
+            )));
+        }
+        if !(self.width_closed_m >= 0.0
+            && self.width_open_m.is_finite()
+            && self.width_open_m > self.width_closed_m
+            && self.max_width_m > 0.0
+            && self.max_width_m.is_finite())
+        {
+            return Err(GeometryError::Config(format!(
+                "gripper width map: closed at {} m, open at {} m, gripper range {} m (need 0 <= closed < open, range > 0)",
+                self.width_closed_m, self.width_open_m, self.max_width_m
             )));
         }
         if self.keypoint_offsets_m.is_empty() {
@@ -152,6 +172,15 @@ impl RetargetConfig {
             return Err(GeometryError::NonFinite("retargeting configuration"));
         }
         Ok(())
+    }
+}
+
+impl RetargetConfig {
+    /// The gripper opening for an index-thumb tip distance: `[width_closed_m, width_open_m]`
+    /// mapped linearly onto `[0, max_width_m]`, clamped.
+    pub fn gripper_width_m(&self, distance_m: f64) -> f64 {
+        let share = (distance_m - self.width_closed_m) / (self.width_open_m - self.width_closed_m);
+        (share * self.max_width_m).clamp(0.0, self.max_width_m)
     }
 }
 
@@ -267,7 +296,7 @@ impl Retargeter {
             keypoints: keypoints_from_pose(&base_from_ee, &self.cfg.keypoint_offsets_m),
             base_from_ee,
             gripper_closed: distance < self.cfg.close_threshold_m,
-            gripper_width_m: distance.clamp(0.0, self.cfg.max_width_m),
+            gripper_width_m: self.cfg.gripper_width_m(distance),
         })
     }
 }
@@ -383,6 +412,30 @@ mod tests {
         let s = code.retarget(&h).unwrap();
         assert!(s.gripper_closed);
         assert!((s.gripper_width_m - 0.08).abs() < 1e-12);
+        // the authors' rescaling: the human's range onto the gripper's
+        let scaled = RetargetConfig {
+            width_closed_m: 0.016,
+            width_open_m: 0.116,
+            ..RetargetConfig::default()
+        };
+        assert_eq!(scaled.gripper_width_m(0.016), 0.0);
+        assert_eq!(scaled.gripper_width_m(0.01), 0.0);
+        assert!((scaled.gripper_width_m(0.066) - 0.04).abs() < 1e-12);
+        assert_eq!(scaled.gripper_width_m(0.2), 0.08);
+        assert_eq!(RetargetConfig::default().gripper_width_m(0.05), 0.05);
+        for (c, o) in [(0.05, 0.05), (-0.01, 0.1), (0.0, f64::NAN)] {
+            let bad = RetargetConfig {
+                width_closed_m: c,
+                width_open_m: o,
+                ..RetargetConfig::default()
+            };
+            assert!(
+                bad.validate()
+                    .unwrap_err()
+                    .to_string()
+                    .contains("width map")
+            );
+        }
     }
 
     #[test]

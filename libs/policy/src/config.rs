@@ -37,7 +37,9 @@ impl ActionSpace {
         }
     }
 
-    /// Whether the force channel is an input and a training target.
+    /// Whether the force is a prediction (a training target and an action). Every action
+    /// space takes the force history as an input (the paper's baselines are its "Tactile"
+    /// variants), unless the config masks it ([`PolicyConfig::force_input`]).
     pub fn uses_force(self) -> bool {
         matches!(self, ActionSpace::Ftf)
     }
@@ -148,9 +150,10 @@ impl PolicyConfig {
         self.robot_points + self.object_points + 2
     }
 
-    /// Whether the force history reaches the model.
+    /// Whether the force history reaches the model (every action space's input, as the
+    /// paper's tactile baselines; off in the force-masked variant).
     pub fn force_fed(&self) -> bool {
-        self.force_input && self.action_space.uses_force()
+        self.force_input
     }
 }
 

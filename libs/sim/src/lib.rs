@@ -9,6 +9,7 @@ pub mod observe;
 pub mod render;
 pub mod scene;
 pub mod sim;
+pub mod skin;
 pub mod tasks;
 pub mod trace;
 
@@ -17,6 +18,7 @@ pub use scene::{
     BoxSpec, CameraSpec, DEFAULT_RENDER_MESH_RATIO, PandaAssets, SceneSpec, build_mjcf,
 };
 pub use sim::{HOME_Q, HandCommand, MAX_WIDTH_M, Sim};
+pub use skin::{PadForce, SkinModel};
 pub use tasks::{Disturbance, Grip, Monitor, Outcome, Script, Style, Task, TaskSetup};
 pub use trace::TraceRow;
 

@@ -11,6 +11,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use crate::gains::{HUMAN_HAND, HandGains, MIN_CTRL, PANDA_HAND};
 use crate::render::{Channels, Pose, Renderers};
 use crate::scene::{PandaAssets, SceneSpec, build_mjcf, write_mjcf};
+use crate::skin::PadForce;
 use crate::{Result, SimError};
 
 /// The Panda's usual home configuration (joints 1-7, radians).
@@ -279,14 +280,32 @@ impl Sim {
 
     /// Normal contact force on the left fingertip pad, newtons (what an AnySkin there feels).
     pub fn fingertip_force_n(&self) -> f64 {
-        let pad = self.finger_pad as i32;
-        let mut f = 0.0;
+        self.fingertip_pad().normal_n
+    }
+
+    /// Normal and shear contact force on the left fingertip pad (the robot's AnySkin).
+    pub fn fingertip_pad(&self) -> PadForce {
+        self.pad_force(self.finger_pad)
+    }
+
+    /// Normal and shear contact force on the human thumb's pad (the glove's AnySkin).
+    pub fn thumb_pad(&self) -> Result<PadForce> {
+        Ok(self.pad_force(self.human()?.thumb_pad))
+    }
+
+    /// Sums of the normal forces and of the tangential force magnitudes of the contacts that
+    /// touch geom `pad`, newtons.
+    fn pad_force(&self, pad: usize) -> PadForce {
+        let pad = pad as i32;
+        let mut out = PadForce::default();
         for (i, c) in self.data.contact().iter().enumerate() {
             if c.geom1 == pad || c.geom2 == pad {
-                f += self.data.contact_force(i)[0].abs();
+                let f = self.data.contact_force(i);
+                out.normal_n += f[0].abs();
+                out.shear_n += (f[1] * f[1] + f[2] * f[2]).sqrt();
             }
         }
-        f
+        out
     }
 
     /// Position of a body (an object), world frame.

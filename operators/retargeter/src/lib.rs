@@ -58,6 +58,13 @@ pub struct Config {
     /// Force aggregation.
     #[arg(long, env = "FF_RETARGET_FORCE_AGG", value_enum, default_value_t = ForceAggregation::Mean)]
     pub force_agg: ForceAggregation,
+    /// Index-thumb tip distance read as a closed gripper, metres (the authors' rescaling of
+    /// the human's distance onto the gripper's range; 0: the distance as it is).
+    #[arg(long, env = "FF_RETARGET_WIDTH_CLOSED_M", default_value_t = 0.0)]
+    pub width_closed_m: f64,
+    /// Tip distance read as the gripper fully open (0.08 m), metres.
+    #[arg(long, env = "FF_RETARGET_WIDTH_OPEN_M", default_value_t = 0.08)]
+    pub width_open_m: f64,
     /// Largest gap between a hand frame and a usable force sample, milliseconds.
     #[arg(long, env = "FF_RETARGET_FORCE_MAX_GAP_MS", default_value_t = 100.0)]
     pub force_max_gap_ms: f64,
@@ -112,6 +119,18 @@ impl Config {
         use feelforce_node::check;
         check::above_up_to("FF_RETARGET_CLOSE_M", self.close_m, 0.0, 1.0)
             .and(check::in_range(
+                "FF_RETARGET_WIDTH_CLOSED_M",
+                self.width_closed_m,
+                0.0,
+                1.0,
+            ))
+            .and(check::above_up_to(
+                "FF_RETARGET_WIDTH_OPEN_M",
+                self.width_open_m,
+                self.width_closed_m,
+                1.0,
+            ))
+            .and(check::in_range(
                 "FF_RETARGET_FORCE_MAX_GAP_MS",
                 self.force_max_gap_ms,
                 0.0,
@@ -139,6 +158,8 @@ impl Config {
             close_threshold_m: self.close_m,
             tool_offset_m: parse_vec3("FF_RETARGET_TOOL_OFFSET_M", &self.tool_offset_m)?,
             keypoint_offsets_m: keypoints,
+            width_closed_m: self.width_closed_m,
+            width_open_m: self.width_open_m,
             ..Default::default()
         };
         cfg.validate()?;

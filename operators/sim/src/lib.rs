@@ -24,19 +24,20 @@
 #![warn(missing_docs)]
 
 use clap::Parser;
+use feelforce_anyskin::calibration::ForceCalibration;
 use feelforce_anyskin::force::ForceEstimator;
 use feelforce_node::{Ctx, Flow, Message, Node, NodeDef, Port};
 use feelforce_schemas::Keypoints2d;
 use feelforce_schemas::{
     AnySkinFrame, EePose, ForceSample, ForceUnit, GripperAction, GripperCommand, Header, Image,
-    ImageEncoding, Magnetometer, RobotState, Tick,
+    ImageEncoding, RobotState, Tick,
 };
 use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from_base};
 use feelforce_sim::scene::HUMAN_MAX_WIDTH_M;
 use feelforce_sim::tasks::Rng;
 use feelforce_sim::{
-    Disturbance, Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim, Style,
-    Task, TaskSetup, TraceRow,
+    Disturbance, Grip, HandCommand, Monitor, Outcome, PandaAssets, SceneSpec, Script, Sim,
+    SkinModel, Style, Task, TaskSetup, TraceRow,
 };
 use nalgebra::Isometry3;
 
@@ -75,18 +76,42 @@ pub struct Config {
     /// End the node after this many simulated seconds (0: run until stopped).
     #[arg(long, env = "FF_SIM_DURATION_S", default_value_t = 0.0)]
     pub duration_s: f64,
-    /// Sensor id of the fingertip AnySkin.
-    #[arg(long, env = "FF_SIM_SKIN_ID", default_value = "robot_finger")]
-    pub skin_id: String,
-    /// Raw magnetometer units per newton on the pad.
-    #[arg(long, env = "FF_SIM_SKIN_GAIN", default_value_t = 12.0)]
-    pub skin_gain: f64,
-    /// Noise of each magnetometer axis, raw units (standard deviation).
-    #[arg(long, env = "FF_SIM_SKIN_NOISE", default_value_t = 0.4)]
-    pub skin_noise: f64,
-    /// Baseline drift, raw units per second.
-    #[arg(long, env = "FF_SIM_SKIN_DRIFT", default_value_t = 0.05)]
-    pub skin_drift: f64,
+    /// Sensor id of the simulated AnySkin (default: robot_finger for the robot, glove for the
+    /// human).
+    #[arg(long, env = "FF_SIM_SKIN_ID")]
+    pub skin_id: Option<String>,
+    /// Which sensor's model: robot_finger (the Franka fingertip's skin) or glove (the thumb's);
+    /// default: the one of the mode. The two differ in gain, saturation, shear, offsets, noise
+    /// and drift (feelforce-sim's `skin`).
+    #[arg(long, env = "FF_SIM_SKIN_MODEL", value_parser = ["robot_finger", "glove"])]
+    pub skin_model: Option<String>,
+    /// Raw magnetometer units per newton on the pad at small forces (default: the model's).
+    #[arg(long, env = "FF_SIM_SKIN_GAIN")]
+    pub skin_gain: Option<f64>,
+    /// Raw units per newton of shear on the pad (default: the model's).
+    #[arg(long, env = "FF_SIM_SKIN_SHEAR_GAIN")]
+    pub skin_shear_gain: Option<f64>,
+    /// Force at which the pad's response has halved its slope, N (default: the model's).
+    #[arg(long, env = "FF_SIM_SKIN_SATURATION_N")]
+    pub skin_saturation_n: Option<f64>,
+    /// Noise of each magnetometer axis, raw units (standard deviation; default: the model's).
+    #[arg(long, env = "FF_SIM_SKIN_NOISE")]
+    pub skin_noise: Option<f64>,
+    /// Baseline drift, raw units per second (default: the model's).
+    #[arg(long, env = "FF_SIM_SKIN_DRIFT")]
+    pub skin_drift: Option<f64>,
+    /// Force calibration of the simulated skin (`feelforce sim force-calibration`, YAML as
+    /// `feelforce force-calibration` writes): the `force` output and the robot state's force
+    /// in N; unset: raw norm units.
+    #[arg(long, env = "FF_SIM_SKIN_CALIBRATION")]
+    pub skin_calibration: Option<std::path::PathBuf>,
+    /// Human mode: publish a pseudo-terminal at this path and write the glove's frames into
+    /// it as an AnySkin board does (binary frames), for ff-glove-source to read.
+    #[arg(long, env = "FF_SIM_GLOVE_PORT")]
+    pub glove_port: Option<std::path::PathBuf>,
+    /// How long the first tick waits for a reader of FF_SIM_GLOVE_PORT, s.
+    #[arg(long, env = "FF_SIM_GLOVE_READER_TIMEOUT_S", default_value_t = 30.0)]
+    pub glove_reader_timeout_s: f64,
     /// Seed of the sensor noise, the task layout and the demonstrator.
     #[arg(long, env = "FF_SIM_SEED", default_value_t = 1)]
     pub seed: u64,
@@ -187,6 +212,14 @@ pub struct SimNode {
     next_keypoints_s: f64,
     noise: Rng,
     estimator: ForceEstimator,
+    /// The simulated AnySkin, its sensor id and its force calibration.
+    skin: SkinModel,
+    skin_id: String,
+    calibration: Option<ForceCalibration>,
+    /// The glove's pseudo-terminal (human mode with FF_SIM_GLOVE_PORT), and whether its
+    /// reader has attached.
+    glove: Option<feelforce_anyskin::emulator::Pty>,
+    glove_attached: bool,
     closed: bool,
     task: Option<(TaskSetup, Monitor)>,
     script: Option<Script>,
@@ -219,16 +252,6 @@ pub struct SimNode {
     last_stamp_ns: i64,
 }
 
-const BASELINE: [[f64; 3]; 5] = [
-    [112.0, -48.0, 905.0],
-    [-60.0, 75.0, 640.0],
-    [30.0, 95.0, 700.0],
-    [88.0, -20.0, 610.0],
-    [-15.0, -70.0, 655.0],
-];
-/// Direction of the centre magnetometer's change under pressure (mostly along z).
-const PRESS_DIR: [f64; 3] = [0.18, -0.1, 0.98];
-
 impl Config {
     /// Checks every value before the model is loaded: an error names the variable, the value
     /// given and the allowed range.
@@ -252,24 +275,43 @@ impl Config {
                 "FF_SIM_LOCKSTEP_RESEND_S",
                 self.lockstep_resend_s,
             ))
-            .and(check::non_empty("FF_SIM_SKIN_ID", &self.skin_id))
+            .and(check::non_empty(
+                "FF_SIM_SKIN_ID",
+                self.skin_id.as_deref().unwrap_or("x"),
+            ))
             .and(check::in_range(
                 "FF_SIM_SKIN_GAIN",
-                self.skin_gain,
+                self.skin_gain.unwrap_or(1.0),
                 0.0,
                 1.0e4,
             ))
             .and(check::in_range(
+                "FF_SIM_SKIN_SHEAR_GAIN",
+                self.skin_shear_gain.unwrap_or(1.0),
+                0.0,
+                1.0e4,
+            ))
+            .and(check::above_up_to(
+                "FF_SIM_SKIN_SATURATION_N",
+                self.skin_saturation_n.unwrap_or(1.0),
+                0.0,
+                1.0e6,
+            ))
+            .and(check::in_range(
                 "FF_SIM_SKIN_NOISE",
-                self.skin_noise,
+                self.skin_noise.unwrap_or(0.0),
                 0.0,
                 1.0e4,
             ))
             .and(check::in_range(
                 "FF_SIM_SKIN_DRIFT",
-                self.skin_drift,
+                self.skin_drift.unwrap_or(0.0),
                 -1.0e4,
                 1.0e4,
+            ))
+            .and(check::seconds_or_zero(
+                "FF_SIM_GLOVE_READER_TIMEOUT_S",
+                self.glove_reader_timeout_s,
             ))
             .and(check::above_up_to(
                 "FF_SIM_KEYPOINT_HZ",
@@ -305,6 +347,10 @@ impl Config {
         anyhow::ensure!(
             task.is_some() || !human,
             "FF_SIM_MODE=human needs a task: set FF_SIM_TASK (bread, cups, egg, chips, cap)"
+        );
+        anyhow::ensure!(
+            self.glove_port.is_none() || human,
+            "FF_SIM_GLOVE_PORT is the human's glove: it needs FF_SIM_MODE=human"
         );
         anyhow::ensure!(
             self.disturbance.is_none() || (task.is_some() && !human),
@@ -365,6 +411,7 @@ impl SimNode {
             _ => None,
         };
         let calib = calibration(&spec)?;
+        let (skin, skin_id, calibration, glove) = Self::skin_setup(&cfg)?;
         Ok(Self {
             world_from_base: world_from_base(&spec),
             projector: Projector::new(calib.clone(), cfg.keypoint_noise_px.min(0.5), 0.0, cfg.seed),
@@ -379,6 +426,11 @@ impl SimNode {
             next_keypoints_s: 0.0,
             noise: Rng::from_state(cfg.seed.max(1).wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1),
             estimator: ForceEstimator::new(0, 5)?,
+            skin,
+            skin_id,
+            calibration,
+            glove,
+            glove_attached: false,
             closed: false,
             closing_since: None,
             lifted_at: None,
@@ -405,6 +457,65 @@ impl SimNode {
             sim,
             cfg,
         })
+    }
+
+    /// The skin's model, id and calibration, and the glove's port, from the configuration.
+    #[allow(clippy::type_complexity)]
+    fn skin_setup(
+        cfg: &Config,
+    ) -> anyhow::Result<(
+        SkinModel,
+        String,
+        Option<ForceCalibration>,
+        Option<feelforce_anyskin::emulator::Pty>,
+    )> {
+        let default = match cfg.mode {
+            Mode::Robot => "robot_finger",
+            Mode::Human => "glove",
+        };
+        let name = cfg.skin_model.as_deref().unwrap_or(default);
+        let mut skin = SkinModel::preset(name).ok_or_else(|| {
+            anyhow::anyhow!("FF_SIM_SKIN_MODEL={name}: must be robot_finger or glove")
+        })?;
+        if let Some(g) = cfg.skin_gain {
+            skin.gain_per_n = g;
+        }
+        if let Some(g) = cfg.skin_shear_gain {
+            skin.shear_per_n = g;
+        }
+        if let Some(n) = cfg.skin_saturation_n {
+            skin.saturation_n = n;
+        }
+        if let Some(n) = cfg.skin_noise {
+            skin.noise = n;
+        }
+        if let Some(d) = cfg.skin_drift {
+            skin.drift_per_s = d;
+        }
+        let id = cfg.skin_id.clone().unwrap_or_else(|| default.to_string());
+        let calibration = cfg
+            .skin_calibration
+            .as_deref()
+            .map(ForceCalibration::load)
+            .transpose()
+            .map_err(|e| anyhow::anyhow!("FF_SIM_SKIN_CALIBRATION: {e}"))?;
+        let glove = cfg
+            .glove_port
+            .as_deref()
+            .map(|p| {
+                if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(d).map_err(|e| {
+                        anyhow::anyhow!(
+                            "FF_SIM_GLOVE_PORT {}: creating its folder: {e}",
+                            p.display()
+                        )
+                    })?;
+                }
+                feelforce_anyskin::emulator::Pty::open(p)
+                    .map_err(|e| anyhow::anyhow!("FF_SIM_GLOVE_PORT {}: {e}", p.display()))
+            })
+            .transpose()?;
+        Ok((skin, id, calibration, glove))
     }
 
     /// The configuration.
@@ -505,38 +616,70 @@ impl SimNode {
 
     fn skin_frame(&mut self, header: Header) -> anyhow::Result<AnySkinFrame> {
         let t = self.sim.time_s();
-        let f = match self.cfg.mode {
-            Mode::Robot => self.sim.fingertip_force_n(),
-            Mode::Human => self.sim.thumb_force_n()?,
+        let pad = match self.cfg.mode {
+            Mode::Robot => self.sim.fingertip_pad(),
+            Mode::Human => self.sim.thumb_pad()?,
         };
-        let magnetometers = BASELINE
-            .iter()
-            .enumerate()
-            .map(|(i, b)| {
-                let mut v = [0.0; 3];
-                for k in 0..3 {
-                    let press = if i == 0 {
-                        self.cfg.skin_gain * f * PRESS_DIR[k]
-                    } else {
-                        0.0
-                    };
-                    v[k] = b[k]
-                        + self.cfg.skin_drift * t
-                        + press
-                        + self.cfg.skin_noise * self.noise.gauss();
-                }
-                Magnetometer {
-                    temperature_c: 31.5,
-                    bx: v[0] as f32,
-                    by: v[1] as f32,
-                    bz: v[2] as f32,
-                }
-            })
-            .collect();
         Ok(AnySkinFrame {
             header,
-            magnetometers,
+            magnetometers: self.skin.frame(pad, t, &mut self.noise),
             unit: "raw".into(),
+        })
+    }
+
+    /// The skin's sensor id.
+    pub fn skin_id(&self) -> &str {
+        &self.skin_id
+    }
+
+    /// The simulated skin's model.
+    pub fn skin_model(&self) -> &SkinModel {
+        &self.skin
+    }
+
+    /// Reads the skin's force through `calibration` (newtons), or in raw norm units.
+    pub fn set_skin_calibration(&mut self, calibration: Option<ForceCalibration>) {
+        self.calibration = calibration;
+    }
+
+    /// The unit of the `force` output.
+    pub fn force_unit(&self) -> ForceUnit {
+        if self.calibration.is_some() {
+            ForceUnit::Newton
+        } else {
+            ForceUnit::RawNorm
+        }
+    }
+
+    /// Writes the glove's frame into its port (human mode with FF_SIM_GLOVE_PORT), waiting
+    /// for the reader before the first.
+    fn write_glove(&mut self, frame: &AnySkinFrame) -> anyhow::Result<()> {
+        let Some(pty) = &mut self.glove else {
+            return Ok(());
+        };
+        if !self.glove_attached {
+            let timeout = std::time::Duration::from_secs_f64(self.cfg.glove_reader_timeout_s);
+            pty.wait_for_reader(timeout).map_err(|e| {
+                anyhow::anyhow!(
+                    "FF_SIM_GLOVE_PORT {}: {e} (wire ff-glove-source with FF_GLOVE_PORT at this path)",
+                    self.cfg.glove_port.as_deref().unwrap_or(std::path::Path::new("")).display()
+                )
+            })?;
+            self.glove_attached = true;
+        }
+        let bytes = feelforce_anyskin::parser::encode(
+            feelforce_anyskin::parser::WireFormat::Binary,
+            &frame.magnetometers,
+        );
+        pty.write_all(&bytes).map_err(|e| {
+            anyhow::anyhow!(
+                "FF_SIM_GLOVE_PORT {}: writing a frame: {e}",
+                self.cfg
+                    .glove_port
+                    .as_deref()
+                    .unwrap_or(std::path::Path::new(""))
+                    .display()
+            )
         })
     }
 
@@ -623,13 +766,17 @@ impl SimNode {
             self.next_keypoints_s += 1.0 / self.cfg.keypoint_hz;
             self.keypoints(stamp_ns, seq, &mut out)?;
         }
-        let skin =
-            self.skin_frame(Header::new(stamp_ns, self.cfg.skin_id.clone()).with_seq(seq))?;
-        if let Some(force) = self.estimator.push(&skin.magnetometers)? {
-            out.force = Some(ForceSample {
-                header: Header::new(stamp_ns, self.cfg.skin_id.clone()),
+        let skin = self.skin_frame(Header::new(stamp_ns, self.skin_id.clone()).with_seq(seq))?;
+        self.write_glove(&skin)?;
+        if let Some(norm) = self.estimator.push(&skin.magnetometers)? {
+            let force = match &self.calibration {
+                Some(c) => c.apply(norm),
+                None => Some(norm),
+            };
+            out.force = force.map(|force| ForceSample {
+                header: Header::new(stamp_ns, self.skin_id.clone()),
                 force,
-                unit: ForceUnit::RawNorm,
+                unit: self.force_unit(),
             });
         }
         let width = self.sim.gripper_width_m();
@@ -653,7 +800,7 @@ impl SimNode {
             gripper_closed: self.closed,
             gripper_width_m: width,
             force: out.force.as_ref().map(|f| f.force).unwrap_or(0.0),
-            force_unit: ForceUnit::RawNorm,
+            force_unit: self.force_unit(),
             keypoints: vec![],
         });
         out.skin = Some(skin);
@@ -754,6 +901,10 @@ impl SimNode {
         }
         if self.finished() {
             tracing::info!(simulated_s = self.time_s(), "the trial is over");
+            // the glove's board goes away: its reader sees the port hang up
+            if let Some(pty) = self.glove.take() {
+                pty.unplug();
+            }
             return Ok(Flow::Stop);
         }
         Ok(Flow::Continue)

@@ -1,0 +1,13 @@
+kind: polynomial
+input_unit: raw_norm
+unit: N
+coefficients:
+- -0.1817996519167857
+- 0.15667308206759228
+- -0.0005537896035624916
+- 0.000026172851709755528
+samples: 820
+rms_residual_n: 0.20438757028782367
+input_range:
+- 0.4563
+- 77.1048

@@ -1,0 +1,13 @@
+kind: polynomial
+input_unit: raw_norm
+unit: N
+coefficients:
+- -0.08073309733189615
+- 0.08878365070664189
+- 0.00008727018310841489
+- 1.8039537085702893e-6
+samples: 820
+rms_residual_n: 0.0642551461869573
+input_range:
+- 0.2849
+- 145.0123
