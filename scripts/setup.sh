@@ -132,6 +132,36 @@ if [ ! -f "$panda_dir/panda.xml" ] || [ ! -f "$panda_dir/panda_hand.xml" ]; then
     rm -rf "$tmp"
 fi
 
+# the synthetic human's hand: the MPL (Modular Prosthetic Limb) left hand of MyoSuite's wheel
+# (PyPI, Apache-2.0; MyoHub/MPL_sim v0.2.1): only its MuJoCo model and meshes, into mpl/ beside
+# the Panda (pinned by sha256, fetched once)
+mpl_ver="3.0.0"
+mpl_sum="219df6495309723e51fff4b734f2c7cce5b773b630987b2d5787a25e380e0e14"
+mpl_dir="$panda_dir/mpl"
+if [ ! -f "$mpl_dir/assets/handL_chain.xml" ] || [ ! -f "$mpl_dir/assets/handL_assets.xml" ]; then
+    log "fetching the MPL hand model (myosuite==$mpl_ver, its MPL_sim files only)"
+    wheels="$cache/wheels"
+    mkdir -p "$wheels"
+    whl="$wheels/myosuite-$mpl_ver-py3-none-any.whl"
+    [ -f "$whl" ] || PIP_CACHE_DIR="$cache/pip" .venv/bin/pip download -q --disable-pip-version-check --no-deps -d "$wheels" "myosuite==$mpl_ver"
+    got="$(sha256sum "$whl" | cut -d' ' -f1)"
+    [ "$got" = "$mpl_sum" ] || { echo "setup: $whl has sha256 $got, expected $mpl_sum" >&2; exit 1; }
+    tmp="$(mktemp -d)"
+    .venv/bin/python - "$whl" "$tmp" <<'PY'
+import sys, zipfile
+prefix = "myosuite/envs/myo/assets/MPL_sim/"
+keep = ("LICENSE", "README.md", "assets/handL_chain.xml", "assets/handL_assets.xml")
+with zipfile.ZipFile(sys.argv[1]) as z:
+    for n in z.namelist():
+        rel = n[len(prefix):] if n.startswith(prefix) else None
+        if rel and (rel in keep or (rel.startswith("meshes/mplL/") and rel.endswith("_left.stl"))):
+            z.extract(n, sys.argv[2])
+PY
+    rm -rf "$mpl_dir"
+    mv "$tmp/myosuite/envs/myo/assets/MPL_sim" "$mpl_dir"
+    rm -rf "$tmp"
+fi
+
 # ---------------------------------------------------------------- 3. hand models, reference data
 # MediaPipe's hand models converted to ONNX, MediaPipe's Python pipeline (the parity reference),
 # real hand photos (Debian opencv-doc); see scripts/hand-models.sh.

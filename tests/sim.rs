@@ -274,3 +274,59 @@ fn the_sinks_sim_clock_needs_the_sim_backend() {
         "{e}"
     );
 }
+
+/// The MPL hand (the synthetic human's hand of issue #21) in the simulator's scene, rendered
+/// by both cameras and run through the hand detector: `feelforce sim hand-check` finds it in a
+/// view from the side with the landmarks near the model's own joints, and writes one CSV row
+/// per posture and camera.
+#[test]
+fn the_mpl_hand_is_rendered_and_the_detector_finds_it_from_the_side() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("views.csv");
+    let out = std::process::Command::new(feelforce_tests::node_bin("feelforce"))
+        .args([
+            "sim",
+            "hand-check",
+            "--pointing",
+            "across",
+            "--roll-deg",
+            "0",
+            "--csv",
+        ])
+        .arg(&csv)
+        .arg("--images")
+        .arg(dir.path().join("views"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let rows: Vec<Vec<String>> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    // 3 postures x 2 cameras, all 21 landmarks inside the image
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    assert!(rows.iter().all(|r| r[6] == "21"), "{rows:?}");
+    let found: Vec<f64> = rows
+        .iter()
+        .filter(|r| r[4] == "true")
+        .map(|r| r[5].parse().unwrap())
+        .collect();
+    assert!(!found.is_empty(), "never found: {rows:?}");
+    assert!(found.iter().all(|e| *e < 30.0), "{rows:?}");
+    assert!(found.iter().any(|e| *e < 10.0), "{rows:?}");
+    // the views are written, plain and marked
+    assert!(
+        dir.path()
+            .join("views/open_across_0_camera_2.png")
+            .is_file()
+    );
+    assert!(
+        dir.path()
+            .join("views/open_across_0_camera_2.marked.png")
+            .is_file()
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| open | across |"), "{table}");
+}

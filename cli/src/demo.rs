@@ -31,8 +31,8 @@ pub struct DemoArgs {
     /// Human demos per task (the paper: 30).
     #[arg(long, default_value_t = 10)]
     pub demos: u64,
-    /// Methods: ftf, binary_gripper, continuous_gripper, ftf_robot (FTF trained on
-    /// robot-teleoperation demos).
+    /// Methods: ftf, binary_gripper, continuous_gripper, ftf_masked (the paper's force-masked
+    /// FTF: no force history in), ftf_robot (FTF trained on robot-teleoperation demos).
     #[arg(
         long,
         value_delimiter = ',',
@@ -60,6 +60,11 @@ pub struct DemoArgs {
     /// separated, e.g. 5,10,20,40,70).
     #[arg(long, value_delimiter = ',')]
     pub binary_force_n: Vec<f64>,
+    /// The ablation without force calibration: the glove's and the fingertip's forces in their
+    /// own raw sensor units (demos, policies and deploy-sim.yml's controller in the paper's
+    /// sensor-unit settings; the dataflow is written to `<out>/deploy-sim-uncalibrated.yml`).
+    #[arg(long)]
+    pub no_force_calibration: bool,
     /// Parallel jobs (demos, preprocessing, trials).
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
@@ -87,8 +92,18 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         .map(|t| Task::parse(t))
         .collect::<Result<_, _>>()?;
     for m in &a.methods {
-        if !["ftf", "binary_gripper", "continuous_gripper", "ftf_robot"].contains(&m.as_str()) {
-            anyhow::bail!("method {m:?}: use ftf, binary_gripper, continuous_gripper or ftf_robot");
+        if ![
+            "ftf",
+            "binary_gripper",
+            "continuous_gripper",
+            "ftf_masked",
+            "ftf_robot",
+        ]
+        .contains(&m.as_str())
+        {
+            anyhow::bail!(
+                "method {m:?}: use ftf, binary_gripper, continuous_gripper, ftf_masked or ftf_robot"
+            );
         }
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
@@ -119,6 +134,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                 out: dir,
                 robot: false,
                 grasp_force_n: a.teleop_grasp_force_n,
+                no_force_calibration: a.no_force_calibration,
                 jobs: a.jobs,
             },
         )?;
@@ -167,6 +183,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                         out: rds,
                         robot: true,
                         grasp_force_n: a.teleop_grasp_force_n,
+                        no_force_calibration: a.no_force_calibration,
                         jobs: 1,
                     },
                 )?;
@@ -187,6 +204,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                 continue;
             }
             let (dataset, space) = match m.as_str() {
+                "ftf_masked" => (a.out.join("datasets").join(task.name()), "ftf"),
                 "ftf_robot" => (
                     a.out
                         .join("datasets")
@@ -206,7 +224,8 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                 lr: None,
                 seed: None,
                 val_fraction: 0.1,
-                mask_force: false,
+                // the paper's force-masked variant: FTF without the force history
+                mask_force: m == "ftf_masked",
                 resume: false,
             })?;
         }
@@ -227,7 +246,11 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         out: None,
         jobs: a.jobs,
         no_plots: false,
-        dataflow: None,
+        dataflow: if a.no_force_calibration {
+            Some(uncalibrated_dataflow(&a.out)?)
+        } else {
+            None
+        },
         runner: eval::Runner::InProcess,
         keep_trials: false,
         binary_force_n: a.binary_force_n.clone(),
@@ -244,6 +267,28 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// `dataflows/deploy-sim.yml` as it runs without force calibrations: the fingertip's force
+/// in raw units and the force controller in the paper's sensor-unit settings (its node's
+/// defaults; the stiffness bound in units, as before the calibration); its paths made absolute,
+/// written to `<out>/deploy-sim-uncalibrated.yml`.
+fn uncalibrated_dataflow(out: &Path) -> anyhow::Result<PathBuf> {
+    let registry = feelforce_nodes::Nodes;
+    let mut f = feelforce_graph::Dataflow::load(&eval::default_dataflow()?)?;
+    f.resolve_paths(&|n| feelforce_graph::Registry::spec(&registry, n));
+    for sim in f.nodes_running("ff-sim") {
+        f.remove_env(&sim, "FF_SIM_SKIN_CALIBRATION")?;
+    }
+    for fc in f.nodes_running("ff-force-controller") {
+        for k in ["FF_FORCE_KP", "FF_FORCE_EPS", "FF_FORCE_CEILING"] {
+            f.remove_env(&fc, k)?;
+        }
+        f.set_env(&fc, "FF_FORCE_MAX_STIFFNESS", "1500")?;
+    }
+    let path = out.join("deploy-sim-uncalibrated.yml");
+    f.save(&path)?;
+    Ok(path)
 }
 
 /// Wall time of each stage of a run (a stage a re-run found done costs next to nothing).

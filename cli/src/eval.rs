@@ -87,10 +87,11 @@ pub fn default_dataflow() -> anyhow::Result<PathBuf> {
 }
 
 /// The methods in the table's column order.
-const METHODS: [(&str, &str); 4] = [
+const METHODS: [(&str, &str); 5] = [
     ("ftf", "FTF"),
     ("binary_gripper", "Binary gripper"),
     ("continuous_gripper", "Continuous gripper"),
+    ("ftf_masked", "FTF (force masked)"),
     ("ftf_robot", "FTF (robot demos)"),
 ];
 

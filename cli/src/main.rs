@@ -19,6 +19,7 @@ mod collect;
 mod dataset;
 mod demo;
 mod eval;
+mod hand_check;
 mod plot;
 mod preprocess;
 mod robot_demo;

@@ -22,7 +22,7 @@ fn sim_arm_limits() -> ArmLimits {
     }
 }
 
-fn sim_node(task: Task, seed: u64) -> anyhow::Result<SimNode> {
+fn sim_node(task: Task, seed: u64, calibrated: bool) -> anyhow::Result<SimNode> {
     let mut env = feelforce_node::Env::new();
     env.insert("FF_SIM_TASK".into(), task.name().into());
     env.insert("FF_SIM_SEED".into(), seed.to_string());
@@ -31,7 +31,9 @@ fn sim_node(task: Task, seed: u64) -> anyhow::Result<SimNode> {
     let mut node = SimNode::from_env(&env, std::path::Path::new("."))?;
     // the fingertip's AnySkin read in newtons, as in deploy-sim.yml (the same calibration
     // step as its shipped sim-finger-force.yml)
-    node.set_skin_calibration(Some(crate::sim::calibrate_skin("robot_finger")?));
+    if calibrated {
+        node.set_skin_calibration(Some(crate::sim::calibrate_skin("robot_finger")?));
+    }
     Ok(node)
 }
 
@@ -55,11 +57,16 @@ pub type Episode = feelforce_lerobot::episode::Episode;
 /// the hand grasping at `grasp_force_n` (the Franka Hand's grasp force; the operator's button
 /// is binary). Robot states and object points at 30 Hz, the fingertip force at 100 Hz. Also
 /// returns the outcome of the demonstration itself.
-pub fn robot_demo(task: Task, seed: u64, grasp_force_n: f64) -> anyhow::Result<(Episode, Outcome)> {
+pub fn robot_demo(
+    task: Task,
+    seed: u64,
+    grasp_force_n: f64,
+    calibrated: bool,
+) -> anyhow::Result<(Episode, Outcome)> {
     if !(grasp_force_n.is_finite() && grasp_force_n > 0.0 && grasp_force_n <= 70.0) {
         anyhow::bail!("grasp force {grasp_force_n} N: the Franka Hand grasps with 0-70 N");
     }
-    let mut node = sim_node(task, seed)?;
+    let mut node = sim_node(task, seed, calibrated)?;
     let calib = feelforce_sim::observe::calibration(node.spec())?;
     let tcfg = feelforce_node::config_from_env::<feelforce_triangulator::Config>(
         "ff-triangulator",
@@ -146,7 +153,7 @@ mod tests {
     #[test]
     fn a_teleoperated_robot_records_states_object_points_and_its_fingertip() {
         // 10 N is a firm grasp: fine for the cap, too much for the stacked cups
-        let (ep, outcome) = robot_demo(Task::Cap, 1, 10.0).unwrap();
+        let (ep, outcome) = robot_demo(Task::Cap, 1, 10.0, true).unwrap();
         assert_eq!(outcome, Outcome::Success);
         let secs = (ep.states.last().unwrap().header.stamp_ns - ep.states[0].header.stamp_ns)
             as f64
@@ -161,13 +168,15 @@ mod tests {
         let peak = ep.forces.iter().map(|f| f.force).fold(0.0, f64::max);
         // 12 sensor units per newton, 10 N on the pad (plus the touch transient)
         assert!((90.0..220.0).contains(&peak), "{peak}");
-        let (_, cups) = robot_demo(Task::Cups, 1, 10.0).unwrap();
+        let (_, cups) = robot_demo(Task::Cups, 1, 10.0, true).unwrap();
         assert_eq!(cups, Outcome::LiftedStack);
     }
 
     #[test]
     fn a_grasp_force_out_of_the_hands_range_is_named() {
-        let e = robot_demo(Task::Egg, 1, 100.0).unwrap_err().to_string();
+        let e = robot_demo(Task::Egg, 1, 100.0, true)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("0-70 N"), "{e}");
     }
 }

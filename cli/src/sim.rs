@@ -40,6 +40,10 @@ pub enum SimCommand {
         #[arg(long)]
         pairs: Option<PathBuf>,
     },
+    /// The MPL hand (the synthetic human's hand to come, issue #21) posed where the demos
+    /// grasp, rendered by both cameras, through the hand detector: how often it is found and
+    /// how far its landmarks are from the model's joints.
+    HandCheck(crate::hand_check::HandCheckArgs),
     /// Synthetic demonstrations of a task: human demos as recordings (collect-sim.yml, one
     /// `dora run` per seed) plus `calibration.yml`, or with `--robot` scripted robot
     /// teleoperation demos as one LeRobot v3 dataset.
@@ -68,6 +72,10 @@ pub struct DemosArgs {
     /// demos that succeed).
     #[arg(long)]
     pub grasp_force_n: Option<f64>,
+    /// No force calibration: the glove's (human) or the fingertip's (robot) force stays in
+    /// raw sensor units (the ablation of README's "Two AnySkins").
+    #[arg(long)]
+    pub no_force_calibration: bool,
     /// Demos recorded at once.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
@@ -91,6 +99,7 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
             }
             r
         }
+        SimCommand::HandCheck(a) => crate::hand_check::run(&a).map(|_| ()),
         SimCommand::Demos(a) => {
             let task = Task::parse(&a.task)?;
             if a.robot {
@@ -219,7 +228,7 @@ fn collect_yaml(
     seed: u64,
     recording: &Path,
     calibration: &Path,
-    glove_calibration: &Path,
+    glove_calibration: Option<&Path>,
 ) -> anyhow::Result<String> {
     let mut doc: serde_yaml::Value = serde_yaml::from_str(COLLECT_SIM)?;
     let nodes = doc
@@ -241,12 +250,17 @@ fn collect_yaml(
                 env.insert("FF_SIM_TASK".into(), task.name().into());
                 env.insert("FF_SIM_SEED".into(), seed.to_string().into());
             }
-            "glove" => {
-                env.insert(
-                    "FF_GLOVE_CALIBRATION".into(),
-                    glove_calibration.display().to_string().into(),
-                );
-            }
+            "glove" => match glove_calibration {
+                Some(c) => {
+                    env.insert(
+                        "FF_GLOVE_CALIBRATION".into(),
+                        c.display().to_string().into(),
+                    );
+                }
+                None => {
+                    env.remove("FF_GLOVE_CALIBRATION");
+                }
+            },
             "recorder" => {
                 env.insert(
                     "FF_RECORDER_PATH".into(),
@@ -283,7 +297,7 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
     let b = bar(seeds.len() as u64, &format!("{task} demos"));
     let results = parallel(&seeds, a.jobs, &b, |&seed| {
         let rec = out.join(format!("{task}_{seed:04}.mcap"));
-        record_one(task, seed, &rec, &out, &path)
+        record_one(task, seed, &rec, &out, &path, !a.no_force_calibration)
             .map(|()| rec)
             .map_err(|e| format!("seed {seed}: {e:#}"))
     });
@@ -312,6 +326,7 @@ fn record_one(
     rec: &Path,
     out: &Path,
     path: &std::ffi::OsStr,
+    calibrated: bool,
 ) -> anyhow::Result<()> {
     let work = out.join(".work").join(format!("{task}_{seed:04}"));
     std::fs::create_dir_all(&work)?;
@@ -322,7 +337,7 @@ fn record_one(
             seed,
             rec,
             &out.join("calibration.yml"),
-            &out.join(GLOVE_CALIBRATION),
+            calibrated.then(|| out.join(GLOVE_CALIBRATION)).as_deref(),
         )?,
     )?;
     let log = work.join("dora.log");
@@ -363,7 +378,8 @@ pub fn robot_demos(task: Task, a: &DemosArgs) -> anyhow::Result<usize> {
         0.5 * (lo + hi)
     });
     for seed in a.first_seed..a.first_seed + a.count {
-        let (mut ep, outcome) = crate::robot_demo::robot_demo(task, seed, grasp_force_n)?;
+        let (mut ep, outcome) =
+            crate::robot_demo::robot_demo(task, seed, grasp_force_n, !a.no_force_calibration)?;
         good += usize::from(outcome == feelforce_sim::Outcome::Success);
         let dir = work.join(format!("{task}_{seed:04}"));
         if dir.exists() {

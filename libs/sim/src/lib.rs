@@ -5,6 +5,7 @@
 
 pub mod bench;
 mod gains;
+pub mod mpl;
 pub mod observe;
 pub mod render;
 pub mod scene;

@@ -100,6 +100,8 @@ pub struct SceneSpec {
     pub equality_xml: String,
     /// Add the synthetic human hand (a floating thumb and index finger, see [`HUMAN_HAND`]).
     pub human_hand: bool,
+    /// Add the MPL hand (see [`crate::mpl`]), its forearm fixed at this pose (world frame).
+    pub mpl_hand: Option<nalgebra::Isometry3<f64>>,
     /// Image size of the offscreen buffer.
     pub image_px: (u32, u32),
     /// The share of the model's mesh triangles the cameras draw (0 < r <= 1): the render
@@ -145,6 +147,7 @@ impl Default for SceneSpec {
             objects_xml: String::new(),
             equality_xml: String::new(),
             human_hand: false,
+            mpl_hand: None,
         }
     }
 }
@@ -298,6 +301,15 @@ pub(crate) fn write_mjcf(
         v.join("\n    ")
     };
 
+    let mpl = match spec.mpl_hand {
+        Some(_) => Some(crate::mpl::MplModel::load(
+            &assets.dir.join(crate::mpl::MPL_DIR),
+        )?),
+        None => None,
+    };
+    let mpl_part = |f: fn(&crate::mpl::MplModel) -> &String| -> String {
+        mpl.as_ref().map(|m| f(m).clone()).unwrap_or_default()
+    };
     let (w, h) = spec.image_px;
     let mut x = String::new();
     writeln!(x, "<mujoco model=\"feelforce_panda\">")?;
@@ -324,9 +336,15 @@ pub(crate) fn write_mjcf(
     // hand (contype 2); the robot and the human hand pass through each other
     writeln!(
         x,
-        "  <default><default class=\"object\"><geom contype=\"3\" conaffinity=\"3\"/></default></default>"
+        "  <default><default class=\"object\"><geom contype=\"3\" conaffinity=\"3\"/></default>\n    {}\n  </default>",
+        mpl_part(|m| &m.defaults)
     )?;
-    writeln!(x, "  <asset>\n    {}", assets_xml.join("\n    "))?;
+    writeln!(
+        x,
+        "  <asset>\n    {}\n    {}",
+        assets_xml.join("\n    "),
+        mpl_part(|m| &m.assets)
+    )?;
     writeln!(
         x,
         "    <texture name=\"grid\" type=\"2d\" builtin=\"checker\" rgb1=\".55 .45 .35\" rgb2=\".5 .4 .3\" width=\"256\" height=\"256\"/>"
@@ -396,6 +414,22 @@ pub(crate) fn write_mjcf(
     if spec.human_hand {
         writeln!(x, "{HUMAN_HAND_BODY}")?;
     }
+    if let (Some(m), Some(p)) = (&mpl, &spec.mpl_hand) {
+        let q = p.rotation.quaternion();
+        writeln!(
+            x,
+            "    <body name=\"{}\" pos=\"{} {} {}\" quat=\"{} {} {} {}\">\n{}\n    </body>",
+            crate::mpl::MOUNT,
+            p.translation.x,
+            p.translation.y,
+            p.translation.z,
+            q.w,
+            q.i,
+            q.j,
+            q.k,
+            m.body
+        )?;
+    }
     writeln!(
         x,
         "    <body name=\"ee_target\" mocap=\"true\"><geom type=\"sphere\" size=\"0.01\" rgba=\"1 0 0 0.3\" contype=\"0\" conaffinity=\"0\" group=\"5\"/></body>"
@@ -409,8 +443,25 @@ pub(crate) fn write_mjcf(
     if spec.human_hand {
         writeln!(x, "{HUMAN_HAND_EQUALITY}")?;
     }
-    writeln!(x, "{}\n  </equality>", spec.equality_xml)?;
-    writeln!(x, "  <tendon>\n    {}", section("tendon"))?;
+    writeln!(
+        x,
+        "{}\n    {}\n  </equality>",
+        spec.equality_xml,
+        mpl_part(|m| &m.equality)
+    )?;
+    if mpl.is_some() {
+        writeln!(
+            x,
+            "  <contact>\n    {}\n  </contact>",
+            mpl_part(|m| &m.contact)
+        )?;
+    }
+    writeln!(
+        x,
+        "  <tendon>\n    {}\n    {}",
+        section("tendon"),
+        mpl_part(|m| &m.tendon)
+    )?;
     if spec.human_hand {
         writeln!(x, "{HUMAN_HAND_TENDON}")?;
     }
@@ -437,7 +488,7 @@ pub(crate) fn write_mjcf(
             crate::gains::MIN_CTRL
         )?;
     }
-    writeln!(x, "  </actuator>")?;
+    writeln!(x, "    {}\n  </actuator>", mpl_part(|m| &m.actuator))?;
     writeln!(x, "  <sensor>\n    {}\n  </sensor>", section("sensor"))?;
     writeln!(x, "</mujoco>")?;
     Ok(x)

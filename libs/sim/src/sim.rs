@@ -508,6 +508,28 @@ impl Sim {
         Ok(())
     }
 
+    /// Sets hinge or slide joints' positions (radians, metres) and recomputes the kinematics
+    /// (a posed scene for the cameras; the physics goes on from there).
+    pub fn set_joint_positions(&mut self, joints: &[(&str, f64)]) -> Result<()> {
+        let mut at = Vec::with_capacity(joints.len());
+        for (name, q) in joints {
+            let j = self
+                .model
+                .joint(name)
+                .ok_or_else(|| SimError::Model(format!("no joint {name:?}")))?;
+            if !q.is_finite() {
+                return Err(SimError::Model(format!("joint {name:?}: position {q}")));
+            }
+            at.push((self.model.jnt_qposadr()[j.id] as usize, *q));
+        }
+        let qpos = self.data.qpos_mut();
+        for (a, q) in at {
+            qpos[a] = q;
+        }
+        self.data.forward();
+        Ok(())
+    }
+
     /// A scalar joint's position (hinge: radians, slide: metres).
     pub fn joint_position(&self, name: &str) -> Result<f64> {
         let j = self
