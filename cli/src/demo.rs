@@ -106,7 +106,39 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
             );
         }
     }
+    if let Some(n) = a
+        .binary_force_n
+        .iter()
+        .find(|n| !(n.is_finite() && **n > 0.0 && **n <= 70.0))
+    {
+        anyhow::bail!(
+            "--binary-force-n {n}: the Franka Hand grasps with more than 0 and at most 70 N"
+        );
+    }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    // what a re-run into this folder reuses must be in the same force units
+    let units = a.out.join("force-units");
+    let unit = if a.no_force_calibration {
+        "raw_norm"
+    } else {
+        "N"
+    };
+    match std::fs::read_to_string(&units) {
+        Ok(had) if had.trim() != unit => anyhow::bail!(
+            "{} holds demos, datasets and policies in force units {}, this run's are {unit} \
+             (--no-force-calibration changes them): use another --out",
+            a.out.display(),
+            had.trim()
+        ),
+        Ok(_) => {}
+        Err(_) if a.out.join("demos").exists() => anyhow::bail!(
+            "{} holds demos of an earlier version (force units not recorded; since issue #21 \
+             both skins are calibrated to newtons): use another --out",
+            a.out.display()
+        ),
+        Err(_) => std::fs::write(&units, format!("{unit}\n"))
+            .with_context(|| format!("writing {}", units.display()))?,
+    }
     let config = match &a.config {
         Some(c) => c.clone(),
         None => {

@@ -356,7 +356,7 @@ fn plot_trial(path: &Path, d: &Done) -> anyhow::Result<()> {
         "simulated time (s)",
         &[
             Panel {
-                y_label: "fingertip force (N)",
+                y_label: "fingertip force (N; sensor units without FF_SIM_SKIN_CALIBRATION)",
                 series: vec![
                     Series {
                         name: "measured",
@@ -446,7 +446,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         .iter()
         .find(|n| !(n.is_finite() && **n > 0.0 && **n <= 70.0))
     {
-        bail!("--binary-force-n {n}: the Franka Hand grasps with 0-70 N");
+        bail!("--binary-force-n {n}: the Franka Hand grasps with more than 0 and at most 70 N");
     }
     // the binary gripper's sweep: its policies again, once per grasp force
     let mut found = found;

@@ -176,6 +176,9 @@ pub fn run(a: &HandCheckArgs) -> anyhow::Result<Vec<View>> {
             a.camera_distance
         );
     }
+    if let Some(r) = a.roll_deg.iter().find(|r| !r.is_finite()) {
+        anyhow::bail!("--roll-deg {r}: angles must be finite numbers of degrees");
+    }
     let assets = PandaAssets::from_env()?;
     let complexity = if a.complexity == "lite" {
         Complexity::Lite

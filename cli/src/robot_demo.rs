@@ -64,7 +64,9 @@ pub fn robot_demo(
     calibrated: bool,
 ) -> anyhow::Result<(Episode, Outcome)> {
     if !(grasp_force_n.is_finite() && grasp_force_n > 0.0 && grasp_force_n <= 70.0) {
-        anyhow::bail!("grasp force {grasp_force_n} N: the Franka Hand grasps with 0-70 N");
+        anyhow::bail!(
+            "grasp force {grasp_force_n} N: the Franka Hand grasps with more than 0 and at most 70 N"
+        );
     }
     let mut node = sim_node(task, seed, calibrated)?;
     let calib = feelforce_sim::observe::calibration(node.spec())?;
@@ -166,8 +168,14 @@ mod tests {
         assert!(ep.objects.iter().all(|o| o.points.len() == 2));
         assert!(ep.forces.len() > 3 * ep.states.len());
         let peak = ep.forces.iter().map(|f| f.force).fold(0.0, f64::max);
-        // 12 sensor units per newton, 10 N on the pad (plus the touch transient)
-        assert!((90.0..220.0).contains(&peak), "{peak}");
+        // in newtons through the fingertip's calibration: 10 N on the pad (plus the touch
+        // transient)
+        assert!(
+            ep.forces
+                .iter()
+                .all(|f| f.unit == feelforce_schemas::ForceUnit::Newton)
+        );
+        assert!((7.5..20.0).contains(&peak), "{peak}");
         let (_, cups) = robot_demo(Task::Cups, 1, 10.0, true).unwrap();
         assert_eq!(cups, Outcome::LiftedStack);
     }
@@ -177,6 +185,6 @@ mod tests {
         let e = robot_demo(Task::Egg, 1, 100.0, true)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("0-70 N"), "{e}");
+        assert!(e.contains("at most 70 N"), "{e}");
     }
 }

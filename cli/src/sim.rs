@@ -329,6 +329,10 @@ fn record_one(
     calibrated: bool,
 ) -> anyhow::Result<()> {
     let work = out.join(".work").join(format!("{task}_{seed:04}"));
+    // a failed run's folder: its glove port link may name a pty another job has now
+    if work.exists() {
+        std::fs::remove_dir_all(&work)?;
+    }
     std::fs::create_dir_all(&work)?;
     std::fs::write(
         work.join("collect-sim.yml"),

@@ -7,7 +7,9 @@ description: >
   unit), averaging settle samples per iteration; in contact, steps sized by the stiffness fitted
   from its own steps and readings so the predicted force stays inside the target's band and below
   the ceiling; at most max_step per iteration, ending an episode at the iteration cap or the
-  timeout (closure held), and backing off when a reading passes the hard force ceiling. Only
+  timeout (closure held), and backing off when a reading passes the hard force ceiling; once
+  converged it keeps regulating (a step toward the target for each settled window outside the
+  band; contact lost starts a new episode). Only
   FTF's decisions are its own (grasp with `target_force`); every other command (FTF's open
   move, a baseline's grasp in newtons, a continuous opening) goes to `gripper` unchanged and
   ends a closing episode.

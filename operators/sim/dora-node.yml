@@ -139,7 +139,7 @@ env:
     description: 'Noise of each magnetometer axis, raw units (standard deviation; default: the model''s)'
   FF_SIM_SKIN_SATURATION_N:
     type: float
-    description: 'Force at which the pad''s response has halved its slope, N (default: the model''s)'
+    description: 'Force at which the pad reads half of its small-force gain times the force, N (default: the model''s)'
   FF_SIM_SKIN_SHEAR_GAIN:
     type: float
     description: 'Raw units per newton of shear on the pad (default: the model''s)'

@@ -29,12 +29,12 @@ env:
   FF_SIM_SKIN_MODEL: {type: "robot_finger | glove", doc: "the sensor model (default: the mode's): the two differ in gain, saturation, shear response, offsets, noise and drift"}
   FF_SIM_SKIN_GAIN: {type: float, doc: "raw units per newton on the pad at small forces (default: the model's: robot_finger 8, glove 12)", range: "0 to 10000"}
   FF_SIM_SKIN_SHEAR_GAIN: {type: float, doc: "raw units per newton of shear (default: the model's: robot_finger 3.5, glove 5)", range: "0 to 10000"}
-  FF_SIM_SKIN_SATURATION_N: {type: float, doc: "force at which the response has halved its slope (default: the model's: robot_finger 18, glove 30)", range: "> 0, <= 1e6"}
+  FF_SIM_SKIN_SATURATION_N: {type: float, doc: "force at which the pad reads half of its small-force gain times the force (default: the model's: robot_finger 18, glove 30)", range: "> 0, <= 1e6"}
   FF_SIM_SKIN_NOISE: {type: float, doc: "per axis, standard deviation (default: the model's: robot_finger 0.6, glove 0.4)", range: "0 to 10000"}
   FF_SIM_SKIN_DRIFT: {type: float, doc: "raw units per second (default: the model's: robot_finger -0.08, glove 0.05)", range: "-10000 to 10000"}
   FF_SIM_SKIN_CALIBRATION: {type: path, doc: "force calibration of the skin (feelforce sim force-calibration; the YAML of feelforce force-calibration): force in N; unset: raw_norm"}
   FF_SIM_GLOVE_PORT: {type: path, doc: "human mode: publish a pseudo-terminal here and write the glove's frames into it as an AnySkin board (binary frames), for ff-glove-source", range: "needs FF_SIM_MODE=human"}
-  FF_SIM_GLOVE_READER_TIMEOUT_S: {type: float, default: 30, doc: "how long the first tick waits for the glove port's reader", range: "0 to 1000000"}
+  FF_SIM_GLOVE_READER_TIMEOUT_S: {type: float, default: 30, doc: "how long the first tick waits for the glove port's reader (0: it must be there already)", range: "0 to 1000000"}
   FF_SIM_SEED: {type: int, default: 1}
   FF_SIM_TASK: {type: "bread | cups | egg | chips | cap", doc: "a task scene (layout seeded by FF_SIM_SEED); unset: a cube on the table"}
   FF_SIM_MODE: {type: "robot | human", default: robot, doc: "human: the synthetic demonstrator (needs FF_SIM_TASK)", range: "human needs FF_SIM_TASK"}

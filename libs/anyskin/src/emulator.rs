@@ -146,6 +146,15 @@ impl Pty {
             };
             // SAFETY: one valid pollfd.
             let n = unsafe { libc::poll(&mut p, 1, STALL.as_millis() as libc::c_int) };
+            if n > 0 && (p.revents & (libc::POLLHUP | libc::POLLERR)) != 0 {
+                return Err(AnySkinError::Io {
+                    what: format!("writing to {}", self.link.display()),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::BrokenPipe,
+                        "the reader closed the port",
+                    ),
+                });
+            }
             if n == 0 {
                 return Err(AnySkinError::Io {
                     what: format!("writing to {}", self.link.display()),
@@ -168,8 +177,24 @@ impl Pty {
 
     /// Unplug: close the master (the reader sees a hang-up) and remove the link.
     pub fn unplug(self) {
-        let _ = std::fs::remove_file(&self.link);
-        drop(self.master);
+        drop(self);
+    }
+
+    /// Unplug once the reader has had [`DRAIN`] to take what was written (a hang-up drops
+    /// the reader's unread input).
+    pub fn close(self) {
+        std::thread::sleep(DRAIN);
+        self.unplug();
+    }
+}
+
+impl Drop for Pty {
+    /// The link goes with the pty (only if it still names this pty's slave: a newer pty may
+    /// have been published under the same name).
+    fn drop(&mut self) {
+        if std::fs::read_link(&self.link).is_ok_and(|t| t == self.slave) {
+            let _ = std::fs::remove_file(&self.link);
+        }
     }
 }
 
@@ -282,7 +307,7 @@ pub struct Report {
 pub const STALL: Duration = Duration::from_secs(3);
 
 /// Time the reader gets to drain the pty before it is closed.
-const DRAIN: Duration = Duration::from_millis(250);
+pub const DRAIN: Duration = Duration::from_millis(250);
 
 /// Stream `script` through a pty published at `link`; returns after the last frame, with the
 /// pty closed and the link removed.
@@ -338,10 +363,19 @@ pub fn run(script: &Script, link: &Path) -> Result<Report> {
             }
             next += p;
         }
-        pty.write_all(&bytes)?;
+        match pty.write_all(&bytes) {
+            Ok(()) => {}
+            // the reader closed the port between the check above and this frame
+            Err(AnySkinError::Io { source, .. })
+                if endless && source.kind() == std::io::ErrorKind::BrokenPipe =>
+            {
+                pty.unplug();
+                return Ok(report);
+            }
+            Err(e) => return Err(e),
+        }
         report.frames_written += 1;
     }
-    std::thread::sleep(DRAIN);
-    pty.unplug();
+    pty.close();
     Ok(report)
 }

@@ -35,6 +35,11 @@
 //!   controller stops closing and backs off by `backoff` ([`Event::Ceiling`]); a target above
 //!   the ceiling is clamped below it; non-finite readings are ignored and counted.
 //!
+//! - **regulation while holding**: after [`Event::Converged`] each settled window outside the
+//!   band gets one step toward the target (as the authors' code steps at every iteration while
+//!   the policy says closed), so a push or a pull on the held object is answered; contact lost
+//!   altogether starts a new closing episode, bounded like the first.
+//!
 //! When the policy says *open*, the gripper opens at once ([`Event::Opened`]) and the stiffness
 //! estimate is forgotten (the next grasp may hold another object).
 #![warn(missing_docs)]
@@ -560,8 +565,9 @@ impl Controller {
     }
 
     /// Holding: one step toward the target from settled window `m`, if it is outside the
-    /// band (eps plus its standard error).
-    fn regulate(&mut self, m: Measured) -> Step {
+    /// band (eps plus its standard error). Contact lost altogether (the object slipped out)
+    /// starts a closing episode instead, bounded by the iteration cap and the timeout.
+    fn regulate(&mut self, t_s: f64, m: Measured) -> Step {
         let c = self.cfg;
         let err = self.target - m.force;
         if err.abs() <= c.eps + m.se {
@@ -576,6 +582,10 @@ impl Controller {
             },
             c.eps,
         );
+        if !self.contact.touching {
+            self.start(t_s, self.target);
+            return Step::default();
+        }
         let next = (self.closure + self.step_size(self.closure, m.force, 0.0))
             .clamp(c.min_closure, c.max_closure);
         if next == self.closure {
@@ -619,7 +629,7 @@ impl Controller {
                 let Some(m) = window.push(c.settle_samples, force, c.eps) else {
                     return Step::default();
                 };
-                self.regulate(m)
+                self.regulate(t_s, m)
             }
             Mode::Open | Mode::Stopped => Step::default(),
             Mode::Closing {

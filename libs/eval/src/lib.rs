@@ -177,7 +177,7 @@ pub fn overlay(
     if let Some(n) = spec.binary_force_n {
         if !(n.is_finite() && n > 0.0 && n <= 70.0) {
             return Err(EvalError::Setup(format!(
-                "binary grasp force {n} N: the Franka Hand grasps with 0-70 N"
+                "binary grasp force {n} N: the Franka Hand grasps with more than 0 and at most 70 N"
             )));
         }
         f.set_env(&pol, "FF_POLICY_BINARY_FORCE_N", n.to_string())

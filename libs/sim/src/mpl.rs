@@ -129,7 +129,10 @@ impl MplModel {
 
 /// Where each of MediaPipe's 21 landmarks sits on the MPL hand: a link (body) and a point in
 /// its frame. The wrist is the palm's root; each finger's MCP, PIP and DIP are its links' joint
-/// origins; a tip lies past the distal pad's site, at the end of the distal link.
+/// origins; a tip lies past the distal pad's site, at the end of the distal link. The MPL thumb
+/// has one joint more than a person's: CMC, MCP and IP are taken as thumb0-thumb2 (thumb1-thumb3
+/// gave a larger mean distance to the detector's landmarks in `feelforce sim hand-check`: 8.4
+/// against 7.9 px over the same 20 views).
 pub const LANDMARKS: [(&str, [f64; 3]); 21] = [
     ("prosthesis/palm", [0.0, 0.0, 0.0]),
     ("prosthesis/thumb0", [0.0, 0.0, 0.0]),

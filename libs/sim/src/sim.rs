@@ -520,6 +520,12 @@ impl Sim {
             if !q.is_finite() {
                 return Err(SimError::Model(format!("joint {name:?}: position {q}")));
             }
+            let kind = self.model.jnt_type()[j.id];
+            if kind != MjtJoint::mjJNT_HINGE && kind != MjtJoint::mjJNT_SLIDE {
+                return Err(SimError::Model(format!(
+                    "joint {name:?} is not a hinge or a slide: it has more than one position"
+                )));
+            }
             at.push((self.model.jnt_qposadr()[j.id] as usize, *q));
         }
         let qpos = self.data.qpos_mut();

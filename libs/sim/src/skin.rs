@@ -3,7 +3,8 @@
 //! [`SkinModel::robot_finger`]), each with its own gain, saturation, shear response, field
 //! offsets, noise and drift, so a force read on one does not carry to the other by
 //! construction: the units are matched by a force calibration of each sensor (a press on a
-//! scale, [`scale_press_pairs`], fitted by feelforce-anyskin's `ForceCalibration`).
+//! scale, [`scale_press`], whose sensor norms and scale readings `feelforce sim
+//! force-calibration` fits with feelforce-anyskin's `ForceCalibration`).
 //!
 //! Response of the centre magnetometer (index 0, the one the force is read from) to a pad
 //! contact with normal force `n` and shear `s` (N): the field moves along `press_dir` by
@@ -29,7 +30,7 @@ pub struct PadForce {
 pub struct SkinModel {
     /// Field change per newton of normal force at small forces, raw units.
     pub gain_per_n: f64,
-    /// Force at which the normal response has fallen to half its small-force slope, N.
+    /// Force at which the normal response is half of `gain_per_n` times the force, N.
     pub saturation_n: f64,
     /// Field change per newton of shear, raw units.
     pub shear_per_n: f64,
@@ -156,7 +157,7 @@ pub fn scale_levels(max_n: f64, steps: usize) -> Vec<f64> {
 /// Frames of pressing the pad straight down onto a scale (the project's force calibration, as
 /// on the rig): `rest_frames` frames untouched (the reader's baseline), then `frames_per_level`
 /// frames at each scale level of [`scale_levels`] (no shear: a straight press). Returns every
-/// frame with the scale's reading at its instant, at `hz` from `t0_s`.
+/// frame with the scale's reading at its instant, at `hz` from 0 s.
 pub fn scale_press(
     model: &SkinModel,
     levels_n: &[f64],

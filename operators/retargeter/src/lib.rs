@@ -127,7 +127,7 @@ impl Config {
             .and(check::above_up_to(
                 "FF_RETARGET_WIDTH_OPEN_M",
                 self.width_open_m,
-                self.width_closed_m,
+                0.0,
                 1.0,
             ))
             .and(check::in_range(
@@ -137,6 +137,12 @@ impl Config {
                 60_000.0,
             ))
             .map_err(RetargeterError::Config)?;
+        if self.width_open_m <= self.width_closed_m {
+            return Err(RetargeterError::Config(format!(
+                "FF_RETARGET_WIDTH_OPEN_M={} must be above FF_RETARGET_WIDTH_CLOSED_M={} (the tip distances read as open and as closed)",
+                self.width_open_m, self.width_closed_m
+            )));
+        }
         // the vectors parse, and the geometry accepts them
         self.retarget_config().map(|_| ())
     }

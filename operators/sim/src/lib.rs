@@ -6,9 +6,14 @@
 //! force, through the same schema and baseline rule as ff-glove-source. Targets come from
 //! ff-franka-sink's sim backend (`pose`, already limited) and its gripper commands (`gripper`).
 //!
-//! The simulated AnySkin: five magnetometers with fixed offsets; the centre one (index 0, the
-//! one the force is read from) moves by `FF_SIM_SKIN_GAIN` raw units per newton of pad contact
-//! force, plus Gaussian noise and a slow baseline drift, seeded.
+//! The simulated AnySkin (feelforce-sim's `skin`): the robot fingertip's model in robot mode,
+//! the glove's in human mode (`FF_SIM_SKIN_MODEL`), two different sensors: five magnetometers
+//! whose centre one (index 0, the one the force is read from) moves with the pad's normal force
+//! (a saturating gain) and its shear, plus Gaussian noise and a slow baseline drift, seeded;
+//! `FF_SIM_SKIN_*` override the model's values. The force is the baseline-subtracted norm, in
+//! newtons through `FF_SIM_SKIN_CALIBRATION` (else raw norm units). With `FF_SIM_GLOVE_PORT`
+//! (human mode) the glove's frames also go into a pseudo-terminal as an AnySkin board's bytes,
+//! for ff-glove-source.
 //!
 //! `FF_SIM_TASK` loads one of the paper's task scenes (feelforce-sim's `tasks`: bread, cups,
 //! egg, chips, cap; layout seeded by `FF_SIM_SEED`) and adds `scene_keypoints`: the task's
@@ -91,7 +96,8 @@ pub struct Config {
     /// Raw units per newton of shear on the pad (default: the model's).
     #[arg(long, env = "FF_SIM_SKIN_SHEAR_GAIN")]
     pub skin_shear_gain: Option<f64>,
-    /// Force at which the pad's response has halved its slope, N (default: the model's).
+    /// Force at which the pad reads half of its small-force gain times the force, N (default:
+    /// the model's).
     #[arg(long, env = "FF_SIM_SKIN_SATURATION_N")]
     pub skin_saturation_n: Option<f64>,
     /// Noise of each magnetometer axis, raw units (standard deviation; default: the model's).
@@ -376,6 +382,9 @@ impl SimNode {
             None => SceneSpec::default(),
         };
         spec.render_mesh_ratio = cfg.render_mesh_ratio;
+        // the skin's calibration and the glove's port before the model: a bad file is named
+        // without the cost of a compile
+        let (skin, skin_id, force_calibration, glove) = Self::skin_setup(&cfg)?;
         let assets = match &cfg.panda_assets {
             Some(dir) => PandaAssets::new(dir)?,
             // in-process runs see the YAML's env only: the process's (.env.sh) then
@@ -411,7 +420,6 @@ impl SimNode {
             _ => None,
         };
         let calib = calibration(&spec)?;
-        let (skin, skin_id, calibration, glove) = Self::skin_setup(&cfg)?;
         Ok(Self {
             world_from_base: world_from_base(&spec),
             projector: Projector::new(calib.clone(), cfg.keypoint_noise_px.min(0.5), 0.0, cfg.seed),
@@ -428,7 +436,7 @@ impl SimNode {
             estimator: ForceEstimator::new(0, 5)?,
             skin,
             skin_id,
-            calibration,
+            calibration: force_calibration,
             glove,
             glove_attached: false,
             closed: false,
@@ -651,10 +659,10 @@ impl SimNode {
         }
     }
 
-    /// Writes the glove's frame into its port (human mode with FF_SIM_GLOVE_PORT), waiting
-    /// for the reader before the first.
-    fn write_glove(&mut self, frame: &AnySkinFrame) -> anyhow::Result<()> {
-        let Some(pty) = &mut self.glove else {
+    /// Waits for the glove port's reader (human mode with FF_SIM_GLOVE_PORT), once: up to
+    /// FF_SIM_GLOVE_READER_TIMEOUT_S (0: it must be there already).
+    fn attach_glove(&mut self) -> anyhow::Result<()> {
+        let Some(pty) = &self.glove else {
             return Ok(());
         };
         if !self.glove_attached {
@@ -667,6 +675,16 @@ impl SimNode {
             })?;
             self.glove_attached = true;
         }
+        Ok(())
+    }
+
+    /// Writes the glove's frame into its port (human mode with FF_SIM_GLOVE_PORT); an error
+    /// when the reader closed the port or stopped reading.
+    fn write_glove(&mut self, frame: &AnySkinFrame) -> anyhow::Result<()> {
+        self.attach_glove()?;
+        let Some(pty) = &mut self.glove else {
+            return Ok(());
+        };
         let bytes = feelforce_anyskin::parser::encode(
             feelforce_anyskin::parser::WireFormat::Binary,
             &frame.magnetometers,
@@ -867,6 +885,8 @@ impl SimNode {
     fn advance(&mut self, ctx: &mut Ctx) -> feelforce_node::Result<Flow> {
         // the simulated clock's origin: one tick before the first, so that in a simulated run
         // the stamps are the runner's clock
+        // the glove's reader first: the first tick's stamp is taken once it reads
+        self.attach_glove().map_err(fatal)?;
         let tick_ns = (self.cfg.tick_s * 1e9).round() as i64;
         let t0 = *self.t0_ns.get_or_insert(ctx.now_ns() - tick_ns);
         let stamp = match self.cfg.clock {
@@ -901,9 +921,10 @@ impl SimNode {
         }
         if self.finished() {
             tracing::info!(simulated_s = self.time_s(), "the trial is over");
-            // the glove's board goes away: its reader sees the port hang up
+            // the glove's board goes away once its reader has read the last frames: the
+            // reader sees the port hang up
             if let Some(pty) = self.glove.take() {
-                pty.unplug();
+                pty.close();
             }
             return Ok(Flow::Stop);
         }
@@ -1005,6 +1026,10 @@ impl Node for SimNode {
     }
 
     fn finish(&mut self, _ctx: &mut Ctx) -> feelforce_node::Result<()> {
+        // stopped before the demonstration's end (a dora stop, an error): the board goes too
+        if let Some(pty) = self.glove.take() {
+            pty.close();
+        }
         if self.held_ticks > 0 {
             tracing::info!(
                 held_ticks = self.held_ticks,
@@ -1096,6 +1121,19 @@ mod tests {
             (&["--skin-gain", "nan"][..], "FF_SIM_SKIN_GAIN=NaN"),
             (&["--skin-noise=-1"][..], "FF_SIM_SKIN_NOISE=-1"),
             (&["--skin-drift", "inf"][..], "FF_SIM_SKIN_DRIFT=inf"),
+            (
+                &["--skin-shear-gain", "nan"][..],
+                "FF_SIM_SKIN_SHEAR_GAIN=NaN",
+            ),
+            (
+                &["--skin-saturation-n", "0"][..],
+                "FF_SIM_SKIN_SATURATION_N=0",
+            ),
+            (
+                &["--glove-reader-timeout-s", "nan"][..],
+                "FF_SIM_GLOVE_READER_TIMEOUT_S=NaN",
+            ),
+            (&["--glove-port", "/tmp/x"][..], "FF_SIM_GLOVE_PORT"),
             (&["--keypoint-hz", "0"][..], "FF_SIM_KEYPOINT_HZ=0"),
             (
                 &["--keypoint-noise-px", "nan"][..],
@@ -1120,5 +1158,33 @@ mod tests {
             assert!(e.contains(var), "checked before the model: {e}");
         }
         assert!(Config::parse_from(["ff-sim"]).validate().is_ok());
+    }
+
+    /// A skin calibration file that is missing or not one is named, before the model is
+    /// compiled (the Panda assets are not even looked at).
+    #[test]
+    fn a_bad_skin_calibration_is_named_before_the_model() {
+        let dir = std::env::temp_dir().join(format!("ff-sim-cal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let bad = dir.join("bad.yml");
+        std::fs::write(&bad, "kind: spline\n").unwrap();
+        for (path, want) in [
+            (dir.join("missing.yml"), "missing.yml"),
+            (bad.clone(), "bad.yml"),
+        ] {
+            let c = Config::parse_from([
+                "ff-sim",
+                "--panda-assets",
+                "/nonexistent",
+                "--skin-calibration",
+                path.to_str().unwrap(),
+            ]);
+            let e = format!("{:#}", SimNode::new(c).err().unwrap());
+            assert!(
+                e.contains("FF_SIM_SKIN_CALIBRATION") && e.contains(want),
+                "{e}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 }
