@@ -468,16 +468,26 @@ fn the_shipped_sim_calibration_is_the_simulators() {
     let shipped = std::fs::read_to_string(root.join("dataflows/sim-calibration.yml")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let fresh = dir.path().join("c.yml");
+    assert_regenerates(
+        "dataflows/sim-calibration.yml",
+        &shipped,
+        &fresh,
+        &["sim", "calibration", "--out", fresh.to_str().unwrap()],
+    );
+}
+
+/// `feelforce ARGS` writes `fresh`, which must be `shipped` (the file at `name`).
+fn assert_regenerates(name: &str, shipped: &str, fresh: &std::path::Path, args: &[&str]) {
     let out = Command::new(node_bin("feelforce"))
-        .args(["sim", "calibration", "--out"])
-        .arg(&fresh)
+        .args(args)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out));
     assert_eq!(
         shipped,
-        std::fs::read_to_string(&fresh).unwrap(),
-        "dataflows/sim-calibration.yml is stale: `feelforce sim calibration --out dataflows/sim-calibration.yml`"
+        std::fs::read_to_string(fresh).unwrap(),
+        "{name} is stale: `feelforce {}`",
+        args.join(" ")
     );
 }
 
@@ -497,18 +507,20 @@ fn the_shipped_skin_calibrations_are_the_simulators() {
         let shipped = std::fs::read_to_string(root.join("dataflows").join(file)).unwrap();
         let fresh = dir.path().join(file);
         let pairs = dir.path().join(format!("{sensor}.csv"));
-        let out = Command::new(node_bin("feelforce"))
-            .args(["sim", "force-calibration", "--sensor", sensor, "--out"])
-            .arg(&fresh)
-            .arg("--pairs")
-            .arg(&pairs)
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", text(&out));
-        assert_eq!(
-            shipped,
-            std::fs::read_to_string(&fresh).unwrap(),
-            "dataflows/{file} is stale: `feelforce sim force-calibration --sensor {sensor} --out dataflows/{file}`"
+        assert_regenerates(
+            &format!("dataflows/{file}"),
+            &shipped,
+            &fresh,
+            &[
+                "sim",
+                "force-calibration",
+                "--sensor",
+                sensor,
+                "--out",
+                fresh.to_str().unwrap(),
+                "--pairs",
+                pairs.to_str().unwrap(),
+            ],
         );
         // the pairs are the scale's readings against the sensor norm, and the fit maps them
         let csv = std::fs::read_to_string(&pairs).unwrap();
