@@ -106,15 +106,8 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
             );
         }
     }
-    if let Some(n) = a
-        .binary_force_n
-        .iter()
-        .find(|n| !(n.is_finite() && **n > 0.0 && **n <= 70.0))
-    {
-        anyhow::bail!(
-            "--binary-force-n {n}: the Franka Hand grasps with more than 0 and at most 70 N"
-        );
-    }
+    // before the hours of demos and training, not at the trials
+    eval::check_binary_forces(&a.binary_force_n)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     // what a re-run into this folder reuses must be in the same force units
     let units = a.out.join("force-units");

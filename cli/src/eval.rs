@@ -95,6 +95,19 @@ const METHODS: [(&str, &str); 5] = [
     ("ftf_robot", "FTF (robot demos)"),
 ];
 
+/// `--binary-force-n`'s values are grasp forces the Franka Hand can make.
+pub fn check_binary_forces(forces: &[f64]) -> anyhow::Result<()> {
+    match forces
+        .iter()
+        .find(|n| !(n.is_finite() && **n > 0.0 && **n <= 70.0))
+    {
+        Some(n) => {
+            bail!("--binary-force-n {n}: the Franka Hand grasps with more than 0 and at most 70 N")
+        }
+        None => Ok(()),
+    }
+}
+
 /// The method name of the binary gripper run with grasp force `n` N.
 fn binary_at(n: f64) -> String {
     format!("binary_gripper@{n}N")
@@ -441,13 +454,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_default();
-    if let Some(n) = a
-        .binary_force_n
-        .iter()
-        .find(|n| !(n.is_finite() && **n > 0.0 && **n <= 70.0))
-    {
-        bail!("--binary-force-n {n}: the Franka Hand grasps with more than 0 and at most 70 N");
-    }
+    check_binary_forces(&a.binary_force_n)?;
     // the binary gripper's sweep: its policies again, once per grasp force
     let mut found = found;
     let sweep: Vec<_> = found

@@ -117,17 +117,20 @@ pub const GLOVE_CALIBRATION: &str = "glove-force.yml";
 /// Seed of the simulated scale presses (the shipped calibrations are reproducible).
 const SCALE_SEED: u64 = 20;
 
-/// The calibration press of a simulated sensor: `(sensor_norm, newtons)` per frame after the
-/// baseline, the norm taken as ff-glove-source does (magnetometer 0, baseline of the first 5
-/// frames).
-pub fn scale_pairs(model: &feelforce_sim::SkinModel) -> anyhow::Result<Vec<(f64, f64)>> {
+/// The calibration press of simulated sensor `sensor` (glove, robot_finger):
+/// `(sensor_norm, newtons)` per frame after the baseline, the norm taken as ff-glove-source
+/// does (magnetometer 0, baseline of the first 5 frames) and rounded to the 4 decimals the CSV
+/// holds, so a fit of these pairs is the fit of the file.
+pub fn scale_pairs(sensor: &str) -> anyhow::Result<Vec<(f64, f64)>> {
+    let model = feelforce_sim::SkinModel::preset(sensor)
+        .with_context(|| format!("sensor {sensor:?}: glove or robot_finger"))?;
     let levels = feelforce_sim::skin::scale_levels(20.0, 20);
-    let frames = feelforce_sim::skin::scale_press(model, &levels, 5, 20, 100.0, SCALE_SEED);
+    let frames = feelforce_sim::skin::scale_press(&model, &levels, 5, 20, 100.0, SCALE_SEED);
     let mut est = feelforce_anyskin::force::ForceEstimator::new(0, 5)?;
     let mut pairs = Vec::new();
     for (newtons, frame) in &frames {
         if let Some(norm) = est.push(frame)? {
-            pairs.push((norm, *newtons));
+            pairs.push((format!("{norm:.4}").parse().unwrap_or(norm), *newtons));
         }
     }
     Ok(pairs)
@@ -138,25 +141,17 @@ pub fn scale_pairs(model: &feelforce_sim::SkinModel) -> anyhow::Result<Vec<(f64,
 pub fn calibrate_skin(
     sensor: &str,
 ) -> anyhow::Result<feelforce_anyskin::calibration::ForceCalibration> {
-    let model = feelforce_sim::SkinModel::preset(sensor)
-        .with_context(|| format!("sensor {sensor:?}: glove or robot_finger"))?;
-    // the pairs as the CSV holds them (4 decimals), so the fit is the file's
-    let pairs: Vec<(f64, f64)> = scale_pairs(&model)?
-        .into_iter()
-        .map(|(x, n)| (format!("{x:.4}").parse().unwrap_or(x), n))
-        .collect();
     Ok(feelforce_anyskin::calibration::ForceCalibration::fit(
-        &pairs, 3,
+        &scale_pairs(sensor)?,
+        3,
     )?)
 }
 
 /// The force calibration of simulated sensor `sensor` (glove, robot_finger): its scale press's
 /// pairs to `pairs`, fitted by `feelforce force-calibration` (degree 3) into `out`.
 pub fn skin_calibration(sensor: &str, out: &Path, pairs: &Path) -> anyhow::Result<()> {
-    let model = feelforce_sim::SkinModel::preset(sensor)
-        .with_context(|| format!("sensor {sensor:?}: glove or robot_finger"))?;
     let mut csv = String::from("sensor_norm,newtons\n");
-    for (x, n) in scale_pairs(&model)? {
+    for (x, n) in scale_pairs(sensor)? {
         csv.push_str(&format!("{x:.4},{n}\n"));
     }
     for p in [out, pairs] {
