@@ -542,3 +542,113 @@ fn the_shipped_skin_calibrations_are_the_simulators() {
     let (fg, fr) = (g.apply(40.0).unwrap(), r.apply(40.0).unwrap());
     assert!(fr > 1.3 * fg, "40 units: glove {fg} N, robot finger {fr} N");
 }
+
+/// Issue #21's reduced end-to-end run of the real perception: rendered human demos (the MPL
+/// hand seen by both cameras at 30 Hz, the glove through ff-glove-source), one scene
+/// annotation made on the first frame of the first demo, and the shipped
+/// dataflows/preprocess.yml (detector, gap filler, triangulator, retargeter; propagation and
+/// the point tracker) into a dataset with videos; `feelforce sim perception` then measures the
+/// detector and the tracker against the simulator's truth.
+#[test]
+fn rendered_demos_go_through_preprocess_yml_with_the_detector_and_the_tracker() {
+    let dir = tempfile::Builder::new()
+        .disable_cleanup(std::env::var_os("FF_KEEP_TEST_DIR").is_some())
+        .tempdir()
+        .unwrap();
+    eprintln!("test folder {}", dir.path().display());
+    let demos = dir.path().join("demos");
+    let run = Command::new(node_bin("feelforce"))
+        .args([
+            "sim",
+            "demos",
+            "--task",
+            "bread",
+            "--count",
+            "2",
+            "--rendered",
+            "--out",
+        ])
+        .arg(&demos)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", text(&run));
+    let recs = [demos.join("bread_0001.mcap"), demos.join("bread_0002.mcap")];
+    let (channels, problems) = read_recording(&recs[0]);
+    assert!(problems.is_empty(), "{problems:?}");
+    for topic in [
+        "camera_1",
+        "camera_2",
+        "glove",
+        "force",
+        "hand_keypoints",
+        "scene_keypoints",
+    ] {
+        assert!(
+            channels.get(topic).is_some_and(|m| m.len() > 100),
+            "{topic} in the demo: {:?}",
+            channels
+                .iter()
+                .map(|(k, v)| (k, v.len()))
+                .collect::<Vec<_>>()
+        );
+    }
+    // the glove's raw frames as ff-glove-source emitted them
+    let glove = &channels["glove"][0];
+    let (array, meta) = feelforce_mcap::codec::decode("glove", &glove.data).unwrap();
+    feelforce_schemas::AnySkinFrame::from_arrow(array.as_ref(), &meta).unwrap();
+    // the annotation: both cameras, the task's two points, the frames beside it
+    let ann = feelforce_scene::Annotation::load(&demos.join("scene.yml")).unwrap();
+    assert_eq!(ann.cameras.len(), 2);
+    for (cam, c) in &ann.cameras {
+        assert_eq!(c.points.len(), 2, "{cam}");
+        assert!(
+            ann.image_path(&demos.join("scene.yml"), cam)
+                .unwrap()
+                .is_file()
+        );
+    }
+    let ds = dir.path().join("dataset");
+    let run = Command::new(node_bin("feelforce"))
+        .arg("preprocess")
+        .args(&recs)
+        .arg("--calibration")
+        .arg(demos.join("calibration.yml"))
+        .arg("--annotation")
+        .arg(demos.join("scene.yml"))
+        .args(["--task", "bread", "--out"])
+        .arg(&ds)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", text(&run));
+    let d = Dataset::open(&ds).unwrap();
+    assert_eq!(d.info.total_episodes, 2);
+    assert!(d.info.total_frames > 2 * 200, "{}", d.info.total_frames);
+    assert!(
+        d.info.features.get("observation.images.camera_1").is_some(),
+        "{:?}",
+        d.info.features.names().collect::<Vec<_>>()
+    );
+    let json = dir.path().join("perception.json");
+    let run = Command::new(node_bin("feelforce"))
+        .args(["sim", "perception"])
+        .args(&recs)
+        .arg("--work")
+        .arg(dir.path().join("dataset.work"))
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    let t = text(&run);
+    assert!(run.status.success(), "{t}");
+    eprintln!("{t}");
+    let p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let share = |k: &str| p[k]["found"].as_f64().unwrap() / p[k]["frames"].as_f64().unwrap();
+    assert_eq!(p["demos"], 2);
+    // gates against a broken path, not the figures (README has those): the detector finds
+    // the hand in most frames within a few pixels, the tracker keeps its points
+    assert!(share("hand") > 0.5, "{t}");
+    assert!(p["hand"]["mean_error_px"].as_f64().unwrap() < 15.0, "{t}");
+    assert!(share("scene") > 0.5, "{t}");
+    assert!(p["scene"]["mean_error_px"].as_f64().unwrap() < 15.0, "{t}");
+}

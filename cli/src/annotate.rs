@@ -126,7 +126,7 @@ fn frame_file(out: &Path, cam: &str) -> String {
 }
 
 /// Each camera's frame stamp and PNG bytes.
-fn encode_frames(
+pub fn encode_frames(
     frames: &BTreeMap<String, (i64, Mat)>,
 ) -> anyhow::Result<BTreeMap<String, (i64, Vec<u8>)>> {
     frames
@@ -136,7 +136,7 @@ fn encode_frames(
 }
 
 /// Writes `annotation` to `out` with the frames (encoded by [`encode_frames`]) beside it.
-fn write_with_frames(
+pub fn write_with_frames(
     annotation: &mut Annotation,
     out: &Path,
     frames: &BTreeMap<String, (i64, Vec<u8>)>,

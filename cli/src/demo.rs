@@ -161,6 +161,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                 grasp_force_n: a.teleop_grasp_force_n,
                 no_force_calibration: a.no_force_calibration,
                 jobs: a.jobs,
+                rendered: false,
             },
         )?;
     }
@@ -210,6 +211,7 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                         grasp_force_n: a.teleop_grasp_force_n,
                         no_force_calibration: a.no_force_calibration,
                         jobs: 1,
+                        rendered: false,
                     },
                 )?;
             }

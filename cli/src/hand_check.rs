@@ -51,27 +51,13 @@ pub struct Posture {
 }
 
 /// Open; a half-closed pinch; a pinch (thumb and index tips together, the other fingers
-/// curled): the postures of a grasp.
+/// curled): the postures of a grasp (feelforce-sim's `mpl::pinch_posture`).
 pub fn postures() -> Vec<Posture> {
     let pinch = |s: f64| -> Vec<(String, f64)> {
-        let mut j: Vec<(String, f64)> = [
-            ("thumb_ABD", 1.3),
-            ("thumb_MCP", 0.45),
-            ("thumb_PIP", 0.4),
-            ("thumb_DIP", 0.3),
-            ("index_MCP", 0.75),
-            ("index_PIP", 0.8),
-            ("index_DIP", 0.55),
-        ]
-        .iter()
-        .map(|(n, q)| (format!("prosthesis/{n}"), q * s))
-        .collect();
-        for f in ["middle", "ring", "pinky"] {
-            for (k, q) in [("MCP", 1.2), ("PIP", 1.3), ("DIP", 0.9)] {
-                j.push((format!("prosthesis/{f}_{k}"), q * s));
-            }
-        }
-        j
+        feelforce_sim::mpl::pinch_posture(s)
+            .into_iter()
+            .map(|(n, q)| (n.to_string(), q))
+            .collect()
     };
     vec![
         Posture {

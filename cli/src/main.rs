@@ -20,6 +20,7 @@ mod dataset;
 mod demo;
 mod eval;
 mod hand_check;
+mod perception;
 mod plot;
 mod preprocess;
 mod robot_demo;

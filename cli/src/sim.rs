@@ -44,6 +44,10 @@ pub enum SimCommand {
     /// grasp, rendered by both cameras, through the hand detector: how often it is found and
     /// how far its landmarks are from the model's joints.
     HandCheck(crate::hand_check::HandCheckArgs),
+    /// How the real perception did on rendered demos (`demos --rendered`, then `feelforce
+    /// preprocess --annotation`): the hand detector's hit rate and keypoint error and the
+    /// point tracker's error, against the simulator's truth recorded beside the images.
+    Perception(crate::perception::PerceptionArgs),
     /// Synthetic demonstrations of a task: human demos as recordings (collect-sim.yml, one
     /// `dora run` per seed) plus `calibration.yml`, or with `--robot` scripted robot
     /// teleoperation demos as one LeRobot v3 dataset.
@@ -79,6 +83,11 @@ pub struct DemosArgs {
     /// Demos recorded at once.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
+    /// Render both cameras at 30 Hz into the recordings (human demos; the MPL hand), and write
+    /// the scene annotation `scene.yml` (with its frames) on the first demo's first frames,
+    /// for `feelforce preprocess --annotation` through dataflows/preprocess.yml.
+    #[arg(long)]
+    pub rendered: bool,
 }
 
 pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
@@ -100,6 +109,7 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
             r
         }
         SimCommand::HandCheck(a) => crate::hand_check::run(&a).map(|_| ()),
+        SimCommand::Perception(a) => crate::perception::run(&a).map(|_| ()),
         SimCommand::Demos(a) => {
             let task = Task::parse(&a.task)?;
             if a.robot {
@@ -109,6 +119,63 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
             }
         }
     }
+}
+
+/// The scene annotation beside rendered human demos.
+pub const SCENE_ANNOTATION: &str = "scene.yml";
+
+/// The scene annotation of a task, as a person makes it in `feelforce annotate` on the first
+/// frame of one demo: each scene point (the task's object points, named by their bodies)
+/// where the simulator's geometry puts it in that frame of each camera (projected, no
+/// noise), written with the frames beside it. `recording` is the demo of `seed`.
+pub fn scene_annotation(task: Task, seed: u64, recording: &Path, out: &Path) -> anyhow::Result<()> {
+    use feelforce_scene::annotation::{AnnotatedPoint, Annotation, CameraAnnotation};
+    let frames = crate::annotate::frames_of(recording, 0)?;
+    let setup = feelforce_sim::TaskSetup::new(task, seed);
+    let mut spec = setup.scene(true);
+    spec.human_hand_mpl = true;
+    let sim = feelforce_sim::Sim::new(&PandaAssets::from_env()?, &spec)?;
+    let calib = feelforce_sim::observe::calibration(&spec)?;
+    let base_from_world = feelforce_sim::observe::world_from_base(&spec).inverse();
+    let names = setup.object_point_names();
+    let points = setup.object_points(&sim)?;
+    let mut cameras = std::collections::BTreeMap::new();
+    for (cam, c) in &calib.cameras {
+        if !frames.contains_key(cam) {
+            bail!("{}: no frame of camera {cam}", recording.display());
+        }
+        let mut pts = Vec::new();
+        for (name, p) in names.iter().zip(&points) {
+            let px = c
+                .project(&(base_from_world * p))
+                .with_context(|| format!("{name} is behind camera {cam}"))?;
+            pts.push(AnnotatedPoint {
+                name: (*name).to_string(),
+                u_px: px.x,
+                v_px: px.y,
+                confidence: None,
+                needs_review: false,
+            });
+        }
+        cameras.insert(
+            cam.clone(),
+            CameraAnnotation {
+                width: c.width,
+                height: c.height,
+                image: None,
+                stamp_ns: None,
+                points: pts,
+            },
+        );
+    }
+    let mut ann = Annotation {
+        version: feelforce_scene::annotation::VERSION,
+        source: Some(recording.display().to_string()),
+        frame_index: 0,
+        cameras,
+    };
+    let encoded = crate::annotate::encode_frames(&frames)?;
+    crate::annotate::write_with_frames(&mut ann, out, &encoded)
 }
 
 /// The glove's force calibration beside the human demos.
@@ -224,6 +291,7 @@ fn collect_yaml(
     recording: &Path,
     calibration: &Path,
     glove_calibration: Option<&Path>,
+    rendered: bool,
 ) -> anyhow::Result<String> {
     let mut doc: serde_yaml::Value = serde_yaml::from_str(COLLECT_SIM)?;
     let nodes = doc
@@ -244,6 +312,13 @@ fn collect_yaml(
             "sim" => {
                 env.insert("FF_SIM_TASK".into(), task.name().into());
                 env.insert("FF_SIM_SEED".into(), seed.to_string().into());
+                if !rendered {
+                    // the oracle-perception ablation: no images; the projected keypoints are
+                    // the input, with a detector's noise and misses
+                    env.insert("FF_SIM_CAMERA_HZ".into(), "0".into());
+                    env.insert("FF_SIM_KEYPOINT_NOISE_PX".into(), "1".into());
+                    env.insert("FF_SIM_KEYPOINT_DROPOUT".into(), "0.02".into());
+                }
             }
             "glove" => match glove_calibration {
                 Some(c) => {
@@ -292,9 +367,17 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
     let b = bar(seeds.len() as u64, &format!("{task} demos"));
     let results = parallel(&seeds, a.jobs, &b, |&seed| {
         let rec = out.join(format!("{task}_{seed:04}.mcap"));
-        record_one(task, seed, &rec, &out, &path, !a.no_force_calibration)
-            .map(|()| rec)
-            .map_err(|e| format!("seed {seed}: {e:#}"))
+        record_one(
+            task,
+            seed,
+            &rec,
+            &out,
+            &path,
+            !a.no_force_calibration,
+            a.rendered,
+        )
+        .map(|()| rec)
+        .map_err(|e| format!("seed {seed}: {e:#}"))
     });
     b.finish_and_clear();
     let (files, failures): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
@@ -307,6 +390,11 @@ pub fn human_demos(task: Task, a: &DemosArgs) -> anyhow::Result<Vec<PathBuf>> {
         );
     }
     let files: Vec<PathBuf> = files.into_iter().filter_map(Result::ok).collect();
+    if a.rendered {
+        let ann = out.join(SCENE_ANNOTATION);
+        scene_annotation(task, a.first_seed, &files[0], &ann)?;
+        println!("{task}: the scene annotation {}", ann.display());
+    }
     println!(
         "{task}: {} human demos in {} (+ calibration.yml, {GLOVE_CALIBRATION})",
         files.len(),
@@ -322,6 +410,7 @@ fn record_one(
     out: &Path,
     path: &std::ffi::OsStr,
     calibrated: bool,
+    rendered: bool,
 ) -> anyhow::Result<()> {
     let work = out.join(".work").join(format!("{task}_{seed:04}"));
     // a failed run's folder: its glove port link may name a pty another job has now
@@ -337,6 +426,7 @@ fn record_one(
             rec,
             &out.join("calibration.yml"),
             calibrated.then(|| out.join(GLOVE_CALIBRATION)).as_deref(),
+            rendered,
         )?,
     )?;
     let log = work.join("dora.log");

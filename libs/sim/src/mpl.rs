@@ -157,6 +157,124 @@ pub const LANDMARKS: [(&str, [f64; 3]); 21] = [
     ("prosthesis/pinky3", [0.0, -0.020, -0.002]),
 ];
 
+impl MplModel {
+    /// The hand for the cameras only, posed by the caller: no contacts (every geom of the
+    /// model's `MPL` class neither collides nor is collided with), and none of the model's
+    /// couplers, equality constraints or servos (they would fight the posed joints).
+    pub fn for_cameras_only(&mut self) {
+        self.defaults = self.defaults.replacen(
+            "contype=\"2\" conaffinity=\"1\"",
+            "contype=\"0\" conaffinity=\"0\"",
+            1,
+        );
+        self.contact.clear();
+        self.tendon.clear();
+        self.equality.clear();
+        self.actuator.clear();
+    }
+}
+
+/// The joints of a thumb-index pinch and their angles fully closed (radians): the thumb
+/// abducted across the palm, the index bent toward it, the other fingers curled.
+pub const PINCH_CLOSED: [(&str, f64); 16] = [
+    ("prosthesis/thumb_ABD", 1.3),
+    ("prosthesis/thumb_MCP", 0.45),
+    ("prosthesis/thumb_PIP", 0.4),
+    ("prosthesis/thumb_DIP", 0.3),
+    ("prosthesis/index_MCP", 0.75),
+    ("prosthesis/index_PIP", 0.8),
+    ("prosthesis/index_DIP", 0.55),
+    ("prosthesis/middle_MCP", 1.2),
+    ("prosthesis/middle_PIP", 1.3),
+    ("prosthesis/middle_DIP", 0.9),
+    ("prosthesis/ring_MCP", 1.2),
+    ("prosthesis/ring_PIP", 1.3),
+    ("prosthesis/ring_DIP", 0.9),
+    ("prosthesis/pinky_MCP", 1.2),
+    ("prosthesis/pinky_PIP", 1.3),
+    ("prosthesis/pinky_DIP", 0.9),
+];
+
+/// The pinch closed by `s` (0: the hand open, 1: [`PINCH_CLOSED`], the thumb and index tips
+/// together): every joint at `s` of its closed angle.
+pub fn pinch_posture(s: f64) -> Vec<(&'static str, f64)> {
+    let s = s.clamp(0.0, 1.0);
+    PINCH_CLOSED.iter().map(|(n, q)| (*n, q * s)).collect()
+}
+
+/// Index of the thumb tip and the index tip in [`LANDMARKS`].
+pub const THUMB_TIP: usize = 4;
+/// See [`THUMB_TIP`].
+pub const INDEX_TIP: usize = 8;
+
+/// The pinch frame of a posed hand, from its landmarks (any frame): the origin between the
+/// thumb and index tips, y from the thumb tip to the index tip, z from the wrist toward the
+/// tips (orthogonal to y), x = y cross z. The synthetic human hand's frame is the same (its
+/// thumb at -y, its fingers along z), so one is put on the other by this frame.
+pub fn pinch_frame(lm: &[Point3<f64>]) -> Option<nalgebra::Isometry3<f64>> {
+    let (t, i, w) = (lm.get(THUMB_TIP)?, lm.get(INDEX_TIP)?, lm.first()?);
+    let mid = nalgebra::center(t, i);
+    let y = (i - t).try_normalize(1e-9)?;
+    let toward = mid - w;
+    let z = (toward - y * toward.dot(&y)).try_normalize(1e-9)?;
+    let x = y.cross(&z);
+    let r = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
+    Some(nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(mid.coords),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+    ))
+}
+
+/// The pinch measured on the model: for closures `s` from 0 to 1, the tips' distance and the
+/// pinch frame in the mount's frame. [`PinchTable::mount_for`] gives the closure and the
+/// mount's pose that put the tips `distance_m` apart with the pinch frame at a pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PinchTable {
+    /// (closure, tip distance m, mount_from_pinch), closure increasing.
+    pub rows: Vec<(f64, f64, nalgebra::Isometry3<f64>)>,
+}
+
+impl PinchTable {
+    /// The closure whose tip distance is nearest `distance_m` (linear between rows, the
+    /// ends clamped; the distance falls as the pinch closes), with its mount_from_pinch.
+    pub fn closure_for(&self, distance_m: f64) -> (f64, nalgebra::Isometry3<f64>) {
+        let r = &self.rows;
+        let first = r[0];
+        if !distance_m.is_finite() || distance_m >= first.1 {
+            return (first.0, first.2);
+        }
+        for w in r.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if distance_m <= a.1 && distance_m >= b.1 {
+                let f = if (a.1 - b.1).abs() < 1e-12 {
+                    0.0
+                } else {
+                    (a.1 - distance_m) / (a.1 - b.1)
+                };
+                let t = a.2.translation.vector.lerp(&b.2.translation.vector, f);
+                let q = a.2.rotation.slerp(&b.2.rotation, f);
+                return (
+                    a.0 + f * (b.0 - a.0),
+                    nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(t), q),
+                );
+            }
+        }
+        let last = r[r.len() - 1];
+        (last.0, last.2)
+    }
+
+    /// The closure and the world pose of the mount that put the pinch frame at
+    /// `world_from_pinch` with the tips `distance_m` apart.
+    pub fn mount_for(
+        &self,
+        world_from_pinch: &nalgebra::Isometry3<f64>,
+        distance_m: f64,
+    ) -> (f64, nalgebra::Isometry3<f64>) {
+        let (s, mount_from_pinch) = self.closure_for(distance_m);
+        (s, world_from_pinch * mount_from_pinch.inverse())
+    }
+}
+
 /// MediaPipe's landmarks (world frame) from the links' poses, looked up by `pose(body)`.
 pub fn landmarks(
     pose: impl Fn(&str) -> Result<nalgebra::Isometry3<f64>>,
@@ -209,6 +327,45 @@ mod tests {
         assert!(m.body.starts_with("<body name=\"prosthesis/forearm\""));
         assert!(m.actuator.contains("position"));
         std::fs::remove_dir_all(&d).ok();
+    }
+
+    #[test]
+    fn the_pinch_table_interpolates_and_clamps() {
+        let at = |x: f64| {
+            nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(x, 0.0, 0.0),
+                nalgebra::UnitQuaternion::identity(),
+            )
+        };
+        let t = PinchTable {
+            rows: vec![
+                (0.0, 0.10, at(0.0)),
+                (0.5, 0.06, at(1.0)),
+                (1.0, 0.02, at(2.0)),
+            ],
+        };
+        let (s, m) = t.closure_for(0.08);
+        assert!((s - 0.25).abs() < 1e-12 && (m.translation.x - 0.5).abs() < 1e-12);
+        assert_eq!(t.closure_for(0.5).0, 0.0);
+        assert_eq!(t.closure_for(0.0).0, 1.0);
+        assert_eq!(t.closure_for(f64::NAN).0, 0.0);
+        // the mount goes where the pinch frame lands
+        let w = nalgebra::Isometry3::translation(1.0, 2.0, 3.0);
+        let (_, mount) = t.mount_for(&w, 0.06);
+        assert!(((mount * at(1.0)).translation.vector - w.translation.vector).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_pinch_frame_has_the_thumb_at_minus_y_and_the_fingers_along_z() {
+        let mut lm = vec![Point3::origin(); 21];
+        lm[0] = Point3::new(0.0, 0.0, -0.1);
+        lm[THUMB_TIP] = Point3::new(0.0, -0.02, 0.0);
+        lm[INDEX_TIP] = Point3::new(0.0, 0.02, 0.0);
+        let f = pinch_frame(&lm).unwrap();
+        assert!(f.translation.vector.norm() < 1e-12);
+        assert!(f.rotation.angle() < 1e-9, "{:?}", f.rotation);
+        lm[INDEX_TIP] = lm[THUMB_TIP];
+        assert!(pinch_frame(&lm).is_none());
     }
 
     #[test]

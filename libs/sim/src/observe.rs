@@ -51,9 +51,18 @@ pub fn calibration(spec: &SceneSpec) -> Result<Calibration> {
 }
 
 /// The human hand's keypoints in the authors' order (wrist; index MCP, PIP, DIP, tip; thumb
-/// CMC, MCP, IP, tip), world frame. The tips sit on the finger pads at the hand's origin
-/// height, so the midpoint of the tips is the point between the pads (the Panda's TCP).
-pub fn human_keypoints(sim: &Sim) -> Result<Vec<Point3<f64>>> {
+/// CMC, MCP, IP, tip), world frame: the MPL hand's landmarks where the hand is drawn as the
+/// MPL hand ([`SceneSpec::human_hand_mpl`]), else points on the capsule fingers. Either way the
+/// tips sit on the finger pads at the hand's origin height, so the midpoint of the tips is the
+/// point between the pads (the Panda's TCP).
+pub fn human_keypoints(sim: &mut Sim) -> Result<Vec<Point3<f64>>> {
+    if sim.human_closure().is_some() {
+        let lm = sim.human_landmarks()?;
+        return Ok(feelforce_geometry::retarget::FTF9_FROM_MEDIAPIPE
+            .iter()
+            .map(|&i| lm[i])
+            .collect());
+    }
     let pose = sim.human_pose()?;
     let [qt, qi] = sim.human_fingers_m()?;
     let r = HUMAN_FINGER_RADIUS_M;

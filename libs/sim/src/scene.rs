@@ -98,10 +98,21 @@ pub struct SceneSpec {
     pub objects_xml: String,
     /// More equality constraints, MJCF text.
     pub equality_xml: String,
+    /// More assets (a task's objects' textures and materials), MJCF text.
+    pub assets_xml: String,
     /// Add the synthetic human hand (a floating thumb and index finger, see [`HUMAN_HAND`]).
     pub human_hand: bool,
     /// Add the MPL hand (see [`crate::mpl`]), its forearm fixed at this pose (world frame).
     pub mpl_hand: Option<nalgebra::Isometry3<f64>>,
+    /// Draw the human hand (with `human_hand`) as the MPL hand: the MPL hand, without contacts,
+    /// is posed at every step on the physical thumb and index (its thumb and index tips on
+    /// theirs, see [`crate::mpl::PinchTable`]), and the capsule fingers are not drawn. The
+    /// cameras then see a hand a person's detector finds; the physics is the capsules'.
+    pub human_hand_mpl: bool,
+    /// How the MPL hand is turned about its pinch axis (the line through the thumb and index
+    /// tips, which stay where they are), radians: the wrist toward the robot (negative) or
+    /// toward the cameras' side (positive); 0 puts the wrist straight above the tips.
+    pub human_hand_mpl_tilt_rad: f64,
     /// Image size of the offscreen buffer.
     pub image_px: (u32, u32),
     /// The share of the model's mesh triangles the cameras draw (0 < r <= 1): the render
@@ -112,25 +123,35 @@ pub struct SceneSpec {
     pub timestep_s: f64,
 }
 
+/// Where both cameras look: above the middle of the tasks' workspace.
+pub const CAMERA_TARGET_M: [f64; 3] = [0.5, 0.0, 0.55];
+/// The cameras' position (camera_1 at -y, camera_2 at +y): in front of the robot, to its left
+/// and right, 0.9 m from the target, looking down at it by 24 degrees. At 1.6 m (before issue
+/// #21) MediaPipe found the MPL hand in 2.6% of a demo's frames: a hand ~60 px tall.
+pub const CAMERA_X_M: f64 = 1.205;
+/// See [`CAMERA_X_M`].
+pub const CAMERA_Y_M: f64 = 0.423;
+/// See [`CAMERA_X_M`].
+pub const CAMERA_Z_M: f64 = 0.916;
+
 impl Default for SceneSpec {
     /// The paper's layout in spirit: two cameras facing the robot from the front left and
     /// front right, a 5 cm cube in front of the robot.
     fn default() -> Self {
-        let target = [0.4, 0.0, 0.6];
         Self {
             base_m: [0.0, 0.0, 0.4],
             table_top_m: 0.4,
             cameras: vec![
                 CameraSpec {
                     name: "camera_1".into(),
-                    pos_m: [1.65, -0.75, 1.25],
-                    target_m: target,
+                    pos_m: [CAMERA_X_M, -CAMERA_Y_M, CAMERA_Z_M],
+                    target_m: CAMERA_TARGET_M,
                     fovy_deg: 50.0,
                 },
                 CameraSpec {
                     name: "camera_2".into(),
-                    pos_m: [1.65, 0.75, 1.25],
-                    target_m: target,
+                    pos_m: [CAMERA_X_M, CAMERA_Y_M, CAMERA_Z_M],
+                    target_m: CAMERA_TARGET_M,
                     fovy_deg: 50.0,
                 },
             ],
@@ -146,8 +167,11 @@ impl Default for SceneSpec {
             timestep_s: 0.002,
             objects_xml: String::new(),
             equality_xml: String::new(),
+            assets_xml: String::new(),
             human_hand: false,
             mpl_hand: None,
+            human_hand_mpl: false,
+            human_hand_mpl_tilt_rad: 0.0,
         }
     }
 }
@@ -301,11 +325,26 @@ pub(crate) fn write_mjcf(
         v.join("\n    ")
     };
 
-    let mpl = match spec.mpl_hand {
-        Some(_) => Some(crate::mpl::MplModel::load(
-            &assets.dir.join(crate::mpl::MPL_DIR),
-        )?),
-        None => None,
+    let puppet = spec.human_hand && spec.human_hand_mpl;
+    if spec.human_hand_mpl && !spec.human_hand {
+        return Err(SimError::Model(
+            "human_hand_mpl draws the human hand as the MPL hand: the scene has no human hand"
+                .into(),
+        ));
+    }
+    if puppet && spec.mpl_hand.is_some() {
+        return Err(SimError::Model(
+            "one MPL hand per scene: mpl_hand (fixed) and human_hand_mpl both ask for one".into(),
+        ));
+    }
+    let mpl = if spec.mpl_hand.is_some() || puppet {
+        let mut m = crate::mpl::MplModel::load(&assets.dir.join(crate::mpl::MPL_DIR))?;
+        if puppet {
+            m.for_cameras_only();
+        }
+        Some(m)
+    } else {
+        None
     };
     let mpl_part = |f: fn(&crate::mpl::MplModel) -> &String| -> String {
         mpl.as_ref().map(|m| f(m).clone()).unwrap_or_default()
@@ -351,7 +390,8 @@ pub(crate) fn write_mjcf(
     )?;
     writeln!(
         x,
-        "    <material name=\"table\" texture=\"grid\" texrepeat=\"6 6\"/>\n  </asset>"
+        "    <material name=\"table\" texture=\"grid\" texrepeat=\"6 6\"/>\n{}\n  </asset>",
+        spec.assets_xml
     )?;
     writeln!(x, "  <worldbody>")?;
     writeln!(
@@ -412,7 +452,23 @@ pub(crate) fn write_mjcf(
     }
     x.push_str(&spec.objects_xml);
     if spec.human_hand {
-        writeln!(x, "{HUMAN_HAND_BODY}")?;
+        if spec.human_hand_mpl {
+            // drawn as the MPL hand: the capsules are there for the physics only
+            let hidden = HUMAN_HAND_BODY
+                .replace("rgba=\"0.85 0.65 0.55 1\"", "rgba=\"0 0 0 0\"")
+                .replace("rgba=\"0.9 0.7 0.6 1\"", "rgba=\"0 0 0 0\"");
+            writeln!(x, "{hidden}")?;
+            if let Some(m) = &mpl {
+                writeln!(
+                    x,
+                    "    <body name=\"{}\" mocap=\"true\">\n{}\n    </body>",
+                    crate::mpl::MOUNT,
+                    m.body
+                )?;
+            }
+        } else {
+            writeln!(x, "{HUMAN_HAND_BODY}")?;
+        }
     }
     if let (Some(m), Some(p)) = (&mpl, &spec.mpl_hand) {
         let q = p.rotation.quaternion();

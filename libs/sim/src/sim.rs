@@ -74,7 +74,142 @@ struct Human {
     tendon: usize,
     hand: HandCommand,
     squeeze_from_s: f64,
+    puppet: Option<Puppet>,
 }
+
+/// The MPL hand drawn on the human hand ([`SceneSpec::human_hand_mpl`]).
+struct Puppet {
+    /// The mount's mocap index.
+    mocap: usize,
+    /// The human hand's free joint, qpos address.
+    free_q: usize,
+    /// The pinch's joints: qpos address, dof address, closed angle.
+    joints: Vec<(usize, usize, f64)>,
+    table: crate::mpl::PinchTable,
+    /// The landmarks' bodies and points in them.
+    landmarks: Vec<(usize, Vector3<f64>)>,
+    /// The closure last posed.
+    closure: f64,
+    /// The turn about the pinch axis (see [`SceneSpec::human_hand_mpl_tilt_rad`]).
+    tilt: UnitQuaternion<f64>,
+}
+
+impl Puppet {
+    fn new(model: &MjModel, data: &mut MjData<Arc<MjModel>>, tilt_rad: f64) -> Result<Self> {
+        let err = |what: String| SimError::Model(format!("the MPL hand on the human hand: {what}"));
+        let mount = model
+            .body(crate::mpl::MOUNT)
+            .ok_or_else(|| err(format!("no body {}", crate::mpl::MOUNT)))?;
+        let mocap = usize::try_from(model.body_mocapid()[mount.id])
+            .map_err(|_| err("the mount is not a mocap body".into()))?;
+        let free = model
+            .joint("human_hand_free")
+            .ok_or_else(|| err("no joint human_hand_free".into()))?;
+        for (name, _) in crate::mpl::PINCH_CLOSED {
+            model
+                .joint(name)
+                .ok_or_else(|| err(format!("no joint {name}")))?;
+        }
+        // every joint of the hand is posed (the pinch's at their share of the closed angle,
+        // the wrist's and the rest at 0): none is left to gravity
+        let mut joints = Vec::new();
+        for j in 0..model.njnt() as usize {
+            let Some(name) = model.id_to_name(MjtObjBase::mjOBJ_JOINT, j) else {
+                continue;
+            };
+            if !name.starts_with("prosthesis/") {
+                continue;
+            }
+            let closed = crate::mpl::PINCH_CLOSED
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map_or(0.0, |(_, q)| *q);
+            joints.push((
+                model.jnt_qposadr()[j] as usize,
+                model.jnt_dofadr()[j] as usize,
+                closed,
+            ));
+        }
+        let mut landmarks = Vec::new();
+        for (b, p) in crate::mpl::LANDMARKS {
+            let body = model.body(b).ok_or_else(|| err(format!("no body {b}")))?;
+            landmarks.push((body.id, Vector3::from(p)));
+        }
+        let mut puppet = Self {
+            mocap,
+            free_q: model.jnt_qposadr()[free.id] as usize,
+            joints,
+            table: crate::mpl::PinchTable { rows: vec![] },
+            landmarks,
+            closure: 0.0,
+            // about the pinch frame's y (the tips' line); positive swings the wrist (pinch -z)
+            // toward +x
+            tilt: UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -tilt_rad),
+        };
+        // the pinch measured with the mount at the origin: its landmarks are in its frame
+        data.mocap_pos_mut()[mocap] = [0.0; 3];
+        data.mocap_quat_mut()[mocap] = [1.0, 0.0, 0.0, 0.0];
+        let mut rows = Vec::new();
+        for k in 0..=PINCH_ROWS {
+            let s = k as f64 / PINCH_ROWS as f64;
+            puppet.set_closure(data, s);
+            data.forward();
+            let lm = puppet.landmarks_of(data);
+            let frame = crate::mpl::pinch_frame(&lm)
+                .ok_or_else(|| err(format!("the tips meet at closure {s}")))?;
+            let d = (lm[crate::mpl::INDEX_TIP] - lm[crate::mpl::THUMB_TIP]).norm();
+            rows.push((s, d, frame));
+        }
+        if rows.windows(2).any(|w| w[1].1 > w[0].1 + 1e-9) {
+            return Err(err(
+                "the tips' distance does not fall as the pinch closes (PINCH_CLOSED)".into(),
+            ));
+        }
+        puppet.table = crate::mpl::PinchTable { rows };
+        Ok(puppet)
+    }
+
+    fn set_closure(&mut self, data: &mut MjData<Arc<MjModel>>, s: f64) {
+        self.closure = s;
+        for &(q, v, closed) in &self.joints {
+            data.qpos_mut()[q] = closed * s;
+            data.qvel_mut()[v] = 0.0;
+        }
+    }
+
+    fn landmarks_of(&self, data: &MjData<Arc<MjModel>>) -> Vec<nalgebra::Point3<f64>> {
+        self.landmarks
+            .iter()
+            .map(|(b, p)| {
+                let t = Vector3::from(data.xpos()[*b]);
+                nalgebra::Point3::from(t + quat_of(data.xquat()[*b]) * p)
+            })
+            .collect()
+    }
+
+    /// Puts the MPL hand on the human hand's state in `data.qpos` (the thumb and index tips on
+    /// the capsule fingers' tips, the pinch closed to their distance).
+    fn pose(&mut self, data: &mut MjData<Arc<MjModel>>, slides: [usize; 2]) {
+        let q = data.qpos();
+        let f = self.free_q;
+        let hand = Isometry3::from_parts(
+            Translation3::new(q[f], q[f + 1], q[f + 2]),
+            quat_of([q[f + 3], q[f + 4], q[f + 5], q[f + 6]]),
+        );
+        let (qt, qi) = (q[slides[0]], q[slides[1]]);
+        let r = crate::scene::HUMAN_FINGER_RADIUS_M;
+        let pinch = hand * Translation3::new(0.0, (qi - qt) / 2.0, 0.0) * self.tilt;
+        let (s, mount) = self.table.mount_for(&pinch, 2.0 * r + qt + qi);
+        let t = mount.translation.vector;
+        let m = mount.rotation.into_inner();
+        data.mocap_pos_mut()[self.mocap] = [t.x, t.y, t.z];
+        data.mocap_quat_mut()[self.mocap] = [m.w, m.i, m.j, m.k];
+        self.set_closure(data, s);
+    }
+}
+
+/// Rows of the MPL pinch's table (closures from 0 to 1).
+const PINCH_ROWS: usize = 40;
 
 /// The Franka Hand's continuous force, newtons (a squeeze's and a width command's ceiling).
 pub const MAX_FINGER_FORCE_N: f64 = 70.0;
@@ -158,7 +293,7 @@ impl Sim {
         }
         let ee_target = id("body ee_target", model.body("ee_target").map(|b| b.id))?;
         let ee_mocap = model.body_mocapid()[ee_target] as usize;
-        let human = if spec.human_hand {
+        let mut human = if spec.human_hand {
             let mocap_body = id(
                 "body human_target",
                 model.body("human_target").map(|b| b.id),
@@ -181,6 +316,7 @@ impl Sim {
                 )?,
                 hand: HandCommand::Width(crate::scene::HUMAN_MAX_WIDTH_M),
                 squeeze_from_s: 0.0,
+                puppet: None,
             })
         } else {
             None
@@ -192,9 +328,20 @@ impl Sim {
         }
         data.qpos_mut()[finger_q[0]] = MAX_WIDTH_M / 2.0;
         data.qpos_mut()[finger_q[1]] = MAX_WIDTH_M / 2.0;
-        if let Some(h) = &human {
+        if let Some(h) = &mut human {
             for a in h.slides {
                 data.qpos_mut()[a] = crate::scene::HUMAN_MAX_WIDTH_M / 2.0;
+            }
+            if spec.human_hand_mpl {
+                if !spec.human_hand_mpl_tilt_rad.is_finite() {
+                    return Err(SimError::Model(format!(
+                        "human_hand_mpl_tilt_rad {}: a finite angle",
+                        spec.human_hand_mpl_tilt_rad
+                    )));
+                }
+                let mut p = Puppet::new(&model, &mut data, spec.human_hand_mpl_tilt_rad)?;
+                p.pose(&mut data, h.slides);
+                h.puppet = Some(p);
             }
         }
         data.forward();
@@ -367,6 +514,38 @@ impl Sim {
     pub fn step(&mut self) {
         self.apply_hand();
         self.data.step();
+        if let Some(h) = &mut self.human
+            && let Some(p) = &mut h.puppet
+        {
+            p.pose(&mut self.data, h.slides);
+        }
+    }
+
+    /// The MPL hand's 21 landmarks (MediaPipe's order, world frame) where it is drawn on the
+    /// human hand now ([`SceneSpec::human_hand_mpl`]): the truth a detector is measured
+    /// against. Recomputes the kinematics (the physics goes on from there).
+    pub fn human_landmarks(&mut self) -> Result<Vec<nalgebra::Point3<f64>>> {
+        let h = self
+            .human
+            .as_mut()
+            .ok_or_else(|| SimError::Model("this scene has no human hand".into()))?;
+        let p = h.puppet.as_mut().ok_or_else(|| {
+            SimError::Model("the human hand is not drawn as the MPL hand (human_hand_mpl)".into())
+        })?;
+        p.pose(&mut self.data, h.slides);
+        self.data.forward();
+        Ok(p.landmarks_of(&self.data))
+    }
+
+    /// The MPL pinch's closure last drawn (0 open, 1 closed), if the human hand is drawn as
+    /// the MPL hand.
+    pub fn human_closure(&self) -> Option<f64> {
+        self.human.as_ref()?.puppet.as_ref().map(|p| p.closure)
+    }
+
+    /// The MPL pinch's table, if the human hand is drawn as the MPL hand.
+    pub fn human_pinch_table(&self) -> Option<&crate::mpl::PinchTable> {
+        self.human.as_ref()?.puppet.as_ref().map(|p| &p.table)
     }
 
     fn human(&self) -> Result<&Human> {

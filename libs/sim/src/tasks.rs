@@ -94,6 +94,21 @@ impl Task {
         }
     }
 
+    /// The textured objects' skins (material prefix, base colour).
+    fn skins(self) -> &'static [(&'static str, [f64; 3])] {
+        match self {
+            Task::Bread => &[("bread", [0.85, 0.6, 0.3]), ("plate", [0.95, 0.95, 0.92])],
+            Task::Chips => &[("chips", [0.9, 0.2, 0.15]), ("plate", [0.95, 0.95, 0.92])],
+            Task::Egg => &[("egg", [0.96, 0.9, 0.8]), ("pot", [0.3, 0.3, 0.35])],
+            Task::Cups => &[
+                ("cup_bottom", [0.2, 0.3, 0.9]),
+                ("cup_middle", [0.2, 0.5, 0.9]),
+                ("cup_top", [0.2, 0.7, 0.9]),
+            ],
+            Task::Cap => &[("bottle", [0.3, 0.7, 0.4]), ("cap", [0.9, 0.9, 0.9])],
+        }
+    }
+
     /// The body that is grasped.
     pub fn grasped_body(self) -> &'static str {
         match self {
@@ -211,6 +226,18 @@ pub struct TaskSetup {
     pub table_top_m: f64,
 }
 
+/// A speckled skin for an object (MJCF texture and material `<name>_skin`): its colour with
+/// darker random marks, so that the point tracker's features (SIFT, Lucas-Kanade) have
+/// something to hold on to, as printed packaging or a crust has.
+fn speckled(name: &str, rgb: [f64; 3]) -> String {
+    let dark = rgb.map(|c| c * 0.35);
+    let light = rgb.map(|c| (c * 1.25).min(1.0));
+    format!(
+        "    <texture name=\"{name}_skin\" type=\"cube\" builtin=\"gradient\" rgb1=\"{} {} {}\" rgb2=\"{} {} {}\" mark=\"random\" random=\"0.3\" markrgb=\"{} {} {}\" width=\"24\" height=\"24\"/>\n    <material name=\"{name}_skin\" texture=\"{name}_skin\"/>\n",
+        light[0], light[1], light[2], rgb[0], rgb[1], rgb[2], dark[0], dark[1], dark[2]
+    )
+}
+
 /// Object geometry per task: (half width across the grasp, half height).
 fn object_half(task: Task) -> (f64, f64) {
     match task {
@@ -279,26 +306,26 @@ impl TaskSetup {
         let (w, h) = object_half(self.task);
         let oz = self.object_z();
         let plate = format!(
-            "    <body name=\"goal\" pos=\"{gx} {gy} {}\"><geom name=\"plate\" type=\"cylinder\" size=\"{PLATE_RADIUS_M} {PLATE_HALF_H_M}\" rgba=\"0.95 0.95 0.92 1\"/></body>\n",
+            "    <body name=\"goal\" pos=\"{gx} {gy} {}\"><geom name=\"plate\" type=\"cylinder\" size=\"{PLATE_RADIUS_M} {PLATE_HALF_H_M}\" material=\"plate_skin\"/></body>\n",
             top + PLATE_HALF_H_M
         );
         spec.objects_xml = match self.task {
             Task::Bread => format!(
-                "{plate}    <body name=\"bread\" pos=\"{ox} {oy} {oz}\"><freejoint/><geom name=\"bread\" type=\"box\" size=\"0.035 {w} {h}\" mass=\"0.03\" rgba=\"0.85 0.6 0.3 1\" solref=\"0.03 1\" solimp=\"0.6 0.95 0.008\" friction=\"1.2 0.02 0.001\"/></body>\n"
+                "{plate}    <body name=\"bread\" pos=\"{ox} {oy} {oz}\"><freejoint/><geom name=\"bread\" type=\"box\" size=\"0.035 {w} {h}\" mass=\"0.03\" material=\"bread_skin\" solref=\"0.03 1\" solimp=\"0.6 0.95 0.008\" friction=\"1.2 0.02 0.001\"/></body>\n"
             ),
             Task::Chips => format!(
-                "{plate}    <body name=\"chips\" pos=\"{ox} {oy} {oz}\"><freejoint/><geom name=\"chips\" type=\"box\" size=\"0.045 {w} {h}\" mass=\"0.04\" rgba=\"0.9 0.2 0.15 1\" solref=\"0.02 1\" solimp=\"0.8 0.95 0.005\"/></body>\n"
+                "{plate}    <body name=\"chips\" pos=\"{ox} {oy} {oz}\"><freejoint/><geom name=\"chips\" type=\"box\" size=\"0.045 {w} {h}\" mass=\"0.04\" material=\"chips_skin\" solref=\"0.02 1\" solimp=\"0.8 0.95 0.005\"/></body>\n"
             ),
             Task::Egg => {
                 let mut pot = format!(
-                    "    <body name=\"goal\" pos=\"{gx} {gy} {top}\"><geom name=\"pot_bottom\" type=\"cylinder\" pos=\"0 0 0.004\" size=\"{POT_RADIUS_M} 0.004\" rgba=\"0.3 0.3 0.35 1\"/>"
+                    "    <body name=\"goal\" pos=\"{gx} {gy} {top}\"><geom name=\"pot_bottom\" type=\"cylinder\" pos=\"0 0 0.004\" size=\"{POT_RADIUS_M} 0.004\" material=\"pot_skin\"/>"
                 );
                 for k in 0..12 {
                     let a = k as f64 * std::f64::consts::TAU / 12.0;
                     let (s, c) = a.sin_cos();
                     let r = POT_RADIUS_M;
                     pot.push_str(&format!(
-                        "<geom type=\"box\" pos=\"{} {} {}\" euler=\"0 0 {a}\" size=\"0.004 {} {}\" rgba=\"0.3 0.3 0.35 1\"/>",
+                        "<geom type=\"box\" pos=\"{} {} {}\" euler=\"0 0 {a}\" size=\"0.004 {} {}\" material=\"pot_skin\"/>",
                         r * c,
                         r * s,
                         POT_HEIGHT_M / 2.0,
@@ -308,16 +335,15 @@ impl TaskSetup {
                 }
                 pot.push_str("</body>\n");
                 format!(
-                    "{pot}    <body name=\"egg\" pos=\"{ox} {oy} {oz}\"><freejoint/><geom name=\"egg\" type=\"ellipsoid\" size=\"0.03 {w} {h}\" mass=\"0.06\" rgba=\"0.96 0.9 0.8 1\" condim=\"6\" friction=\"1.5 0.05 0.02\"/></body>\n"
+                    "{pot}    <body name=\"egg\" pos=\"{ox} {oy} {oz}\"><freejoint/><geom name=\"egg\" type=\"ellipsoid\" size=\"0.03 {w} {h}\" mass=\"0.06\" material=\"egg_skin\" condim=\"6\" friction=\"1.5 0.05 0.02\"/></body>\n"
                 )
             }
             Task::Cups => {
                 let mut x = String::new();
                 for (i, name) in ["cup_bottom", "cup_middle", "cup_top"].iter().enumerate() {
                     x.push_str(&format!(
-                        "    <body name=\"{name}\" pos=\"{ox} {oy} {}\"><freejoint/><geom name=\"{name}\" type=\"cylinder\" size=\"{w} {h}\" mass=\"0.012\" rgba=\"0.2 {} 0.9 1\" friction=\"1 0.02 0.001\"/></body>\n",
+                        "    <body name=\"{name}\" pos=\"{ox} {oy} {}\"><freejoint/><geom name=\"{name}\" type=\"cylinder\" size=\"{w} {h}\" mass=\"0.012\" material=\"{name}_skin\" friction=\"1 0.02 0.001\"/></body>\n",
                         top + h * (1.0 + 2.0 * i as f64),
-                        0.3 + 0.2 * i as f64
                     ));
                 }
                 x.push_str(&format!(
@@ -344,7 +370,7 @@ impl TaskSetup {
                 holder.push_str("</body>\n");
                 holder
                     + &format!(
-                        "    <body name=\"bottle\" pos=\"{ox} {oy} {}\"><freejoint/><geom name=\"bottle\" type=\"box\" size=\"{bx} {by} {bz}\" mass=\"1.0\" rgba=\"0.3 0.7 0.4 0.9\" friction=\"1.5 0.02 0.001\"/><geom type=\"cylinder\" pos=\"0 0 {}\" size=\"0.014 0.006\" mass=\"0.01\" rgba=\"0.3 0.7 0.4 0.9\"/>\n      <body name=\"cap\" pos=\"0 0 {}\"><joint name=\"cap_twist\" type=\"hinge\" axis=\"0 0 1\" frictionloss=\"0.05\" damping=\"0.002\" armature=\"0.0005\"/><joint name=\"cap_lift\" type=\"slide\" axis=\"0 0 1\" range=\"0 0.2\" damping=\"0.01\"/><geom name=\"cap\" type=\"cylinder\" size=\"{w} {h}\" mass=\"0.02\" rgba=\"0.9 0.9 0.9 1\" friction=\"1.2 0.02 0.001\"/></body>\n    </body>\n",
+                        "    <body name=\"bottle\" pos=\"{ox} {oy} {}\"><freejoint/><geom name=\"bottle\" type=\"box\" size=\"{bx} {by} {bz}\" mass=\"1.0\" material=\"bottle_skin\" friction=\"1.5 0.02 0.001\"/><geom type=\"cylinder\" pos=\"0 0 {}\" size=\"0.014 0.006\" mass=\"0.01\" rgba=\"0.3 0.7 0.4 0.9\"/>\n      <body name=\"cap\" pos=\"0 0 {}\"><joint name=\"cap_twist\" type=\"hinge\" axis=\"0 0 1\" frictionloss=\"0.05\" damping=\"0.002\" armature=\"0.0005\"/><joint name=\"cap_lift\" type=\"slide\" axis=\"0 0 1\" range=\"0 0.2\" damping=\"0.01\"/><geom name=\"cap\" type=\"cylinder\" size=\"{w} {h}\" mass=\"0.02\" material=\"cap_skin\" friction=\"1.2 0.02 0.001\"/></body>\n    </body>\n",
                         top + bz,
                         bz + 0.006,
                         bz + 0.012 + h
@@ -354,6 +380,12 @@ impl TaskSetup {
         spec.objects_xml = spec
             .objects_xml
             .replace("<body name=", "<body childclass=\"object\" name=");
+        spec.assets_xml = self
+            .task
+            .skins()
+            .iter()
+            .map(|(n, rgb)| speckled(n, *rgb))
+            .collect();
         spec.equality_xml = match self.task {
             Task::Cups => {
                 let d = -2.0 * object_half(Task::Cups).1;
@@ -404,15 +436,22 @@ impl TaskSetup {
     /// The object points the policy sees (scene keypoints): the object and the goal, world
     /// frame (the cap task: the cap and the bottle's base).
     pub fn object_points(&self, sim: &Sim) -> Result<Vec<Point3<f64>>> {
-        let names: [&str; 2] = match self.task {
-            Task::Cap => ["cap", "bottle"],
-            Task::Cups => ["cup_top", "cup_bottom"],
-            t => [t.grasped_body(), "goal"],
-        };
-        names
+        self.object_point_names()
             .iter()
             .map(|n| sim.body_pose(n).map(|p| Point3::from(p.translation.vector)))
             .collect()
+    }
+}
+
+impl TaskSetup {
+    /// The scene points' names, in [`TaskSetup::object_points`]'s order: the bodies whose
+    /// centres they are.
+    pub fn object_point_names(&self) -> [&'static str; 2] {
+        match self.task {
+            Task::Cap => ["cap", "bottle"],
+            Task::Cups => ["cup_top", "cup_bottom"],
+            t => [t.grasped_body(), "goal"],
+        }
     }
 }
 

@@ -2,7 +2,7 @@
 //! gripper point between the pads.
 
 use feelforce_sim::observe::{Projector, calibration, human_keypoints, world_from_base};
-use feelforce_sim::{PandaAssets, Sim, Task, TaskSetup};
+use feelforce_sim::{HandCommand, PandaAssets, Sim, Task, TaskSetup};
 use nalgebra::Point3;
 
 fn assets() -> PandaAssets {
@@ -41,8 +41,8 @@ fn projected_objects_land_on_their_rendered_pixels() {
 fn the_hand_keypoints_straddle_the_point_between_the_pads() {
     let setup = TaskSetup::new(Task::Bread, 1);
     let spec = setup.scene(true);
-    let sim = Sim::new(&assets(), &spec).unwrap();
-    let k = human_keypoints(&sim).unwrap();
+    let mut sim = Sim::new(&assets(), &spec).unwrap();
+    let k = human_keypoints(&mut sim).unwrap();
     assert_eq!(k.len(), 9);
     let mid = Point3::from((k[4].coords + k[8].coords) / 2.0);
     let origin = Point3::from(sim.human_pose().unwrap().translation.vector);
@@ -55,4 +55,42 @@ fn the_hand_keypoints_straddle_the_point_between_the_pads() {
     let sets = p.project(5, 0, "ftf9", &base);
     assert_eq!(sets.len(), 2);
     assert!(sets.iter().all(|s| s.points.iter().all(|q| q.visible)));
+}
+
+#[test]
+fn the_mpl_hand_is_drawn_with_its_tips_on_the_capsule_fingers() {
+    let setup = TaskSetup::new(Task::Bread, 1);
+    let mut spec = setup.scene(true);
+    spec.human_hand_mpl = true;
+    let mut sim = Sim::new(&assets(), &spec).unwrap();
+    let table = sim.human_pinch_table().unwrap().clone();
+    let (open, closed) = (table.rows[0].1, table.rows[table.rows.len() - 1].1);
+    assert!(
+        open > 0.09 && closed < 0.03,
+        "tips {open} m open, {closed} m closed"
+    );
+    for cmd in [HandCommand::Width(0.1), HandCommand::Width(0.03)] {
+        sim.set_human_hand(cmd).unwrap();
+        sim.advance(1.0);
+        let k = human_keypoints(&mut sim).unwrap();
+        let pose = sim.human_pose().unwrap();
+        let [qt, qi] = sim.human_fingers_m().unwrap();
+        let r = feelforce_sim::scene::HUMAN_FINGER_RADIUS_M;
+        let thumb = pose * Point3::new(0.0, -(r + qt), 0.0);
+        let index = pose * Point3::new(0.0, r + qi, 0.0);
+        let want = (index - thumb).norm().min(open);
+        let mid = nalgebra::center(&thumb, &index);
+        let got_mid = nalgebra::center(&k[4], &k[8]);
+        assert!(
+            (got_mid - mid).norm() < 1e-3,
+            "{cmd:?}: tips' midpoint {} mm off",
+            (got_mid - mid).norm() * 1e3
+        );
+        assert!(
+            ((k[4] - k[8]).norm() - want).abs() < 2e-3,
+            "{cmd:?}: tips {} m apart, want {want}",
+            (k[4] - k[8]).norm()
+        );
+    }
+    assert!(sim.human_closure().unwrap() > 0.3);
 }

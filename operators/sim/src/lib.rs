@@ -124,6 +124,18 @@ pub struct Config {
     /// Task scene (bread, cups, egg, chips, cap); unset: a cube on the table.
     #[arg(long, env = "FF_SIM_TASK")]
     pub task: Option<String>,
+    /// Human mode: how the cameras see the human hand: mpl (the MPL hand, posed at every step
+    /// on the physical thumb and index, what a hand detector trained on people finds) or
+    /// capsules (the physical fingers drawn as they are). The physics and the glove are the
+    /// same either way; the projected hand keypoints are the drawn hand's.
+    #[arg(long, env = "FF_SIM_HUMAN_HAND", default_value = "mpl", value_parser = ["mpl", "capsules"])]
+    pub human_hand: String,
+    /// Human mode, the MPL hand: its turn about the pinch axis (the tips' line), degrees; the
+    /// wrist toward the cameras' side (positive) or the robot (negative).
+    /// The default, -45 (the palm turned up toward the cameras), was chosen by measuring the
+    /// detector on one rendered bread demo at -60, -45, -30 and 45 (README, issue #21).
+    #[arg(long, env = "FF_SIM_HUMAN_HAND_TILT_DEG", default_value_t = -45.0)]
+    pub human_hand_tilt_deg: f64,
     /// Who acts: robot or human.
     #[arg(long, env = "FF_SIM_MODE", value_enum, default_value_t = Mode::Robot)]
     pub mode: Mode,
@@ -270,6 +282,12 @@ impl Config {
                 0.0,
                 120.0,
             ))
+            .and(check::in_range(
+                "FF_SIM_HUMAN_HAND_TILT_DEG",
+                self.human_hand_tilt_deg,
+                -90.0,
+                90.0,
+            ))
             .and(check::above_up_to(
                 "FF_SIM_RENDER_MESH_RATIO",
                 self.render_mesh_ratio,
@@ -382,6 +400,8 @@ impl SimNode {
             None => SceneSpec::default(),
         };
         spec.render_mesh_ratio = cfg.render_mesh_ratio;
+        spec.human_hand_mpl = human && cfg.human_hand == "mpl";
+        spec.human_hand_mpl_tilt_rad = cfg.human_hand_tilt_deg.to_radians();
         // the skin's calibration and the glove's port before the model: a bad file is named
         // without the cost of a compile
         let (skin, skin_id, force_calibration, glove) = Self::skin_setup(&cfg)?;
@@ -725,7 +745,7 @@ impl SimNode {
             out.scene_keypoints = self.projector.project(stamp_ns, seq, "scene", &pts);
         }
         if self.cfg.mode == Mode::Human {
-            let pts: Vec<_> = human_keypoints(&self.sim)?
+            let pts: Vec<_> = human_keypoints(&mut self.sim)?
                 .iter()
                 .map(|p| base_from_world * p)
                 .collect();
