@@ -622,7 +622,8 @@ fn rendered_demos_go_through_preprocess_yml_with_the_detector_and_the_tracker() 
     assert!(run.status.success(), "{}", text(&run));
     let d = Dataset::open(&ds).unwrap();
     assert_eq!(d.info.total_episodes, 2);
-    assert!(d.info.total_frames > 2 * 200, "{}", d.info.total_frames);
+    // 30 Hz subsampled by 3: about 10 frames per second of demo
+    assert!(d.info.total_frames > 2 * 60, "{}", d.info.total_frames);
     assert!(
         d.info.features.get("observation.images.camera_1").is_some(),
         "{:?}",

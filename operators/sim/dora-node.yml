@@ -88,6 +88,14 @@ env:
     type: float
     default: 30.0
     description: How long the first tick waits for a reader of FF_SIM_GLOVE_PORT, s
+  FF_SIM_HUMAN_HAND:
+    type: string
+    default: mpl
+    description: 'Human mode: how the cameras see the human hand: mpl (the MPL hand, posed at every step on the physical thumb and index, what a hand detector trained on people finds) or capsules (the physical fingers drawn as they are). The physics and the glove are the same either way; the projected hand keypoints are the drawn hand''s; one of: mpl, capsules'
+  FF_SIM_HUMAN_HAND_TILT_DEG:
+    type: float
+    default: -45.0
+    description: 'Human mode, the MPL hand: its turn about the pinch axis (the tips'' line), degrees; the wrist toward the cameras'' side (positive) or the robot (negative). The default, -45 (the palm turned up toward the cameras), was chosen by measuring the detector on one rendered bread demo at -60, -45, -30 and 45 (README, issue #21)'
   FF_SIM_KEYPOINT_DROPOUT:
     type: float
     default: 0.02

@@ -17,7 +17,7 @@ outputs:
   skin: {type: feelforce-schemas `anyskin_frame` (5 magnetometers, raw units), keys: frame_id = FF_SIM_SKIN_ID}
   force: {type: feelforce-schemas `force` (N with FF_SIM_SKIN_CALIBRATION, else raw_norm; baseline = mean of the first 5 frames, as ff-glove-source)}
   scene_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the task's object points projected into both cameras with pixel noise (with FF_SIM_TASK)"}
-  hand_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the human hand's 9 keypoints in both cameras (FF_SIM_MODE=human)"}
+  hand_keypoints: {type: feelforce-schemas `keypoints_2d`, doc: "the human hand's 9 keypoints in both cameras (FF_SIM_MODE=human): the drawn hand's (the MPL hand's landmarks by default), with FF_SIM_KEYPOINT_NOISE_PX and FF_SIM_KEYPOINT_DROPOUT"}
   clock: {type: feelforce-schemas `tick`, doc: "simulated time at FF_SIM_CLOCK_HZ (the stamp of the last simulated tick), sent at the next timer tick before it is simulated, so what the last tick sent has been handled: a policy's tick"}
 env:
   FF_PANDA_ASSETS: {type: path, doc: "the Panda model folder (written to .env.sh by scripts/setup.sh)"}
@@ -37,6 +37,8 @@ env:
   FF_SIM_GLOVE_READER_TIMEOUT_S: {type: float, default: 30, doc: "how long the first tick waits for the glove port's reader (0: it must be there already)", range: "0 to 1000000"}
   FF_SIM_SEED: {type: int, default: 1}
   FF_SIM_TASK: {type: "bread | cups | egg | chips | cap", doc: "a task scene (layout seeded by FF_SIM_SEED); unset: a cube on the table"}
+  FF_SIM_HUMAN_HAND: {type: "mpl | capsules", default: mpl, doc: "human mode: how the cameras see the hand: the MPL hand posed on the physical thumb and index (what a hand detector finds), or the capsule fingers themselves; the physics and the glove are the same, hand_keypoints are the drawn hand's"}
+  FF_SIM_HUMAN_HAND_TILT_DEG: {type: float, default: -45, doc: "human mode, the MPL hand: its turn about the pinch axis (the tips stay); negative: the wrist toward the robot, the palm up toward the cameras (-45 measured best for the detector on one bread demo)", range: "-90 to 90"}
   FF_SIM_MODE: {type: "robot | human", default: robot, doc: "human: the synthetic demonstrator (needs FF_SIM_TASK)", range: "human needs FF_SIM_TASK"}
   FF_SIM_KEYPOINT_HZ: {type: float, default: 30, range: "> 0, <= 120"}
   FF_SIM_KEYPOINT_NOISE_PX: {type: float, default: 1, range: "0 to 100"}

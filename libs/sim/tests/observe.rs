@@ -42,6 +42,14 @@ fn the_hand_keypoints_straddle_the_point_between_the_pads() {
     let setup = TaskSetup::new(Task::Bread, 1);
     let spec = setup.scene(true);
     let mut sim = Sim::new(&assets(), &spec).unwrap();
+    // above the object, where the cameras look
+    let start = sim.human_pose().unwrap();
+    let above = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(setup.grasp_point() + nalgebra::Vector3::new(0.0, 0.0, 0.1)),
+        start.rotation,
+    );
+    sim.set_human_target(&above).unwrap();
+    sim.advance(1.5);
     let k = human_keypoints(&mut sim).unwrap();
     assert_eq!(k.len(), 9);
     let mid = Point3::from((k[4].coords + k[8].coords) / 2.0);
