@@ -649,7 +649,9 @@ fn rendered_demos_go_through_preprocess_yml_with_the_detector_and_the_tracker() 
     // gates against a broken path, not the figures (README has those): the detector finds
     // the hand in most frames within a few pixels, the tracker keeps its points
     assert!(share("hand") > 0.5, "{t}");
-    assert!(p["hand"]["mean_error_px"].as_f64().unwrap() < 15.0, "{t}");
+    // a NaN (nothing compared) is written as null: it fails the gate with the table shown
+    let error = |k: &str| p[k]["mean_error_px"].as_f64().unwrap_or(f64::NAN);
+    assert!(error("hand") < 15.0, "{t}");
     assert!(share("scene") > 0.5, "{t}");
-    assert!(p["scene"]["mean_error_px"].as_f64().unwrap() < 15.0, "{t}");
+    assert!(error("scene") < 15.0, "{t}");
 }

@@ -60,8 +60,11 @@ pub struct PointStats {
     pub points: usize,
     /// Mean pixel distance of the compared points.
     pub mean_error_px: f64,
-    /// 90th percentile of the distance.
+    /// 90th percentile of the distance (nearest rank); after [`add`]ing demos, the largest of
+    /// their 90th percentiles.
     pub p90_error_px: f64,
+    /// Frames whose perceived point set does not match the truth's (another set or count).
+    pub mismatched: usize,
     /// Gap-filled frames compared (their points, against the truth).
     pub filled_points: usize,
     /// Mean pixel distance of the gap-filled points.
@@ -94,6 +97,10 @@ pub fn compare(
         }
         s.frames += 1;
         let Some(k) = seen.get(key) else { continue };
+        if k.points.len() != t.points.len() {
+            s.mismatched += 1;
+            continue;
+        }
         let mine = |p: &feelforce_schemas::Keypoint2d| p.visible && !p.interpolated;
         let own = if every_point {
             t.points
@@ -128,8 +135,9 @@ pub fn compare(
     s.points = errs.len();
     s.mean_error_px = mean(&errs);
     errs.sort_by(f64::total_cmp);
+    // nearest rank: the ceil(0.9 n)-th smallest
     s.p90_error_px = errs
-        .get(((errs.len() as f64 * 0.9) as usize).min(errs.len().saturating_sub(1)))
+        .get(((errs.len() as f64 * 0.9).ceil() as usize).saturating_sub(1))
         .copied()
         .unwrap_or(f64::NAN);
     s.filled_points = filled.len();
@@ -159,6 +167,7 @@ fn add(a: &mut PointStats, b: &PointStats) {
         / fnn.max(1) as f64;
     a.frames += b.frames;
     a.found += b.found;
+    a.mismatched += b.mismatched;
     // the 90th percentile of the whole is not kept: the largest of the demos' is
     a.p90_error_px = if a.p90_error_px.is_nan() {
         b.p90_error_px
@@ -207,6 +216,15 @@ pub fn run(a: &PerceptionArgs) -> anyhow::Result<Perception> {
             );
         }
         let hands = keypoints_on(&log, "hands")?;
+        if !hand_truth.keys().any(|k| hands.contains_key(k)) {
+            anyhow::bail!(
+                "{}: no frame of {} has a stamp of the truth's (the demo's hand_keypoints): \
+                 was it preprocessed from this recording, and are FF_SIM_KEYPOINT_HZ and \
+                 FF_SIM_CAMERA_HZ the same?",
+                demo.display(),
+                log.display()
+            );
+        }
         let hand = compare(&hand_truth, &hands, 5, false);
         let cams: std::collections::BTreeSet<String> =
             hand_truth.keys().map(|(c, _)| c.clone()).collect();
@@ -231,6 +249,17 @@ pub fn run(a: &PerceptionArgs) -> anyhow::Result<Perception> {
             1,
             true,
         );
+        for (what, st) in [("hand", &hand), ("scene", &scene)] {
+            if st.mismatched > 0 {
+                anyhow::bail!(
+                    "{}: {} {what} frames of {} have other points than the truth's (not the \
+                     same point set or count: another annotation?)",
+                    demo.display(),
+                    st.mismatched,
+                    log.display()
+                );
+            }
+        }
         add(&mut all.hand, &hand);
         add(&mut all.scene, &scene);
         all.demos += 1;
@@ -345,8 +374,16 @@ mod tests {
         );
         let s = compare(&truth, &seen, 1, false);
         assert_eq!((s.frames, s.found, s.points, s.filled_points), (3, 1, 2, 2));
+        assert_eq!(s.mismatched, 0);
         assert!((s.mean_error_px - 3.5).abs() < 1e-12);
         assert!((s.filled_mean_error_px - 10.0).abs() < 1e-12);
         assert_eq!(s.p90_error_px, 4.0);
+        // a perceived set of another size is not compared point by point
+        seen.insert(
+            ("camera_1".into(), 30),
+            set("camera_1", 30, &[(5.0, 10.0, true, false)]),
+        );
+        let s = compare(&truth, &seen, 1, true);
+        assert_eq!((s.mismatched, s.found), (1, 1));
     }
 }

@@ -112,6 +112,9 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
         SimCommand::Perception(a) => crate::perception::run(&a).map(|_| ()),
         SimCommand::Demos(a) => {
             let task = Task::parse(&a.task)?;
+            if a.robot && a.rendered {
+                bail!("--rendered is for human demos (the robot demos are written as a dataset)");
+            }
             if a.robot {
                 robot_demos(task, &a).map(|_| ())
             } else {

@@ -161,16 +161,22 @@ impl MplModel {
     /// The hand for the cameras only, posed by the caller: no contacts (every geom of the
     /// model's `MPL` class neither collides nor is collided with), and none of the model's
     /// couplers, equality constraints or servos (they would fight the posed joints).
-    pub fn for_cameras_only(&mut self) {
-        self.defaults = self.defaults.replacen(
-            "contype=\"2\" conaffinity=\"1\"",
-            "contype=\"0\" conaffinity=\"0\"",
-            1,
-        );
+    pub fn for_cameras_only(&mut self) -> Result<()> {
+        const COLLIDES: &str = "contype=\"2\" conaffinity=\"1\"";
+        if !self.defaults.contains(COLLIDES) {
+            return Err(SimError::Assets(format!(
+                "the MPL hand's class MPL has no geom setting {COLLIDES}: another version of \
+                 the model? (scripts/setup.sh fetches MyoSuite 3.0.0; run it again)"
+            )));
+        }
+        self.defaults = self
+            .defaults
+            .replacen(COLLIDES, "contype=\"0\" conaffinity=\"0\"", 1);
         self.contact.clear();
         self.tendon.clear();
         self.equality.clear();
         self.actuator.clear();
+        Ok(())
     }
 }
 
@@ -239,7 +245,10 @@ impl PinchTable {
     /// ends clamped; the distance falls as the pinch closes), with its mount_from_pinch.
     pub fn closure_for(&self, distance_m: f64) -> (f64, nalgebra::Isometry3<f64>) {
         let r = &self.rows;
-        let first = r[0];
+        let Some(&first) = r.first() else {
+            // no rows: the hand open at the mount (a table is measured with 41)
+            return (0.0, nalgebra::Isometry3::identity());
+        };
         if !distance_m.is_finite() || distance_m >= first.1 {
             return (first.0, first.2);
         }

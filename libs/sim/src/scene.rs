@@ -111,7 +111,8 @@ pub struct SceneSpec {
     pub human_hand_mpl: bool,
     /// How the MPL hand is turned about its pinch axis (the line through the thumb and index
     /// tips, which stay where they are), radians: the wrist toward the robot (negative) or
-    /// toward the cameras' side (positive); 0 puts the wrist straight above the tips.
+    /// toward the cameras' side (positive); 0 puts the wrist straight above the tips. Default
+    /// [`MPL_TILT_DEG`].
     pub human_hand_mpl_tilt_rad: f64,
     /// Image size of the offscreen buffer.
     pub image_px: (u32, u32),
@@ -122,6 +123,12 @@ pub struct SceneSpec {
     /// Physics time step, seconds.
     pub timestep_s: f64,
 }
+
+/// The MPL hand's default turn about its pinch axis, degrees
+/// ([`SceneSpec::human_hand_mpl_tilt_rad`]): the wrist toward the robot, the palm up toward the
+/// cameras. Chosen by measuring the detector on one rendered bread demo at 45, -30, -45 and
+/// -60 degrees (README, issue #21): at 0 camera_2 looked down the forearm and found nothing.
+pub const MPL_TILT_DEG: f64 = -45.0;
 
 /// Where both cameras look: above the middle of the tasks' workspace.
 pub const CAMERA_TARGET_M: [f64; 3] = [0.5, 0.0, 0.55];
@@ -171,7 +178,7 @@ impl Default for SceneSpec {
             human_hand: false,
             mpl_hand: None,
             human_hand_mpl: false,
-            human_hand_mpl_tilt_rad: 0.0,
+            human_hand_mpl_tilt_rad: MPL_TILT_DEG.to_radians(),
         }
     }
 }
@@ -340,7 +347,7 @@ pub(crate) fn write_mjcf(
     let mpl = if spec.mpl_hand.is_some() || puppet {
         let mut m = crate::mpl::MplModel::load(&assets.dir.join(crate::mpl::MPL_DIR))?;
         if puppet {
-            m.for_cameras_only();
+            m.for_cameras_only()?;
         }
         Some(m)
     } else {

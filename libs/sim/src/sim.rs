@@ -155,8 +155,11 @@ impl Puppet {
             puppet.set_closure(data, s);
             data.forward();
             let lm = puppet.landmarks_of(data);
-            let frame = crate::mpl::pinch_frame(&lm)
-                .ok_or_else(|| err(format!("the tips meet at closure {s}")))?;
+            let frame = crate::mpl::pinch_frame(&lm).ok_or_else(|| {
+                err(format!(
+                    "no pinch frame at closure {s}: the tips meet, or the wrist is on their line"
+                ))
+            })?;
             let d = (lm[crate::mpl::INDEX_TIP] - lm[crate::mpl::THUMB_TIP]).norm();
             rows.push((s, d, frame));
         }

@@ -94,6 +94,18 @@ fn the_mpl_hand_is_drawn_with_its_tips_on_the_capsule_fingers() {
             "{cmd:?}: tips' midpoint {} mm off",
             (got_mid - mid).norm() * 1e3
         );
+        // the MPL thumb on the thumb's side (ftf9: 8 is the thumb tip, 4 the index tip)
+        assert!(
+            (k[8] - thumb).norm() < (k[8] - index).norm(),
+            "{cmd:?}: thumb and index swapped"
+        );
+        // the wrist behind the tips (the hand's z runs along the fingers) and, turned by the
+        // default -45 degrees, toward the robot (the hand's x is the world's)
+        let wrist = pose.inverse() * k[0];
+        assert!(
+            wrist.z < -0.05 && wrist.x < -0.03,
+            "{cmd:?}: wrist at {wrist:?} in the hand's frame"
+        );
         assert!(
             ((k[4] - k[8]).norm() - want).abs() < 2e-3,
             "{cmd:?}: tips {} m apart, want {want}",

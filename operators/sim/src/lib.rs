@@ -134,7 +134,7 @@ pub struct Config {
     /// wrist toward the cameras' side (positive) or the robot (negative).
     /// The default, -45 (the palm turned up toward the cameras), was chosen by measuring the
     /// detector on one rendered bread demo at -60, -45, -30 and 45 (README, issue #21).
-    #[arg(long, env = "FF_SIM_HUMAN_HAND_TILT_DEG", default_value_t = -45.0)]
+    #[arg(long, env = "FF_SIM_HUMAN_HAND_TILT_DEG", default_value_t = feelforce_sim::scene::MPL_TILT_DEG)]
     pub human_hand_tilt_deg: f64,
     /// Who acts: robot or human.
     #[arg(long, env = "FF_SIM_MODE", value_enum, default_value_t = Mode::Robot)]
@@ -800,11 +800,13 @@ impl SimNode {
         }
         self.disturb()?;
         let mut out = TickOutput::default();
+        // the skin first: the drawn MPL hand's keypoints recompute the kinematics, and the
+        // glove must read the step's contacts whichever hand is drawn
+        let skin = self.skin_frame(Header::new(stamp_ns, self.skin_id.clone()).with_seq(seq))?;
         if self.sim.time_s() + 1e-9 >= self.next_keypoints_s {
             self.next_keypoints_s += 1.0 / self.cfg.keypoint_hz;
             self.keypoints(stamp_ns, seq, &mut out)?;
         }
-        let skin = self.skin_frame(Header::new(stamp_ns, self.skin_id.clone()).with_seq(seq))?;
         self.write_glove(&skin)?;
         if let Some(norm) = self.estimator.push(&skin.magnetometers)? {
             let force = match &self.calibration {
