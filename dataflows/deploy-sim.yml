@@ -7,9 +7,13 @@
 #
 # The task, its seed and the trial's length are ff-sim's env (FF_SIM_TASK, FF_SIM_SEED,
 # FF_SIM_DURATION_S); the outcome the physics gives goes to out/outcome.json. The scene points
-# come from the simulator, projected into both cameras with pixel noise (the sim's stand-in for
-# ff-point-tracker: to run the tracker on rendered images, set FF_SIM_CAMERA_HZ to 30 and put
-# ff-point-tracker between sim/camera_* and the triangulator, as in deploy.yml).
+# are seen as on the rig: ff-sim renders both cameras at 30 Hz, ff-point-tracker moves the
+# annotated points onto the first frames (propagation) and tracks them, the triangulator makes
+# them 3D. The annotation is the task's (`feelforce sim demos --rendered` writes one beside its
+# demos; `feelforce eval --scene DIR` takes DIR/<task>/scene.yml); the one here,
+# sim-scene.yml, is the bread task's, made on its demo of seed 1 (`feelforce sim annotation`).
+# The ablation with oracle perception (`feelforce demo --oracle`) replaces the tracker by the
+# simulator's projected points (ff-sim's scene_keypoints output).
 #
 # One clock, the simulator's: ff-sim stamps everything with simulated time (FF_SIM_CLOCK=sim)
 # and sends a `clock` tick every 100 ms of it (FF_SIM_CLOCK_HZ), which steps the policy (10 Hz,
@@ -27,7 +31,7 @@
 # processes, in lockstep as above. The arm holds its pose while the force controller closes
 # (its `closing` event holds the policy), as in the authors' code.
 #
-# sim --scene_keypoints--> triangulator --points--> policy --ee_pose--> arm (limits) --sim_pose--> sim
+# sim --camera_1, camera_2--> tracker --points--> triangulator --points--> policy --ee_pose--> arm (limits) --sim_pose--> sim
 #     --clock--> policy --step--> arm --sync--> sim (lockstep)
 #     --robot_state-------------------------------> policy --gripper_command--> force_controller
 #     --force------------------------------------> policy, force_controller --gripper--> arm --sim_gripper--> sim
@@ -46,18 +50,29 @@ nodes:
       FF_SIM_DURATION_S: "15"
       FF_SIM_CLOCK: sim
       FF_SIM_CLOCK_HZ: "10"
-      FF_SIM_CAMERA_HZ: "0"
+      FF_SIM_CAMERA_HZ: "30"
       FF_SIM_OUTCOME_FILE: out/outcome.json
       # the fingertip's own AnySkin (not the glove's: another gain, saturation, shear and
       # offsets), read in newtons through its force calibration, as the glove is in
       # collect-sim.yml: `feelforce sim force-calibration --sensor robot_finger`
       FF_SIM_SKIN_CALIBRATION: sim-finger-force.yml
 
+  - id: tracker
+    path: ff-point-tracker
+    env:
+      FF_TRACKER_ANNOTATION: sim-scene.yml   # the task's annotation (eval: --scene)
+    # backpressure: every frame is tracked (Lucas-Kanade from the one before); a slow tracker
+    # holds up the simulator instead of skipping frames
+    inputs:
+      camera_1: { source: sim/camera_1, queue_size: 4, queue_policy: backpressure }
+      camera_2: { source: sim/camera_2, queue_size: 4, queue_policy: backpressure }
+    outputs: [points]
+
   - id: triangulator
     path: ff-triangulator
     env: { FF_TRIANGULATOR_CALIBRATION: sim-calibration.yml }
     inputs:
-      scene: { source: sim/scene_keypoints, queue_size: 4, queue_policy: drop_oldest }
+      scene: { source: tracker/points, queue_size: 4, queue_policy: drop_oldest }
     outputs: [points]
 
   - id: policy
@@ -102,7 +117,9 @@ nodes:
     env:
       FF_SINK_BACKEND: sim
       FF_SINK_CLOCK: sim                      # the simulator's time (its stamps), as every node here
-      FF_SINK_WORKSPACE_MIN: "0.2,-0.4,0.01"   # down to 1 cm above the table in the simulator
+      # the end effector (ff-sim's FF_SIM_TOOL_OFFSET_M, the authors' 0.127 m behind the pads)
+      # down to 0.137 m above the table: the fingertips, pointing down, 1 cm above it
+      FF_SINK_WORKSPACE_MIN: "0.2,-0.4,0.137"
       FF_SINK_WORKSPACE_MAX: "0.75,0.4,0.7"
       FF_SINK_MAX_STEP_M: "0.05"
       FF_SINK_WATCHDOG_S: "1"

@@ -48,7 +48,6 @@ nodes:
   - id: retargeter
     path: ff-retargeter
     env:
-      FF_RETARGET_TOOL_OFFSET_M: "0,0,0"   # the simulator's end effector is the TCP
       # the continuous gripper's opening: the human's range onto the gripper's, as the
       # authors rescale it (the tips' keypoints sit on the finger axes: touching pads are
       # 2 x 8 mm apart; the simulated hand opens its pads 10 cm)

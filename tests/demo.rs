@@ -1,13 +1,16 @@
 //! The simulator's whole loop, reduced for CI (the full table is `feelforce demo --demos 30
 //! --trials 15 --steps 2000`, see README): `feelforce demo` on the chips task with 4 synthetic
-//! human demos (collect-sim.yml through dora), preprocessing (preprocess-sim.yml through dora),
-//! FTF, the binary-gripper baseline and FTF on robot-teleoperation demos trained briefly, 2 seeded trials each plus the hold-down
-//! disturbance; the table is printed and written, a plot per trial. `feelforce eval` again gives
-//! the same results.csv, byte for byte; an edited copy of deploy-sim.yml (a tighter arm step,
-//! an extra recorder) changes what eval runs, a misspelled variable is an error; the shipped
-//! deploy-sim.yml then runs in-process and through dora (`--runner dora`, nodes as separate
-//! processes, the simulator in lockstep with the policy): the same outcomes and motion, the
-//! policy on the 10 Hz simulated clock, also with both cameras rendered (slower than real time).
+//! human demos, both cameras rendered (collect-sim.yml through dora), preprocessing through
+//! the shipped preprocess.yml (the hand detector, the point tracker, through dora), FTF, the
+//! binary-gripper baseline and FTF on robot-teleoperation demos trained briefly, 2 seeded
+//! trials each plus the hold-down disturbance, deployed through deploy-sim.yml (rendered
+//! cameras, the point tracker); the table is printed and written, a plot per trial. `feelforce
+//! eval` again gives the same results.csv, byte for byte; an edited copy of deploy-sim.yml (a
+//! tighter arm step, an extra recorder) changes what eval runs, a misspelled variable is an
+//! error; the shipped deploy-sim.yml then runs in-process and through dora (`--runner dora`,
+//! nodes as separate processes, the simulator in lockstep with the policy): the same outcomes
+//! and motion, the policy on the 10 Hz simulated clock, with oracle perception and as shipped
+//! (slower than real time).
 
 use std::process::Command;
 
@@ -100,6 +103,8 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     let again = Command::new(node_bin("feelforce"))
         .arg("eval")
         .arg(out.join("policies"))
+        .arg("--scene")
+        .arg(out.join("demos"))
         .args([
             "--trials",
             "2",
@@ -141,6 +146,8 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
             .arg("eval")
             .arg(&ftf)
             .args(["--tasks", "chips", "--no-plots", "--keep-trials"])
+            .arg("--scene")
+            .arg(out.join("demos"))
             .arg("--dataflow")
             .arg(flow)
             .args(extra)
@@ -185,10 +192,11 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     // The two runners: the shipped file in this process and through dora (nodes as
     // processes, the simulator in lockstep with the policy) give the same outcomes and the
     // same motion on the same seeds (until the hand first closes, see below), and the policy
-    // steps every 100 ms of simulated time in both, also when rendering both cameras makes
-    // the simulator slower than real time.
+    // steps every 100 ms of simulated time in both: with oracle perception (no cameras, the
+    // simulator's projected points) to the millimetre, and as shipped (both cameras rendered,
+    // slower than real time, the point tracker on them) within a camera frame's lag.
     let shipped = root.join("dataflows/deploy-sim.yml");
-    let short = ["--trials", "2", "--duration-s", "4"];
+    let short = ["--trials", "2", "--duration-s", "4", "--oracle-perception"];
     let run = eval(&shipped, "inproc", &short);
     assert!(run.status.success(), "{}", text(&run));
     let run = eval(
@@ -197,15 +205,13 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
         &[&short[..], &["--runner", "dora"]].concat(),
     );
     assert!(run.status.success(), "{}", text(&run));
-    let mut cams = Dataflow::load(&shipped).unwrap();
-    cams.resolve_paths(&specs);
-    cams.set_env("sim", "FF_SIM_CAMERA_HZ", "30").unwrap();
-    let cams_yml = dir.path().join("cameras.yml");
-    cams.save(&cams_yml).unwrap();
+    let cams = ["--trials", "1", "--duration-s", "4"];
+    let run = eval(&shipped, "inproc_cams", &cams);
+    assert!(run.status.success(), "{}", text(&run));
     let run = eval(
-        &cams_yml,
+        &shipped,
         "dora_cams",
-        &["--trials", "1", "--duration-s", "4", "--runner", "dora"],
+        &[&cams[..], &["--runner", "dora"]].concat(),
     );
     assert!(run.status.success(), "{}", text(&run));
     let outcomes = |name: &str| -> Vec<String> {
@@ -220,7 +226,11 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     let inproc = outcomes("inproc");
     assert_eq!(inproc.len(), 2);
     assert_eq!(outcomes("dora"), inproc, "dora vs in-process outcomes");
-    assert_eq!(outcomes("dora_cams")[..], inproc[..1], "dora with cameras");
+    assert_eq!(
+        outcomes("dora_cams"),
+        outcomes("inproc_cams"),
+        "dora with cameras and the tracker"
+    );
     // (t_s, opening, TCP height) of every simulator tick
     let trace = |name: &str, seed: u64| -> Vec<[f64; 3]> {
         let path = dir
@@ -410,24 +420,23 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
         })
     };
     // With the simulator slower than real time (cameras rendered), dora's timer ticks queue up
-    // behind each slow step, so a clock tick can overtake the triangulated points of the step
-    // before it: the policy then sees points one camera frame (33 ms) older than in-process,
-    // and the paths agree to a couple of centimetres instead of millimetres.
+    // behind each slow step, so a clock tick can overtake the tracked and triangulated points
+    // of the step before it: the policy then sees points a camera frame (33 ms) older than
+    // in-process, and the paths agree to a couple of centimetres instead of millimetres.
     let runs = [
-        ("dora", &[1000u64, 1001][..], 0.003),
-        ("dora_cams", &[1000][..], 0.02),
+        ("inproc", "dora", &[1000u64, 1001][..], 0.003),
+        ("inproc_cams", "dora_cams", &[1000][..], 0.02),
     ];
-    for (name, seeds, tolerance_m) in runs {
+    for (base, name, seeds, tolerance_m) in runs {
         for &seed in seeds {
-            let (a, b) = (trace("inproc", seed), trace(name, seed));
+            let (a, b) = (trace(base, seed), trace(name, seed));
             assert_eq!(a.len(), b.len(), "{name} {seed}: simulated ticks");
             assert_eq!(a.len(), 400, "4 s of 10 ms ticks");
             // the same motion until the force controller first closes; from then on a force
             // sample that
             // races the next 10 ms tick under dora can flip a discrete event of this briefly
             // trained policy (a `converged` one sample earlier), and the paths may part
-            let until = ((closing("inproc", seed).min(closing(name, seed)) / 0.01).round()
-                as usize)
+            let until = ((closing(base, seed).min(closing(name, seed)) / 0.01).round() as usize)
                 .min(a.len());
             let (worst, at) = a[..until]
                 .iter()
@@ -444,7 +453,7 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
                 &a[at][1..],
                 &b[at][1..]
             );
-            let (sa, sb) = (steps("inproc", seed), steps(name, seed));
+            let (sa, sb) = (steps(base, seed), steps(name, seed));
             // every 100 ms of simulated time (the policy holds while the gripper closes)
             for s in [&sa, &sb] {
                 assert!(s.len() > 20, "{name} {seed}: {} policy steps", s.len());
@@ -455,7 +464,7 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
                 );
             }
             // and the very same steps until the first closing
-            let first = (closing("inproc", seed).min(closing(name, seed)) * 1e9) as i64;
+            let first = (closing(base, seed).min(closing(name, seed)) * 1e9) as i64;
             let before = |s: &[i64]| s.iter().copied().filter(|&t| t < first).collect::<Vec<_>>();
             assert_eq!(before(&sa), before(&sb), "{name} {seed}: policy steps");
         }
@@ -606,6 +615,24 @@ fn rendered_demos_go_through_preprocess_yml_with_the_detector_and_the_tracker() 
                 .unwrap()
                 .is_file()
         );
+    }
+    // deploy-sim.yml's shipped annotation (dataflows/sim-scene.yml) is this one: the bread
+    // task's on its demo of seed 1 (`feelforce sim annotation`), its frames beside it
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let shipped_path = root.join("dataflows/sim-scene.yml");
+    let shipped = feelforce_scene::Annotation::load(&shipped_path).unwrap();
+    assert_eq!(shipped.point_names(), ann.point_names());
+    for (cam, c) in &ann.cameras {
+        let s = &shipped.cameras[cam];
+        assert!(shipped.image_path(&shipped_path, cam).unwrap().is_file());
+        for (a, b) in c.points.iter().zip(&s.points) {
+            assert!(
+                (a.u_px - b.u_px).abs() < 1e-6 && (a.v_px - b.v_px).abs() < 1e-6,
+                "dataflows/sim-scene.yml {cam}/{}: regenerate it with `feelforce sim annotation \
+                 DEMOS/bread_0001.mcap --task bread --seed 1 --out dataflows/sim-scene.yml`",
+                a.name
+            );
+        }
     }
     let ds = dir.path().join("dataset");
     let run = Command::new(node_bin("feelforce"))

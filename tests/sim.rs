@@ -51,10 +51,11 @@ fn down() -> UnitQuaternion<f64> {
 #[test]
 fn the_simulated_panda_follows_limited_targets_and_streams_its_sensors() {
     let flow = Flow::new(FLOW);
-    // targets from the Panda's home TCP (0.307, 0, 0.487 in the base frame) to a point lower,
-    // further out and to the side, over 1 s after a 1 s pause; then the hand closes to 2 cm
+    // targets from the Panda's home (its TCP at 0.307, 0, 0.487 in the base frame, the end
+    // effector, FF_SIM_TOOL_OFFSET_M's default, 0.127 m above it) to a point lower, further
+    // out and to the side, over 1 s after a 1 s pause; then the hand closes to 2 cm
     let (from, to) = (
-        Vector3::new(0.307, 0.0, 0.487),
+        Vector3::new(0.307, 0.0, 0.614),
         Vector3::new(0.45, 0.1, 0.35),
     );
     let mut w = LogWriter::create(flow.path("targets.mcap"), WriteOptions::default()).unwrap();

@@ -1,7 +1,10 @@
 //! `feelforce demo`: the whole loop in the simulator, one command. Per task: synthetic human
-//! demos (collect-sim.yml), preprocessing (preprocess-sim.yml), a small policy per method
-//! (FTF and the paper's baselines), seeded closed-loop trials, the paper's table. Every stage
-//! shows progress and keeps its results: a re-run skips what is done.
+//! demos (collect-sim.yml: both cameras rendered, the glove through ff-glove-source),
+//! preprocessing (the shipped preprocess.yml: the hand detector and the point tracker on the
+//! images; `--oracle`: preprocess-sim.yml on the simulator's projected keypoints, the
+//! ablation), a small policy per method (FTF and the paper's baselines), seeded closed-loop
+//! trials, the paper's table. Every stage shows progress and keeps its results: a re-run skips
+//! what is done.
 
 use std::path::{Path, PathBuf};
 
@@ -65,9 +68,51 @@ pub struct DemoArgs {
     /// sensor-unit settings; the dataflow is written to `<out>/deploy-sim-uncalibrated.yml`).
     #[arg(long)]
     pub no_force_calibration: bool,
+    /// The ablation with oracle perception: the demos' hand keypoints and scene points are the
+    /// simulator's own, projected into both cameras with 1 px noise and 2% misses, and
+    /// preprocessed by preprocess-sim.yml (no images, no detector, no tracker), and the trials
+    /// get the projected scene points too (`feelforce eval --oracle-perception`: no cameras,
+    /// no tracker). Default: both cameras rendered, the shipped preprocess.yml as for a person's
+    /// demos, and deploy-sim.yml's point tracker on the rendered cameras.
+    #[arg(long)]
+    pub oracle: bool,
     /// Parallel jobs (demos, preprocessing, trials).
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
+}
+
+/// What a re-run into `out` reuses must have been made the same way: `file` in `out` holds
+/// `value` (written on the first run); `old` is what a folder made before the file existed
+/// holds, if it may be reused.
+fn same_setting(
+    out: &Path,
+    file: &str,
+    value: &str,
+    old: Option<&str>,
+    flag: &str,
+) -> anyhow::Result<()> {
+    let path = out.join(file);
+    let had = match std::fs::read_to_string(&path) {
+        Ok(had) => had.trim().to_string(),
+        Err(_) if out.join("demos").exists() => match old {
+            Some(o) => o.to_string(),
+            None => anyhow::bail!(
+                "{} holds demos of an earlier version ({file} not recorded; since issue #21 \
+                 both skins are calibrated to newtons): use another --out",
+                out.display()
+            ),
+        },
+        Err(_) => value.to_string(),
+    };
+    if had != value {
+        anyhow::bail!(
+            "{} holds demos, datasets and policies made with {file} {had}, this run's are \
+             {value} ({flag} changes them): use another --out",
+            out.display()
+        );
+    }
+    std::fs::write(&path, format!("{value}\n"))
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 fn stage(n: usize, of: usize, what: &str) {
@@ -109,29 +154,16 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
     // before the hours of demos and training, not at the trials
     eval::check_binary_forces(&a.binary_force_n)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    // what a re-run into this folder reuses must be in the same force units
-    let units = a.out.join("force-units");
+    // what a re-run into this folder reuses must be in the same force units, with the same
+    // perception (a folder made before the rendered path had the oracle's)
     let unit = if a.no_force_calibration {
         "raw_norm"
     } else {
         "N"
     };
-    match std::fs::read_to_string(&units) {
-        Ok(had) if had.trim() != unit => anyhow::bail!(
-            "{} holds demos, datasets and policies in force units {}, this run's are {unit} \
-             (--no-force-calibration changes them): use another --out",
-            a.out.display(),
-            had.trim()
-        ),
-        Ok(_) => {}
-        Err(_) if a.out.join("demos").exists() => anyhow::bail!(
-            "{} holds demos of an earlier version (force units not recorded; since issue #21 \
-             both skins are calibrated to newtons): use another --out",
-            a.out.display()
-        ),
-        Err(_) => std::fs::write(&units, format!("{unit}\n"))
-            .with_context(|| format!("writing {}", units.display()))?,
-    }
+    same_setting(&a.out, "force-units", unit, None, "--no-force-calibration")?;
+    let perception = if a.oracle { "oracle" } else { "rendered" };
+    same_setting(&a.out, "perception", perception, Some("oracle"), "--oracle")?;
     let config = match &a.config {
         Some(c) => c.clone(),
         None => {
@@ -143,10 +175,25 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
     let robot = a.methods.iter().any(|m| m == "ftf_robot");
     let t0 = std::time::Instant::now();
     let mut times = StageTimes::start();
-    stage(1, 4, &format!("{} synthetic human demos per task", a.demos));
+    stage(
+        1,
+        4,
+        &format!(
+            "{} synthetic human demos per task ({})",
+            a.demos,
+            if a.oracle {
+                "oracle perception: projected keypoints"
+            } else {
+                "both cameras rendered"
+            }
+        ),
+    );
     for &task in &tasks {
         let dir = a.out.join("demos").join(task.name());
-        if mcaps(&dir) as u64 >= a.demos && dir.join("calibration.yml").is_file() {
+        if mcaps(&dir) as u64 >= a.demos
+            && dir.join("calibration.yml").is_file()
+            && (a.oracle || dir.join(sim::SCENE_ANNOTATION).is_file())
+        {
             println!("{task}: {} demos already in {}", a.demos, dir.display());
             continue;
         }
@@ -161,16 +208,17 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                 grasp_force_n: a.teleop_grasp_force_n,
                 no_force_calibration: a.no_force_calibration,
                 jobs: a.jobs,
-                rendered: false,
+                rendered: !a.oracle,
             },
         )?;
     }
     times.end("demos (collect-sim.yml)");
-    stage(
-        2,
-        4,
-        "preprocessing (dataflows/preprocess-sim.yml per demo)",
-    );
+    let graph = if a.oracle {
+        "preprocess-sim.yml"
+    } else {
+        "preprocess.yml"
+    };
+    stage(2, 4, &format!("preprocessing (dataflows/{graph} per demo)"));
     for &task in &tasks {
         let dir = a.out.join("demos").join(task.name());
         let ds = a.out.join("datasets").join(task.name());
@@ -180,9 +228,9 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
             let failed = preprocess::run(PreprocessArgs {
                 recordings: vec![dir.clone()],
                 calibration: dir.join("calibration.yml"),
-                annotation: None,
-                synthetic: true,
-                out: ds,
+                annotation: (!a.oracle).then(|| dir.join(sim::SCENE_ANNOTATION)),
+                synthetic: a.oracle,
+                out: ds.clone(),
                 jobs: a.jobs,
                 task: Some(task.title().into()),
                 session_tasks: Default::default(),
@@ -191,8 +239,29 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
                 coordinator_port: None,
                 machines: vec![],
                 force: false,
+                // the continuous gripper: the simulated person's range onto the gripper's
+                gripper_width_m: Some(sim::human_width_map_m(task)?),
             })?;
             anyhow::ensure!(failed == 0, "{failed} {task} demo(s) failed to preprocess");
+        }
+        if !a.oracle {
+            // the real perception against the simulator's truth, per task
+            let json = a.out.join("perception").join(format!("{task}.json"));
+            if !json.is_file() {
+                std::fs::create_dir_all(a.out.join("perception"))?;
+                let mut demos: Vec<PathBuf> = std::fs::read_dir(&dir)?
+                    .flatten()
+                    .map(|e| e.path())
+                    .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+                    .collect();
+                demos.sort();
+                println!("{task}:");
+                crate::perception::run(&crate::perception::PerceptionArgs {
+                    demos,
+                    work: PathBuf::from(format!("{}.work", ds.display())),
+                    json: Some(json),
+                })?;
+            }
         }
         if robot {
             let rds = a
@@ -217,10 +286,10 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
             }
         }
     }
-    times.end(if robot {
-        "preprocessing, and robot demos"
-    } else {
-        "preprocessing (preprocess-sim.yml)"
+    times.end(match (robot, a.oracle) {
+        (true, _) => "preprocessing, and robot demos",
+        (false, true) => "preprocessing (preprocess-sim.yml)",
+        (false, false) => "preprocessing (preprocess.yml)",
     });
     stage(3, 4, "training (one policy per task and method)");
     for &task in &tasks {
@@ -278,9 +347,12 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         } else {
             None
         },
+        oracle_perception: a.oracle,
         runner: eval::Runner::InProcess,
         keep_trials: false,
         binary_force_n: a.binary_force_n.clone(),
+        // the tracker's annotation of each task: the one its demos were preprocessed with
+        scene: (!a.oracle).then(|| a.out.join("demos")),
     })?;
     times.end("trials (deploy-sim.yml)");
     let path = a.out.join("timings.json");

@@ -64,6 +64,121 @@ pub struct EvalArgs {
     /// makes) under `<out>/trials/`.
     #[arg(long)]
     pub keep_trials: bool,
+    /// The point tracker's scene annotations: `DIR/<task>/scene.yml` per task (as `feelforce
+    /// sim demos --rendered` writes them beside its demos; `feelforce demo` passes its
+    /// `demos/`). Without it the dataflow's own annotation is used, which must be the task's.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// The ablation with oracle perception: the dataflow's point trackers taken out and their
+    /// points replaced by the simulator's projected scene points (ff-sim's `scene_keypoints`,
+    /// with its pixel noise), no cameras rendered. For policies trained on oracle demos
+    /// (`feelforce demo --oracle`), or to see what the tracker costs.
+    #[arg(long)]
+    pub oracle_perception: bool,
+}
+
+/// [`EvalArgs::oracle_perception`] applied to `flow`: every ff-point-tracker removed, whoever
+/// took its points takes the ff-sim node's `scene_keypoints` (same queue settings), and the
+/// simulator renders no cameras.
+pub fn oracle_perception(flow: &mut Dataflow) -> anyhow::Result<()> {
+    use feelforce_graph::InputDecl;
+    let sims = flow.nodes_running("ff-sim");
+    let [sim] = &sims[..] else {
+        bail!(
+            "{}: oracle perception needs one ff-sim node, found {sims:?}",
+            flow.file.display()
+        );
+    };
+    for tracker in flow.nodes_running("ff-point-tracker") {
+        let takers: Vec<(String, String, InputDecl)> = flow
+            .nodes
+            .iter()
+            .flat_map(|n| {
+                n.inputs.iter().filter_map(|(k, d)| {
+                    (d.source().split('/').next() == Some(tracker.as_str()))
+                        .then(|| (n.id.clone(), k.clone(), d.clone()))
+                })
+            })
+            .collect();
+        flow.remove_node(&tracker)?;
+        let source = format!("{sim}/scene_keypoints");
+        for (node, input, decl) in takers {
+            let decl = match decl {
+                InputDecl::Short(_) => InputDecl::Short(source.clone()),
+                InputDecl::Long {
+                    queue_size,
+                    queue_policy,
+                    extra,
+                    ..
+                } => InputDecl::Long {
+                    source: source.clone(),
+                    queue_size,
+                    queue_policy,
+                    extra,
+                },
+            };
+            flow.set_input(&node, &input, decl)?;
+        }
+    }
+    flow.set_env(sim, "FF_SIM_CAMERA_HZ", "0")?;
+    Ok(())
+}
+
+/// The annotation each task's trials track with: `scene/<task>/scene.yml`, else the file's
+/// FF_TRACKER_ANNOTATION; its points must be the task's object points, in order (what the
+/// policy was trained on). None: the dataflow has no point tracker.
+fn tracker_annotation(
+    flow: &Dataflow,
+    scene: Option<&Path>,
+    task: Task,
+) -> anyhow::Result<Option<PathBuf>> {
+    let trackers = flow.nodes_running("ff-point-tracker");
+    let Some(first) = trackers.first() else {
+        return Ok(None);
+    };
+    let (path, given) = match scene {
+        Some(dir) => (
+            dir.join(task.name()).join(crate::sim::SCENE_ANNOTATION),
+            true,
+        ),
+        None => {
+            let env = flow
+                .node(first)
+                .map(|n| n.env_strings())
+                .unwrap_or_default();
+            let Some(p) = env.get("FF_TRACKER_ANNOTATION") else {
+                bail!(
+                    "{}: node `{first}` has no FF_TRACKER_ANNOTATION",
+                    flow.file.display()
+                );
+            };
+            (flow.base_dir().join(p), false)
+        }
+    };
+    let ann = feelforce_scene::Annotation::load(&path).with_context(|| {
+        format!(
+            "the {task} task's scene annotation for the point tracker ({})",
+            if given {
+                "--scene DIR: DIR/<task>/scene.yml, as `feelforce sim demos --rendered` writes it"
+            } else {
+                "the dataflow's FF_TRACKER_ANNOTATION; give --scene DIR for other tasks"
+            }
+        )
+    })?;
+    let want: Vec<String> = feelforce_sim::TaskSetup::new(task, 1)
+        .object_point_names()
+        .iter()
+        .map(|n| n.to_string())
+        .collect();
+    let have = ann.point_names();
+    if have != want {
+        bail!(
+            "{}: its points are {have:?}, the {task} task's are {want:?}: give the task's \
+             annotation (--scene DIR with DIR/{task}/scene.yml)",
+            path.display()
+        );
+    }
+    Ok(given.then_some(path))
 }
 
 /// Who runs a trial's dataflow.
@@ -448,7 +563,10 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         None => default_dataflow()?,
     };
     let registry = feelforce_nodes::Nodes;
-    let flow = Dataflow::load(&dataflow)?;
+    let mut flow = Dataflow::load(&dataflow)?;
+    if a.oracle_perception {
+        oracle_perception(&mut flow)?;
+    }
     flow.check(&|n| registry.spec(n))?;
     let bin_dir = std::env::current_exe()?
         .parent()
@@ -467,6 +585,13 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         })
         .collect();
     found.extend(sweep);
+    // the tracker's annotation per task, checked before any trial
+    let mut annotations = std::collections::BTreeMap::new();
+    for (task, _, _) in &found {
+        if !annotations.contains_key(task) {
+            annotations.insert(*task, tracker_annotation(&flow, a.scene.as_deref(), *task)?);
+        }
+    }
     // (task, disturbance, method, policy, seed)
     let mut jobs = Vec::new();
     for (task, method, policy) in &found {
@@ -510,6 +635,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
             duration_s: a.duration_s,
             disturbance: *dist,
             binary_force_n: binary_force(method),
+            annotation: annotations.get(task).cloned().flatten(),
             ..TrialSpec::new(*task, *seed)
         };
         let name = format!(
@@ -610,4 +736,66 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
         }
     );
     Ok(done)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The oracle ablation of the shipped deploy-sim.yml: no tracker, the triangulator on the
+    /// simulator's projected points with its queue settings, no cameras rendered; the rest
+    /// as shipped, and the graph still checks.
+    #[test]
+    fn oracle_perception_takes_the_tracker_out_of_the_shipped_graph() {
+        let shipped = default_dataflow().unwrap();
+        let mut flow = Dataflow::load(&shipped).unwrap();
+        let before = flow.clone();
+        assert_eq!(flow.nodes_running("ff-point-tracker").len(), 1);
+        oracle_perception(&mut flow).unwrap();
+        assert!(flow.nodes_running("ff-point-tracker").is_empty());
+        let tri = &flow.nodes_running("ff-triangulator")[0];
+        let input = &flow.node(tri).unwrap().inputs["scene"];
+        assert_eq!(input.source(), "sim/scene_keypoints");
+        assert_eq!(input, &{
+            let mut d = before.node(tri).unwrap().inputs["scene"].clone();
+            if let feelforce_graph::InputDecl::Long { source, .. } = &mut d {
+                *source = "sim/scene_keypoints".into();
+            }
+            d
+        });
+        assert_eq!(
+            flow.node("sim").unwrap().env_strings()["FF_SIM_CAMERA_HZ"],
+            "0"
+        );
+        assert_eq!(flow.nodes.len() + 1, before.nodes.len());
+        let registry = feelforce_nodes::Nodes;
+        flow.check(&|n| registry.spec(n)).unwrap();
+        // a graph without a simulator is named
+        let mut none = flow.clone();
+        none.remove_node("sim").unwrap();
+        let e = oracle_perception(&mut none).unwrap_err().to_string();
+        assert!(e.contains("one ff-sim node"), "{e}");
+    }
+
+    /// A tracker's annotation must be the task's: the shipped one (bread's) is refused for
+    /// another task, naming both point lists and --scene.
+    #[test]
+    fn the_trackers_annotation_must_be_the_tasks() {
+        let flow = Dataflow::load(&default_dataflow().unwrap()).unwrap();
+        assert_eq!(tracker_annotation(&flow, None, Task::Bread).unwrap(), None);
+        let e = format!(
+            "{:#}",
+            tracker_annotation(&flow, None, Task::Chips).unwrap_err()
+        );
+        assert!(e.contains("sim-scene.yml") && e.contains("--scene"), "{e}");
+        let dir = tempfile::tempdir().unwrap();
+        let e = format!(
+            "{:#}",
+            tracker_annotation(&flow, Some(dir.path()), Task::Egg).unwrap_err()
+        );
+        assert!(
+            e.contains("egg/scene.yml") && e.contains("--scene DIR"),
+            "{e}"
+        );
+    }
 }

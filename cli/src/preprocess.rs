@@ -85,6 +85,26 @@ pub struct PreprocessArgs {
     /// Run demos again even when their work folder is complete.
     #[arg(long)]
     pub force: bool,
+    /// The demonstrator's index-thumb tip distance read as the gripper closed and as fully
+    /// open, "CLOSED,OPEN" metres (the retargeter's FF_RETARGET_WIDTH_CLOSED_M and _OPEN_M:
+    /// the continuous gripper's opening, rescaled from the person's range to the gripper's as
+    /// the authors do); default: the dataflow's.
+    #[arg(long, value_parser = parse_width_map)]
+    pub gripper_width_m: Option<(f64, f64)>,
+}
+
+fn parse_width_map(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{s:?}: give CLOSED,OPEN in metres, e.g. 0.016,0.1"))?;
+    match v[..] {
+        [c, o] if c.is_finite() && o.is_finite() && 0.0 <= c && c < o && o <= 0.5 => Ok((c, o)),
+        _ => Err(format!(
+            "{s:?}: give CLOSED,OPEN in metres with 0 <= CLOSED < OPEN <= 0.5, e.g. 0.016,0.1"
+        )),
+    }
 }
 
 /// One demo's outcome.
@@ -203,6 +223,12 @@ fn prepare(
             .or_else(|| args.session_tasks.get(rec).cloned())
             .unwrap_or_else(|| "demonstration".into());
         flow.set_env(&writer, "FF_WRITER_TASK", task)?;
+    }
+    if let Some((closed, open)) = args.gripper_width_m {
+        for r in flow.nodes_running("ff-retargeter") {
+            flow.set_env(&r, "FF_RETARGET_WIDTH_CLOSED_M", closed.to_string())?;
+            flow.set_env(&r, "FF_RETARGET_WIDTH_OPEN_M", open.to_string())?;
+        }
     }
     if let Some(m) = machine {
         for_machine(&mut flow, &absolute(work)?, m)?;
@@ -711,5 +737,64 @@ mod tests {
             e.contains("episode 2 is kept") && e.contains("pick_0002.mcap"),
             "{e}"
         );
+    }
+
+    /// `--gripper-width-m` takes CLOSED,OPEN metres (refusing the rest with an example) and
+    /// sets the retargeter's width map in the graph the demo runs, the YAML's otherwise.
+    #[test]
+    fn the_width_map_goes_to_the_retargeter_of_the_graph_that_runs() {
+        assert_eq!(parse_width_map("0.016, 0.1"), Ok((0.016, 0.1)));
+        for bad in [
+            "",
+            "0.1",
+            "0.1,0.05",
+            "-0.01,0.1",
+            "0,nan",
+            "0,1",
+            "0,0.1,0.2",
+        ] {
+            let e = parse_width_map(bad).unwrap_err();
+            assert!(e.contains("CLOSED,OPEN"), "{bad:?}: {e}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        for f in ["demo.mcap", "calibration.yml"] {
+            std::fs::write(dir.path().join(f), b"x").unwrap();
+        }
+        for (synthetic, map, want) in [
+            (true, None, Some(("0.016", "0.116"))),
+            (true, Some((0.02, 0.09)), Some(("0.02", "0.09"))),
+            (false, None, None),
+            (false, Some((0.02, 0.09)), Some(("0.02", "0.09"))),
+        ] {
+            let args = PreprocessArgs {
+                recordings: vec![],
+                calibration: dir.path().join("calibration.yml"),
+                annotation: None,
+                synthetic,
+                out: dir.path().join("ds"),
+                jobs: 1,
+                task: None,
+                session_tasks: Default::default(),
+                work: None,
+                timeout_s: 10,
+                coordinator_port: None,
+                machines: vec![],
+                force: false,
+                gripper_width_m: map,
+            };
+            let work = dir.path().join("work");
+            prepare(&work, &dir.path().join("demo.mcap"), &args, None).unwrap();
+            let flow = Dataflow::load(&work.join("preprocess.yml")).unwrap();
+            let r = flow.nodes_running("ff-retargeter");
+            let env = flow.node(&r[0]).unwrap().env_strings();
+            let got = env
+                .get("FF_RETARGET_WIDTH_CLOSED_M")
+                .zip(env.get("FF_RETARGET_WIDTH_OPEN_M"));
+            assert_eq!(
+                got.map(|(c, o)| (c.as_str(), o.as_str())),
+                want,
+                "synthetic {synthetic}, {map:?}"
+            );
+        }
     }
 }

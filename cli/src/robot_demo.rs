@@ -14,10 +14,11 @@ use feelforce_triangulator::Triangulator;
 use nalgebra::Isometry3;
 
 /// The arm limits in the simulator (as dataflows/deploy-sim.yml's ff-franka-sink): the
-/// authors' box, but down to 1 cm above the table.
+/// authors' box, but down to the end effector 0.137 m above the table (the fingertips 1 cm
+/// above it, pointing down: the end effector is 0.127 m behind them).
 fn sim_arm_limits() -> ArmLimits {
     ArmLimits {
-        min_m: [0.2, -0.4, 0.01],
+        min_m: [0.2, -0.4, 0.137],
         ..ArmLimits::default()
     }
 }
@@ -95,9 +96,11 @@ pub fn robot_demo(
         },
         seed,
     );
+    // the script moves the TCP; the arm is commanded at its end effector
+    let tcp_from_ee = *node.tcp_from_ee();
     let mut guard = ArmGuard::new(
         sim_arm_limits(),
-        Some(base_from_world * node.sim().tcp_pose()),
+        Some(base_from_world * node.sim().tcp_pose() * tcp_from_ee),
     );
     let offsets = default_keypoint_offsets();
     let mut ep = Episode::default();
@@ -106,7 +109,7 @@ pub fn robot_demo(
     for tick in 0..ticks {
         let now = stamp(&node);
         let (pose, grip) = script.at(node.time_s());
-        let (limited, _) = guard.filter(node.time_s(), &(base_from_world * pose))?;
+        let (limited, _) = guard.filter(node.time_s(), &(base_from_world * pose * tcp_from_ee))?;
         node.on_pose(&pose_msg(now, limited));
         let closed = matches!(grip, Grip::Squeeze(_));
         node.on_gripper(&GripperCommand {
@@ -151,6 +154,48 @@ pub fn robot_demo(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// ff-sim's end effector is FF_SIM_TOOL_OFFSET_M from the TCP (the retargeter's default,
+    /// the authors' -0.127 m along the hand's axis): the state reports it, and a pose command
+    /// of the reported pose holds the arm where it is.
+    #[test]
+    fn the_simulated_arm_is_commanded_and_reported_at_its_end_effector() {
+        for (offset, want) in [
+            (None, nalgebra::Vector3::new(0.0, 0.0, -0.127)),
+            (Some("0,0,0"), nalgebra::Vector3::zeros()),
+            (Some("0.01,0,-0.1"), nalgebra::Vector3::new(0.01, 0.0, -0.1)),
+        ] {
+            let mut env = feelforce_node::Env::new();
+            env.insert("FF_SIM_CAMERA_HZ".into(), "0".into());
+            env.insert("FF_SIM_CLOCK".into(), "sim".into());
+            if let Some(o) = offset {
+                env.insert("FF_SIM_TOOL_OFFSET_M".into(), o.into());
+            }
+            let mut node = SimNode::from_env(&env, std::path::Path::new(".")).unwrap();
+            let base_from_world = feelforce_sim::observe::world_from_base(node.spec()).inverse();
+            let state = |node: &mut SimNode, k: i64| {
+                let out = node.tick(stamp(node), k).unwrap();
+                let s = out.state.unwrap();
+                let tcp = base_from_world * node.sim().tcp_pose();
+                (s.base_from_ee, tcp)
+            };
+            let (ee, tcp) = state(&mut node, 0);
+            let expected = tcp.translation.vector + tcp.rotation * want;
+            assert!(
+                (ee.translation.vector - expected).norm() < 1e-9,
+                "{offset:?}: {ee:?} vs {expected}"
+            );
+            assert!(ee.rotation.angle_to(&tcp.rotation) < 1e-9);
+            for k in 1..100 {
+                node.on_pose(&pose_msg(stamp(&node), ee));
+                state(&mut node, k);
+            }
+            let (ee_after, tcp_after) = state(&mut node, 100);
+            let moved = (tcp_after.translation.vector - tcp.translation.vector).norm();
+            assert!(moved < 0.003, "{offset:?}: the TCP moved {moved} m");
+            assert!((ee_after.translation.vector - ee.translation.vector).norm() < 0.003);
+        }
+    }
 
     #[test]
     fn a_teleoperated_robot_records_states_object_points_and_its_fingertip() {

@@ -48,6 +48,23 @@ pub enum SimCommand {
     /// preprocess --annotation`): the hand detector's hit rate and keypoint error and the
     /// point tracker's error, against the simulator's truth recorded beside the images.
     Perception(crate::perception::PerceptionArgs),
+    /// The scene annotation of a rendered demo (what `demos --rendered` writes beside its
+    /// demos): the task's object points where the simulator's geometry puts them on the demo's
+    /// first frame of each camera, standing in for a person's clicks in `feelforce annotate`;
+    /// written with the frames (`<out stem>.camera_N.png`) beside it.
+    Annotation {
+        /// A rendered demo of the task (`demos --rendered`).
+        demo: PathBuf,
+        /// Its task.
+        #[arg(long, value_parser = ["bread", "cups", "egg", "chips", "cap"])]
+        task: String,
+        /// Its seed (the layout of its scene).
+        #[arg(long)]
+        seed: u64,
+        /// Output YAML.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Synthetic demonstrations of a task: human demos as recordings (collect-sim.yml, one
     /// `dora run` per seed) plus `calibration.yml`, or with `--robot` scripted robot
     /// teleoperation demos as one LeRobot v3 dataset.
@@ -108,6 +125,16 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
             }
             r
         }
+        SimCommand::Annotation {
+            demo,
+            task,
+            seed,
+            out,
+        } => {
+            scene_annotation(Task::parse(&task)?, seed, &demo, &out)?;
+            println!("wrote {} (and its frames beside it)", out.display());
+            Ok(())
+        }
         SimCommand::HandCheck(a) => crate::hand_check::run(&a).map(|_| ()),
         SimCommand::Perception(a) => crate::perception::run(&a).map(|_| ()),
         SimCommand::Demos(a) => {
@@ -126,6 +153,26 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
 
 /// The scene annotation beside rendered human demos.
 pub const SCENE_ANNOTATION: &str = "scene.yml";
+
+/// The simulated person's width map for the continuous gripper ("CLOSED,OPEN" tip distances,
+/// as `feelforce preprocess --gripper-width-m` takes them): closed with the pads touching
+/// (the tips' keypoints sit on the finger axes, one finger radius inside each pad), open at
+/// the drawn MPL hand's widest pinch (its measured pinch table).
+pub fn human_width_map_m(task: Task) -> anyhow::Result<(f64, f64)> {
+    let mut spec = feelforce_sim::TaskSetup::new(task, 1).scene(true);
+    spec.human_hand_mpl = true;
+    let sim = feelforce_sim::Sim::new(&PandaAssets::from_env()?, &spec)?;
+    let (_, open) = sim
+        .human_pinch_table()
+        .and_then(|t| t.tip_distance_range_m())
+        .context("the MPL hand's pinch table is empty")?;
+    let closed = 2.0 * feelforce_sim::scene::HUMAN_FINGER_RADIUS_M;
+    anyhow::ensure!(
+        open > closed,
+        "the MPL hand opens its tips {open} m apart, not more than the closed {closed} m"
+    );
+    Ok((closed, open))
+}
 
 /// The scene annotation of a task, as a person makes it in `feelforce annotate` on the first
 /// frame of one demo: each scene point (the task's object points, named by their bodies)
@@ -173,7 +220,10 @@ pub fn scene_annotation(task: Task, seed: u64, recording: &Path, out: &Path) -> 
     }
     let mut ann = Annotation {
         version: feelforce_scene::annotation::VERSION,
-        source: Some(recording.display().to_string()),
+        // the demo's file name: the annotation is shipped and moved with its demos
+        source: recording
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned()),
         frame_index: 0,
         cameras,
     };
@@ -492,4 +542,62 @@ pub fn robot_demos(task: Task, a: &DemosArgs) -> anyhow::Result<usize> {
         a.out.display()
     );
     Ok(good)
+}
+
+#[cfg(test)]
+mod tests {
+    use feelforce_node::NodeDef;
+    use feelforce_sim_node::SimNode;
+
+    /// A demonstration starts with the person's hand at rest where both cameras see all of
+    /// it: the retargeter's orientation reference is its first frame, so a hand entering the
+    /// images (some points outside, or still moving to its start) would skew every frame.
+    #[test]
+    fn the_persons_hand_is_in_both_cameras_from_the_first_frame() {
+        for task in ["bread", "cups", "egg", "chips", "cap"] {
+            let mut env = feelforce_node::Env::new();
+            for (k, v) in [
+                ("FF_SIM_MODE", "human"),
+                ("FF_SIM_TASK", task),
+                ("FF_SIM_CAMERA_HZ", "0"),
+                ("FF_SIM_CLOCK", "sim"),
+                ("FF_SIM_KEYPOINT_NOISE_PX", "0"),
+                ("FF_SIM_KEYPOINT_DROPOUT", "0"),
+            ] {
+                env.insert(k.into(), v.into());
+            }
+            let mut node = SimNode::from_env(&env, std::path::Path::new(".")).unwrap();
+            let mut first = None;
+            let mut later = None;
+            for k in 0..30 {
+                let out = node.tick(10_000_000 * (k + 1), k).unwrap();
+                if !out.hand_keypoints.is_empty() {
+                    if first.is_none() {
+                        first = Some(out.hand_keypoints);
+                    } else if k > 20 {
+                        later = Some(out.hand_keypoints);
+                    }
+                }
+            }
+            let (first, later) = (first.unwrap(), later.unwrap());
+            assert_eq!(first.len(), 2, "{task}: both cameras");
+            for (f, l) in first.iter().zip(&later) {
+                for (i, p) in f.points.iter().enumerate() {
+                    assert!(
+                        p.visible
+                            && (10.0..630.0).contains(&p.u_px)
+                            && (10.0..470.0).contains(&p.v_px),
+                        "{task} {}: point {i} at ({}, {}) on the first frame",
+                        f.header.frame_id,
+                        p.u_px,
+                        p.v_px
+                    );
+                    // at rest: the start's points hardly move in the next 0.2 s
+                    let q = &l.points[i];
+                    let moved = (p.u_px - q.u_px).hypot(p.v_px - q.v_px);
+                    assert!(moved < 15.0, "{task}: point {i} moved {moved} px");
+                }
+            }
+        }
+    }
 }

@@ -39,6 +39,7 @@ env:
   FF_SIM_TASK: {type: "bread | cups | egg | chips | cap", doc: "a task scene (layout seeded by FF_SIM_SEED); unset: a cube on the table"}
   FF_SIM_HUMAN_HAND: {type: "mpl | capsules", default: mpl, doc: "human mode: how the cameras see the hand: the MPL hand posed on the physical thumb and index (what a hand detector finds), or the capsule fingers themselves; the physics and the glove are the same, hand_keypoints are the drawn hand's"}
   FF_SIM_HUMAN_HAND_TILT_DEG: {type: float, default: -45, doc: "human mode, the MPL hand: its turn about the pinch axis (the tips stay); negative: the wrist toward the robot, the palm up toward the cameras (-45 measured best for the detector on one bread demo)", range: "-90 to 90"}
+  FF_SIM_TOOL_OFFSET_M: {type: string, default: "0,0,-0.127", doc: "where the end effector that pose commands and robot_state reports sits in the TCP's frame (the point between the pads), x,y,z metres: the authors' 0.127 m behind the pads, the retargeter's FF_RETARGET_TOOL_OFFSET_M default", range: "three finite numbers, at most 0.5 m from the TCP"}
   FF_SIM_MODE: {type: "robot | human", default: robot, doc: "human: the synthetic demonstrator (needs FF_SIM_TASK)", range: "human needs FF_SIM_TASK"}
   FF_SIM_KEYPOINT_HZ: {type: float, default: 30, range: "> 0, <= 120"}
   FF_SIM_KEYPOINT_NOISE_PX: {type: float, default: 1, range: "0 to 100"}

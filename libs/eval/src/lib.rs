@@ -47,6 +47,9 @@ pub struct TrialSpec {
     /// The binary-gripper baseline's grasp force, N (ff-policy's FF_POLICY_BINARY_FORCE_N);
     /// `None`: the file's.
     pub binary_force_n: Option<f64>,
+    /// The task's scene annotation for every ff-point-tracker node (FF_TRACKER_ANNOTATION);
+    /// `None`: the file's.
+    pub annotation: Option<PathBuf>,
 }
 
 impl TrialSpec {
@@ -58,6 +61,7 @@ impl TrialSpec {
             duration_s: 15.0,
             disturbance: None,
             binary_force_n: None,
+            annotation: None,
         }
     }
 }
@@ -182,6 +186,12 @@ pub fn overlay(
         }
         f.set_env(&pol, "FF_POLICY_BINARY_FORCE_N", n.to_string())
             .map_err(setup)?;
+    }
+    if let Some(a) = &spec.annotation {
+        for t in f.nodes_running("ff-point-tracker") {
+            f.set_env(&t, "FF_TRACKER_ANNOTATION", abs(a).display().to_string())
+                .map_err(setup)?;
+        }
     }
     for rec in f.nodes_running("ff-recorder") {
         let name = f

@@ -22,6 +22,10 @@ nodes:
     path: ff-recorder
     inputs: { robot_state: sim/robot_state }
     env: { FF_RECORDER_PATH: out/deploy-sim.mcap }
+  - id: tracker
+    path: ff-point-tracker
+    inputs: { camera_1: sim/camera_1 }
+    env: { FF_TRACKER_ANNOTATION: sim-scene.yml }
 ";
 
 #[test]
@@ -55,6 +59,21 @@ fn the_trial_goes_on_top_and_the_rest_is_the_users() {
     assert_eq!(
         f.node("rec").unwrap().env_strings()["FF_RECORDER_PATH"],
         "/trial/deploy-sim.mcap"
+    );
+    assert_eq!(
+        f.node("tracker").unwrap().env_strings()["FF_TRACKER_ANNOTATION"],
+        "sim-scene.yml",
+        "no annotation for the trial: the file's"
+    );
+    let with_scene = TrialSpec {
+        annotation: Some("/demos/egg/scene.yml".into()),
+        ..spec.clone()
+    };
+    let f = overlay(&flow, Path::new("/p.onnx"), &with_scene, Path::new("/t")).unwrap();
+    assert_eq!(
+        f.node("tracker").unwrap().env_strings()["FF_TRACKER_ANNOTATION"],
+        "/demos/egg/scene.yml",
+        "the task's annotation for every tracker"
     );
     // undisturbed: the file's disturbance goes
     let f = overlay(

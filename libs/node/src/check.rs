@@ -122,9 +122,30 @@ pub fn non_empty(var: &str, v: &str) -> Result<(), String> {
     }
 }
 
+/// Three finite comma-separated numbers (`"0,0,-0.127"`): a vector setting, e.g. an offset in
+/// metres.
+pub fn vec3(var: &str, v: &str) -> Result<[f64; 3], String> {
+    let parts: Result<Vec<f64>, _> = v.split(',').map(|x| x.trim().parse::<f64>()).collect();
+    match parts.as_deref() {
+        Ok(&[x, y, z]) if [x, y, z].iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        _ => Err(format!(
+            "{var}={v:?}: must be three finite comma-separated numbers (x,y,z)"
+        )),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_vector_is_three_finite_numbers() {
+        assert_eq!(vec3("FF_X_M", " 0, 0 ,-0.127"), Ok([0.0, 0.0, -0.127]));
+        for bad in ["", "0,0", "0,0,0,0", "0,0,x", "0,0,NaN", "0,inf,0", "0;0;0"] {
+            let e = vec3("FF_X_M", bad).unwrap_err();
+            assert!(e.starts_with("FF_X_M="), "{e}");
+        }
+    }
 
     #[test]
     fn nan_and_infinities_fail_every_check() {

@@ -67,6 +67,12 @@ pub struct PropagateConfig {
     pub patch_px: i32,
     /// Search radius of the refinement around the prior, pixels.
     pub refine_px: i32,
+    /// Radius of a second, wider search, pixels, when the first one's best match lies at its
+    /// edge or scores below `min_confidence`: the point's object may have moved without enough features of its own for its motion to be
+    /// fitted (a small object placed anew), so the prior is another object's motion or the
+    /// global one. Its match must clear `min_confidence` and lie inside this window too
+    /// (0: no second search).
+    pub wide_refine_px: i32,
     /// Below this confidence a point is flagged for review.
     pub min_confidence: f32,
     /// Optional ONNX feature extractor.
@@ -86,6 +92,7 @@ impl Default for PropagateConfig {
             min_inliers: 6,
             patch_px: 31,
             refine_px: 10,
+            wide_refine_px: 48,
             min_confidence: 0.7,
             model: None,
             threads: 0,
@@ -441,8 +448,24 @@ impl Propagator {
             ));
         };
         let support = (prior.inliers as f32 / self.cfg.min_inliers as f32).min(1.0);
-        let conf = (score.clamp(0.0, 1.0) as f32) * support;
-        let edge = (found - guess).norm() >= f64::from(self.cfg.refine_px) - 0.5;
+        let mut conf = (score.clamp(0.0, 1.0) as f32) * support;
+        let at_edge = |found: Point2<f64>, radius: i32| {
+            let d = found - guess;
+            d.x.abs().max(d.y.abs()) >= f64::from(radius) - 0.5
+        };
+        let mut edge = at_edge(found, self.cfg.refine_px);
+        let mut found = found;
+        let mut score = score;
+        if (edge || conf < self.cfg.min_confidence) && self.cfg.wide_refine_px > self.cfg.refine_px
+        {
+            // the point moved farther than its prior says: look again, wider
+            if let Some((f, sc)) = search(tgt_gray, &template, guess, self.cfg.wide_refine_px)? {
+                let c = (sc.clamp(0.0, 1.0) as f32) * support;
+                if !at_edge(f, self.cfg.wide_refine_px) && c >= self.cfg.min_confidence {
+                    (found, score, conf, edge) = (f, sc, c, false);
+                }
+            }
+        }
         if conf < self.cfg.min_confidence || edge {
             let why = if edge {
                 format!(

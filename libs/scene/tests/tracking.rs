@@ -7,6 +7,7 @@ use feelforce_scene::render::Occluder;
 use feelforce_scene::{LkTracker, PointTracker, PropagateConfig, Propagator, TrackerConfig};
 use nalgebra::{Isometry3, Point2, Translation3, UnitQuaternion, Vector3};
 use opencv::core::Rect;
+use opencv::prelude::*;
 
 #[test]
 fn lk_tracks_moving_objects_to_under_a_pixel() {
@@ -211,6 +212,55 @@ fn propagation_finds_points_on_independently_moved_objects() {
             "{features}: propagation error median {med}, worst {worst}"
         );
     }
+}
+
+/// A small object moved on its own (too few features of its own for its motion to be fitted,
+/// so its prior is the table's): the first search, 10 px around that prior, finds nothing
+/// like it; the wider second one finds the point. Without it, the point is flagged for review.
+#[test]
+fn propagation_finds_a_small_object_that_moved_farther_than_its_prior_says() {
+    let mut scene = Scene::new(53);
+    // an egg: 3.5 cm across (28 px at 0.75 m), bright and smooth (a radial shade, no texture
+    // for features of its own), unlike the textured table around it
+    let side = 56;
+    let mut egg = opencv::core::Mat::new_rows_cols_with_default(
+        side,
+        side,
+        opencv::core::CV_8UC3,
+        opencv::core::Scalar::all(0.0),
+    )
+    .expect("mat");
+    for y in 0..side {
+        for x in 0..side {
+            let r = (f64::from(x - side / 2).hypot(f64::from(y - side / 2))) / f64::from(side);
+            let v = (235.0 - 160.0 * r * r) as u8;
+            *egg.at_2d_mut::<opencv::core::Vec3b>(y, x).expect("px") = [v, v, v].into();
+        }
+    }
+    scene.objects = vec![feelforce_vision::render::PlaneTexture {
+        image: egg,
+        px_per_m: 1600.0,
+    }];
+    let at = |x: f64, y: f64| Isometry3::translation(x, y, 0.75);
+    let (a, b) = ([at(-0.02, 0.01)], [at(0.015, -0.012)]); // 28 px right, 18 px up
+    let centre = Point2::new(0.0175, 0.0175);
+    let (pa, pb) = (scene.project(&a[0], centre), scene.project(&b[0], centre));
+    assert!((pb - pa).norm() > 25.0, "moved {} px", (pb - pa).norm());
+    let (ra, rb) = (scene.render(&a, &[]), scene.render(&b, &[]));
+    let mut prop = Propagator::new(PropagateConfig::default()).expect("propagator");
+    let out = prop.propagate(&ra, &[pa], &rb).expect("propagate")[0].clone();
+    let err = (Point2::new(out.u_px, out.v_px) - pb).norm();
+    assert!(
+        !out.needs_review && err < 1.0 && out.confidence >= 0.7,
+        "{err:.2} px off: {out:?}"
+    );
+    let mut narrow = Propagator::new(PropagateConfig {
+        wide_refine_px: 0,
+        ..Default::default()
+    })
+    .expect("propagator");
+    let out = narrow.propagate(&ra, &[pa], &rb).expect("propagate")[0].clone();
+    assert!(out.needs_review && out.reason.is_some(), "{out:?}");
 }
 
 #[test]

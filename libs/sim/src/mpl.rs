@@ -241,6 +241,14 @@ pub struct PinchTable {
 }
 
 impl PinchTable {
+    /// The tips' closest and farthest distance over the pinch, metres (None: no rows).
+    pub fn tip_distance_range_m(&self) -> Option<(f64, f64)> {
+        let d = self.rows.iter().map(|r| r.1);
+        let lo = d.clone().fold(f64::INFINITY, f64::min);
+        let hi = d.fold(f64::NEG_INFINITY, f64::max);
+        (lo <= hi).then_some((lo, hi))
+    }
+
     /// The closure whose tip distance is nearest `distance_m` (linear between rows, the
     /// ends clamped; the distance falls as the pinch closes), with its mount_from_pinch.
     pub fn closure_for(&self, distance_m: f64) -> (f64, nalgebra::Isometry3<f64>) {

@@ -557,6 +557,28 @@ impl Sim {
             .ok_or_else(|| SimError::Model("this scene has no human hand".into()))
     }
 
+    /// Puts the human hand at `world_from_hand` at rest (its free joint, its velocity and its
+    /// target: no flight from where the model placed it), the MPL hand posed on it: where a
+    /// demonstration starts.
+    pub fn place_human(&mut self, world_from_hand: &Isometry3<f64>) -> Result<()> {
+        let body = self.human()?.body;
+        let j = self.model.body_jntadr()[body];
+        if j < 0 {
+            return Err(SimError::Model("the human hand has no free joint".into()));
+        }
+        let dof = self.model.jnt_dofadr()[j as usize] as usize;
+        self.set_free_body_pose(crate::scene::HUMAN_HAND, world_from_hand)?;
+        self.data.qvel_mut()[dof..dof + 6].fill(0.0);
+        self.set_human_target(world_from_hand)?;
+        if let Some(h) = &mut self.human
+            && let Some(p) = &mut h.puppet
+        {
+            p.pose(&mut self.data, h.slides);
+        }
+        self.data.forward();
+        Ok(())
+    }
+
     /// Moves the human hand's target (the point between its fingertips, the Panda TCP's axes).
     pub fn set_human_target(&mut self, world_from_hand: &Isometry3<f64>) -> Result<()> {
         let m = self.human()?.mocap;

@@ -64,6 +64,9 @@ pub enum Mode {
     Human,
 }
 
+/// How far below the robot's home TCP the person's hand starts a demonstration, metres.
+pub const HUMAN_START_BELOW_HOME_M: f64 = 0.12;
+
 /// Configuration (env `FF_SIM_*`).
 #[derive(Debug, Clone, Parser)]
 #[command(name = "ff-sim")]
@@ -136,6 +139,13 @@ pub struct Config {
     /// detector on one rendered bread demo at -60, -45, -30 and 45 (README, issue #21).
     #[arg(long, env = "FF_SIM_HUMAN_HAND_TILT_DEG", default_value_t = feelforce_sim::scene::MPL_TILT_DEG)]
     pub human_hand_tilt_deg: f64,
+    /// Where the end effector that `pose` commands and `robot_state` reports sits, in the
+    /// TCP's frame (the point between the fingertip pads), "x,y,z" metres. The default is the
+    /// authors' (0.127 m behind the pads along the hand's axis), the retargeter's default
+    /// (`FF_RETARGET_TOOL_OFFSET_M`, the same vector): datasets of `preprocess.yml` drive the
+    /// simulated Panda as they would the real one.
+    #[arg(long, env = "FF_SIM_TOOL_OFFSET_M", default_value = "0,0,-0.127")]
+    pub tool_offset_m: String,
     /// Who acts: robot or human.
     #[arg(long, env = "FF_SIM_MODE", value_enum, default_value_t = Mode::Robot)]
     pub mode: Mode,
@@ -226,6 +236,8 @@ pub struct SimNode {
     cfg: Config,
     spec: SceneSpec,
     world_from_base: Isometry3<f64>,
+    /// The end effector of `pose` and `robot_state` in the TCP's frame.
+    tcp_from_ee: Isometry3<f64>,
     next_frame_s: f64,
     next_keypoints_s: f64,
     noise: Rng,
@@ -271,6 +283,22 @@ pub struct SimNode {
 }
 
 impl Config {
+    /// The end effector in the TCP's frame (`FF_SIM_TOOL_OFFSET_M`, at most 0.5 m away).
+    pub fn tcp_from_ee(&self) -> anyhow::Result<Isometry3<f64>> {
+        let v = feelforce_node::check::vec3("FF_SIM_TOOL_OFFSET_M", &self.tool_offset_m)
+            .map_err(anyhow::Error::msg)?;
+        let v = nalgebra::Vector3::from(v);
+        anyhow::ensure!(
+            v.norm() <= 0.5,
+            "FF_SIM_TOOL_OFFSET_M={:?}: the end effector must be at most 0.5 m from the TCP",
+            self.tool_offset_m
+        );
+        Ok(Isometry3::from_parts(
+            v.into(),
+            nalgebra::UnitQuaternion::identity(),
+        ))
+    }
+
     /// Checks every value before the model is loaded: an error names the variable, the value
     /// given and the allowed range.
     pub fn validate(&self) -> anyhow::Result<()> {
@@ -356,6 +384,7 @@ impl Config {
                 1000.0,
             ))
             .map_err(anyhow::Error::msg)?;
+        self.tcp_from_ee()?;
         anyhow::ensure!(
             (0.0..1.0).contains(&self.keypoint_dropout),
             "FF_SIM_KEYPOINT_DROPOUT={}: must be a probability from 0 to below 1",
@@ -431,17 +460,20 @@ impl SimNode {
             .map(|s| Monitor::new(&s, &sim).map(|m| (s, m)))
             .transpose()?;
         let script = match (&task, human) {
-            (Some((s, _)), true) => Some(Script::demonstrate(
-                s,
-                &sim.tcp_pose(),
-                Style::default(),
-                cfg.seed,
-            )),
+            (Some((s, _)), true) => {
+                // the person's hand starts at rest below the robot's home, where both cameras
+                // see all of it (at the home itself the wrist is above the images' top edge)
+                let start = Isometry3::translation(0.0, 0.0, -HUMAN_START_BELOW_HOME_M)
+                    * sim.tcp_pose();
+                sim.place_human(&start)?;
+                Some(Script::demonstrate(s, &start, Style::default(), cfg.seed))
+            }
             _ => None,
         };
         let calib = calibration(&spec)?;
         Ok(Self {
             world_from_base: world_from_base(&spec),
+            tcp_from_ee: cfg.tcp_from_ee()?,
             projector: Projector::new(calib.clone(), cfg.keypoint_noise_px.min(0.5), 0.0, cfg.seed),
             hand_projector: Projector::new(
                 calib,
@@ -604,10 +636,16 @@ impl SimNode {
         over || (self.cfg.duration_s > 0.0 && t >= self.cfg.duration_s - 1e-9)
     }
 
-    /// A limited end-effector target (robot base frame).
+    /// A limited end-effector target (robot base frame; the end effector is
+    /// `FF_SIM_TOOL_OFFSET_M` from the TCP).
     pub fn on_pose(&mut self, p: &EePose) {
         self.sim
-            .set_tcp_target(&(self.world_from_base * p.base_from_ee));
+            .set_tcp_target(&(self.world_from_base * p.base_from_ee * self.tcp_from_ee.inverse()));
+    }
+
+    /// The end effector that `pose` commands and `robot_state` reports, in the TCP's frame.
+    pub fn tcp_from_ee(&self) -> &Isometry3<f64> {
+        &self.tcp_from_ee
     }
 
     /// A gripper command.
@@ -836,7 +874,7 @@ impl SimNode {
         }
         out.state = Some(RobotState {
             header: Header::new(stamp_ns, "base").with_seq(seq),
-            base_from_ee: self.world_from_base.inverse() * self.sim.tcp_pose(),
+            base_from_ee: self.world_from_base.inverse() * self.sim.tcp_pose() * self.tcp_from_ee,
             gripper_closed: self.closed,
             gripper_width_m: width,
             force: out.force.as_ref().map(|f| f.force).unwrap_or(0.0),
@@ -1166,6 +1204,9 @@ mod tests {
                 "FF_SIM_KEYPOINT_DROPOUT=1",
             ),
             (&["--clock-hz=-10"][..], "FF_SIM_CLOCK_HZ=-10"),
+            (&["--tool-offset-m", "0,0"][..], "FF_SIM_TOOL_OFFSET_M"),
+            (&["--tool-offset-m", "0,nan,0"][..], "FF_SIM_TOOL_OFFSET_M"),
+            (&["--tool-offset-m", "0,0,-2"][..], "FF_SIM_TOOL_OFFSET_M"),
             (&["--task", "soup"][..], "FF_SIM_TASK"),
             (&["--mode", "human"][..], "FF_SIM_MODE=human"),
         ] {
