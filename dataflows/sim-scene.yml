@@ -6,7 +6,7 @@ cameras:
     width: 640
     height: 480
     image: sim-scene.camera_1.png
-    stamp_ns: 12441697933720
+    stamp_ns: 1845376353180
     points:
     - name: bread
       u_px: 277.69832576276656
@@ -18,7 +18,7 @@ cameras:
     width: 640
     height: 480
     image: sim-scene.camera_2.png
-    stamp_ns: 12441697933720
+    stamp_ns: 1845376353180
     points:
     - name: bread
       u_px: 288.08099652438676

@@ -3,7 +3,8 @@
 # videos if missing, run the record/replay dataflow and the file-sourced human collection
 # dataflow (video files + an emulated AnySkin glove on a pty) with dora, and summarise both;
 # then write a synthetic training dataset and train a small policy on it; last, the simulator's
-# whole loop, small (synthetic demos -> preprocessing -> policies -> closed-loop trials -> table).
+# whole loop, small (rendered demos -> preprocess.yml's detector and tracker -> policies ->
+# closed-loop trials through deploy-sim.yml's rendered cameras and tracker -> table).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -29,4 +30,4 @@ rm -rf examples/data/policy
 feelforce train examples/data/dataset --config examples/policy-small.yml --out examples/data/policy
 # The simulator: feelforce demo, small (the full table: see README, Simulator)
 rm -rf examples/data/sim-demo
-feelforce demo --out examples/data/sim-demo --tasks bread,egg --demos 6 --steps 300 --trials 3
+feelforce demo --out examples/data/sim-demo --tasks bread,egg --demos 4 --steps 300 --trials 2

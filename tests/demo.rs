@@ -10,7 +10,8 @@
 //! error; the shipped deploy-sim.yml then runs in-process and through dora (`--runner dora`,
 //! nodes as separate processes, the simulator in lockstep with the policy): the same outcomes
 //! and motion, the policy on the 10 Hz simulated clock, with oracle perception and as shipped
-//! (slower than real time).
+//! (slower than real time; there the tracker is not in the lockstep, so under dora the first
+//! action comes later and the motion is compared from it).
 
 use std::process::Command;
 
@@ -58,6 +59,17 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
     assert!(
         stages.iter().all(|s| s["wall_s"].as_f64().unwrap() > 0.0) && (sum - total).abs() < 1.0,
         "{timings}"
+    );
+    // the real perception measured against the simulator's truth, per task
+    let perception: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("perception-vs-truth/chips.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(perception["demos"], 4, "{perception}");
+    assert!(
+        perception["hand"]["found"].as_f64().unwrap() > 0.0
+            && perception["scene"]["found"].as_f64().unwrap() > 0.0,
+        "{perception}"
     );
     // demos and dataset
     let demos = out.join("demos/chips");
@@ -419,40 +431,23 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
             (e.header.stamp_ns - t0) as f64 * 1e-9 + 0.01
         })
     };
-    // With the simulator slower than real time (cameras rendered), dora's timer ticks queue up
-    // behind each slow step, so a clock tick can overtake the tracked and triangulated points
-    // of the step before it: the policy then sees points a camera frame (33 ms) older than
-    // in-process, and the paths agree to a couple of centimetres instead of millimetres.
+    // With oracle perception both runners give the same motion to millimetres, from the same
+    // first action on. With the cameras rendered the tracker is not in the lockstep: under
+    // dora the simulator goes on while the tracker starts (the annotation's propagation to
+    // the first frame), so the policy's first action comes later in simulated time (a finding,
+    // README), and a clock tick can overtake the tracked and triangulated points of the step
+    // before it (points a camera frame, 33 ms, older than in-process). The cameras' pair is
+    // compared from each run's first action on, to a couple of centimetres, with that start's
+    // delay bounded.
     let runs = [
-        ("inproc", "dora", &[1000u64, 1001][..], 0.003),
-        ("inproc_cams", "dora_cams", &[1000][..], 0.02),
+        ("inproc", "dora", &[1000u64, 1001][..], 0.003, 0.0),
+        ("inproc_cams", "dora_cams", &[1000][..], 0.02, 1.5),
     ];
-    for (base, name, seeds, tolerance_m) in runs {
+    for (base, name, seeds, tolerance_m, max_delay_s) in runs {
         for &seed in seeds {
             let (a, b) = (trace(base, seed), trace(name, seed));
             assert_eq!(a.len(), b.len(), "{name} {seed}: simulated ticks");
             assert_eq!(a.len(), 400, "4 s of 10 ms ticks");
-            // the same motion until the force controller first closes; from then on a force
-            // sample that
-            // races the next 10 ms tick under dora can flip a discrete event of this briefly
-            // trained policy (a `converged` one sample earlier), and the paths may part
-            let until = ((closing(base, seed).min(closing(name, seed)) / 0.01).round() as usize)
-                .min(a.len());
-            let (worst, at) = a[..until]
-                .iter()
-                .zip(&b[..until])
-                .map(|(x, y)| (x[1] - y[1]).abs().max((x[2] - y[2]).abs()))
-                .zip(0..)
-                .fold((0.0, 0), |m, (d, i)| if d > m.0 { (d, i) } else { m });
-            assert!(
-                until > 100 && worst < tolerance_m,
-                "{name} seed {seed}: opening or TCP height apart by {worst} m at t = {} s \
-                 (compared until the first closing, tick {until}): in-process (opening, \
-                 height) {:?}, {name} {:?}",
-                a[at][0],
-                &a[at][1..],
-                &b[at][1..]
-            );
             let (sa, sb) = (steps(base, seed), steps(name, seed));
             // every 100 ms of simulated time (the policy holds while the gripper closes)
             for s in [&sa, &sb] {
@@ -463,10 +458,60 @@ fn demo_runs_the_whole_loop_and_the_policy_deploys_in_the_dataflow() {
                     "{name} {seed}: steps not on the 10 Hz simulated clock: {s:?}"
                 );
             }
-            // and the very same steps until the first closing
-            let first = (closing(base, seed).min(closing(name, seed)) * 1e9) as i64;
-            let before = |s: &[i64]| s.iter().copied().filter(|&t| t < first).collect::<Vec<_>>();
-            assert_eq!(before(&sa), before(&sb), "{name} {seed}: policy steps");
+            // the first action (its tick, simulated ns) and how much later it came under dora
+            let delay_ns = sb[0] - sa[0];
+            eprintln!(
+                "{name} seed {seed}: first action at {} s, in-process {} s",
+                sb[0] as f64 * 1e-9,
+                sa[0] as f64 * 1e-9
+            );
+            assert!(
+                delay_ns >= 0 && delay_ns as f64 * 1e-9 <= max_delay_s,
+                "{name} seed {seed}: the first action at {} s, in-process at {} s",
+                sb[0] as f64 * 1e-9,
+                sa[0] as f64 * 1e-9
+            );
+            let shift = (delay_ns / 10_000_000) as usize;
+            // the same motion from the first action until the force controller first closes;
+            // from then on a force sample that races the next 10 ms tick under dora can flip a
+            // discrete event of this briefly trained policy (a `converged` one sample
+            // earlier), and the paths may part
+            let closing_a = closing(base, seed);
+            let closing_b = closing(name, seed) - delay_ns as f64 * 1e-9;
+            let until = ((closing_a.min(closing_b) / 0.01).round() as usize).min(a.len() - shift);
+            let (worst, at) = a[..until]
+                .iter()
+                .zip(&b[shift..shift + until])
+                .map(|(x, y)| (x[1] - y[1]).abs().max((x[2] - y[2]).abs()))
+                .zip(0..)
+                .fold((0.0, 0), |m, (d, i)| if d > m.0 { (d, i) } else { m });
+            assert!(
+                until > 100 && worst < tolerance_m,
+                "{name} seed {seed}: opening or TCP height apart by {worst} m at t = {} s \
+                 in-process (dora {} ticks later; compared until the first closing, tick \
+                 {until}): in-process (opening, height) {:?}, {name} {:?}",
+                a[at][0],
+                shift,
+                &a[at][1..],
+                &b[at + shift][1..]
+            );
+            // and the very same steps (from the first action) until the first closing
+            let first = (closing_a.min(closing_b) * 1e9) as i64;
+            let before = |s: &[i64], d: i64| {
+                s.iter()
+                    .map(|&t| t - d)
+                    .filter(|&t| t < first)
+                    .collect::<Vec<_>>()
+            };
+            // (the delayed run has that many fewer steps in its 4 s: up to the last step
+            // both have, shifted)
+            let end = sa[sa.len() - 1].min(sb[sb.len() - 1] - delay_ns);
+            let upto = |x: Vec<i64>| x.into_iter().filter(|&t| t <= end).collect::<Vec<_>>();
+            assert_eq!(
+                upto(before(&sa, 0)),
+                upto(before(&sb, delay_ns)),
+                "{name} {seed}: policy steps"
+            );
         }
     }
 }

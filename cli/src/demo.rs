@@ -246,9 +246,12 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
         }
         if !a.oracle {
             // the real perception against the simulator's truth, per task
-            let json = a.out.join("perception").join(format!("{task}.json"));
+            // (`<out>/perception` is the file that records the setting)
+            let folder = a.out.join("perception-vs-truth");
+            let json = folder.join(format!("{task}.json"));
             if !json.is_file() {
-                std::fs::create_dir_all(a.out.join("perception"))?;
+                std::fs::create_dir_all(&folder)
+                    .with_context(|| format!("creating {}", folder.display()))?;
                 let mut demos: Vec<PathBuf> = std::fs::read_dir(&dir)?
                     .flatten()
                     .map(|e| e.path())

@@ -94,10 +94,10 @@ pub fn oracle_perception(flow: &mut Dataflow) -> anyhow::Result<()> {
             .nodes
             .iter()
             .flat_map(|n| {
-                n.inputs.iter().filter_map(|(k, d)| {
-                    (d.source().split('/').next() == Some(tracker.as_str()))
-                        .then(|| (n.id.clone(), k.clone(), d.clone()))
-                })
+                n.inputs
+                    .iter()
+                    .filter(|(_, d)| d.source().split('/').next() == Some(tracker.as_str()))
+                    .map(|(k, d)| (n.id.clone(), k.clone(), d.clone()))
             })
             .collect();
         flow.remove_node(&tracker)?;

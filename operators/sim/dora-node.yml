@@ -158,6 +158,10 @@ env:
     type: float
     default: 0.01
     description: Simulated seconds per `tick` input
+  FF_SIM_TOOL_OFFSET_M:
+    type: string
+    default: 0,0,-0.127
+    description: 'Where the end effector that `pose` commands and `robot_state` reports sits, in the TCP''s frame (the point between the fingertip pads), "x,y,z" metres. The default is the authors'' (0.127 m behind the pads along the hand''s axis), the retargeter''s default (`FF_RETARGET_TOOL_OFFSET_M`, the same vector): datasets of `preprocess.yml` drive the simulated Panda as they would the real one'
   FF_SIM_TRACE_FILE:
     type: string
     description: 'Where to write the physics of every tick at the end (CSV: t_s, fingertip force, finger force on the object, opening, TCP height, TCP turn), if set; a path, relative to the dataflow''s folder'

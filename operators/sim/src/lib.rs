@@ -463,8 +463,8 @@ impl SimNode {
             (Some((s, _)), true) => {
                 // the person's hand starts at rest below the robot's home, where both cameras
                 // see all of it (at the home itself the wrist is above the images' top edge)
-                let start = Isometry3::translation(0.0, 0.0, -HUMAN_START_BELOW_HOME_M)
-                    * sim.tcp_pose();
+                let start =
+                    Isometry3::translation(0.0, 0.0, -HUMAN_START_BELOW_HOME_M) * sim.tcp_pose();
                 sim.place_human(&start)?;
                 Some(Script::demonstrate(s, &start, Style::default(), cfg.seed))
             }
