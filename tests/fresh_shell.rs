@@ -205,6 +205,10 @@ fn prepare() -> (std::sync::MutexGuard<'static, ()>, tempfile::TempDir, Shell) {
         "deploy-sim.yml",
         "sim-calibration.yml",
         "sim-finger-force.yml",
+        // deploy-sim.yml's tracker: the bread annotation and its frames
+        "sim-scene.yml",
+        "sim-scene.camera_1.png",
+        "sim-scene.camera_2.png",
     ] {
         copy(
             &root.join("dataflows").join(f),
@@ -271,8 +275,9 @@ fn deploy_sim_runs_under_dora_up_and_start_from_a_clean_environment() {
     let t = tree.path();
     let tag = std::process::id();
     // the deployment in the simulator (ONNX Runtime in ff-policy, MuJoCo and the Panda model
-    // in ff-sim): 15 s of simulated time in lockstep with the policy (about 16 s here); past
-    // 180 s it is stopped and the test fails
+    // in ff-sim, both cameras rendered into the point tracker): 15 s of simulated time in
+    // lockstep with the policy (slower than real time with the cameras); past 180 s it is
+    // stopped and the test fails
     let (finished, list) = shell.start_and_wait(
         &t.join("dataflows/deploy-sim.yml"),
         &format!("deploy-{tag}"),

@@ -80,6 +80,24 @@ fn deploy_sim_survives_stalls_and_a_killed_policy_within_its_limits() {
     let specs = |n: &str| registry.spec(n);
     let mut flow = Dataflow::load(&root.join("dataflows/deploy-sim.yml")).unwrap();
     flow.resolve_paths(&specs);
+    // The stalls are timed on the wall clock and the limits read the simulator's: the
+    // simulator must run near real time, so no cameras are rendered and the scene points are
+    // the simulator's projected ones (as `feelforce eval --oracle-perception`), triangulated
+    // by the shipped triangulator (the node the perception stall stops)
+    let tracker = flow.remove_node("tracker").unwrap();
+    assert_eq!(tracker.binary(), Some("ff-point-tracker"));
+    flow.set_env("sim", "FF_SIM_CAMERA_HZ", "0").unwrap();
+    flow.set_input(
+        "triangulator",
+        "scene",
+        feelforce_graph::InputDecl::Long {
+            source: "sim/scene_keypoints".into(),
+            queue_size: Some(4),
+            queue_policy: Some("drop_oldest".into()),
+            extra: Default::default(),
+        },
+    )
+    .unwrap();
     // toward a point outside the box (beyond x 0.75, below z 0.01): the sink must clamp
     let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
     let outside = Isometry3::from_parts(Translation3::new(0.95, 0.1, -0.2), down);

@@ -71,8 +71,8 @@ fn run_graph(inputs: &Path, n: usize, seconds: f64) -> anyhow::Result<Seen> {
     let here = |p: &Path| p.display().to_string();
     let mut flow = if n >= 2 {
         // the rest of dataflows/deploy-sim.yml as shipped (every limit and edge of the file),
-        // edited as types: the scene points come from the tracker, the policy steps on each
-        // observation, no recorder
+        // edited as types: the scene points come from a tracker on the video cameras, the
+        // policy steps on each observation, no recorder
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let registry = feelforce_nodes::Nodes;
         let specs = |name: &str| feelforce_graph::Registry::spec(&registry, name);
@@ -80,6 +80,10 @@ fn run_graph(inputs: &Path, n: usize, seconds: f64) -> anyhow::Result<Seen> {
         f.resolve_paths(&specs);
         f.strip_build();
         f.remove_node("recorder")?;
+        // the shipped tracker reads the simulator's rendered cameras: here the cameras are
+        // video files (the bench's own tracker below), and the simulator renders none
+        f.remove_node("tracker")?;
+        f.set_env("sim", "FF_SIM_CAMERA_HZ", "0")?;
         f.set_env("sim", "FF_SIM_DURATION_S", (seconds + 1.0).to_string())?;
         // the cameras stamp their frames on the host's clock: the simulator's robot states
         // must be on it too (the policy and the sink compare the stamps' ages)
