@@ -621,68 +621,89 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<Vec<Done>> {
     let out = a.out.clone().unwrap_or_else(|| a.policies.join("eval"));
     let plots = out.join("plots");
     std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
+    // Two in-process trials rendering their cameras at once crashed the process once (SIGSEGV
+    // in the CI rehearsal of tests/demo.rs, 2026-12-18; the cause is not found): trials that
+    // render run one at a time in one process (under dora each node is its own process)
+    let renders = flow.nodes_running("ff-sim").iter().any(|id| {
+        flow.node(id).is_some_and(|n| {
+            n.env_strings()
+                .get("FF_SIM_CAMERA_HZ")
+                .is_none_or(|hz| hz.trim().parse::<f64>().map_or(true, |v| v > 0.0))
+        })
+    });
+    let parallel_jobs = if renders && a.jobs > 1 && matches!(a.runner, Runner::InProcess) {
+        println!("(the simulator renders its cameras: in-process trials run one at a time)");
+        1
+    } else {
+        a.jobs
+    };
     println!(
         "evaluating {} policies: {} trials ({} per task and method), {} at a time",
         found.len(),
         jobs.len(),
         a.trials,
-        a.jobs
+        parallel_jobs
     );
     let b = bar(jobs.len() as u64, "trials");
     // each trial: its result (or why it failed to run) and any plot error
-    let results = parallel(&jobs, a.jobs, &b, |(task, dist, method, policy, seed)| {
-        let spec = TrialSpec {
-            duration_s: a.duration_s,
-            disturbance: *dist,
-            binary_force_n: binary_force(method),
-            annotation: annotations.get(task).cloned().flatten(),
-            ..TrialSpec::new(*task, *seed)
-        };
-        let name = format!(
-            "{task}{}_{method}_{seed:04}",
-            dist.map(|d| format!("_{}", d.name())).unwrap_or_default()
-        );
-        let trial_dir = out.join("trials").join(&name);
-        let run = || -> anyhow::Result<TrialResult> {
-            if trial_dir.exists() {
-                std::fs::remove_dir_all(&trial_dir)?;
-            }
-            std::fs::create_dir_all(&trial_dir)?;
-            let r = match a.runner {
-                Runner::InProcess => {
-                    feelforce_eval::run_trial(&flow, &registry, policy, &spec, &trial_dir)?
-                }
-                Runner::Dora => feelforce_eval::run_trial_dora(
-                    &flow, &registry, policy, &spec, &trial_dir, &bin_dir,
-                )?,
+    let results = parallel(
+        &jobs,
+        parallel_jobs,
+        &b,
+        |(task, dist, method, policy, seed)| {
+            let spec = TrialSpec {
+                duration_s: a.duration_s,
+                disturbance: *dist,
+                binary_force_n: binary_force(method),
+                annotation: annotations.get(task).cloned().flatten(),
+                ..TrialSpec::new(*task, *seed)
             };
-            if !a.keep_trials {
-                std::fs::remove_dir_all(&trial_dir).ok();
+            let name = format!(
+                "{task}{}_{method}_{seed:04}",
+                dist.map(|d| format!("_{}", d.name())).unwrap_or_default()
+            );
+            let trial_dir = out.join("trials").join(&name);
+            let run = || -> anyhow::Result<TrialResult> {
+                if trial_dir.exists() {
+                    std::fs::remove_dir_all(&trial_dir)?;
+                }
+                std::fs::create_dir_all(&trial_dir)?;
+                let r = match a.runner {
+                    Runner::InProcess => {
+                        feelforce_eval::run_trial(&flow, &registry, policy, &spec, &trial_dir)?
+                    }
+                    Runner::Dora => feelforce_eval::run_trial_dora(
+                        &flow, &registry, policy, &spec, &trial_dir, &bin_dir,
+                    )?,
+                };
+                if !a.keep_trials {
+                    std::fs::remove_dir_all(&trial_dir).ok();
+                }
+                Ok(r)
+            };
+            let result = match run() {
+                Ok(r) => r,
+                Err(e) => return (None, vec![format!("{task} {method} seed {seed}: {e:#}")]),
+            };
+            let d = Done {
+                row_task: *task,
+                disturbance: dist.map(Disturbance::name),
+                method: method.clone(),
+                result,
+            };
+            let mut errors = Vec::new();
+            if !a.no_plots
+                && let Err(e) = plot_trial(&plots.join(format!("{name}.png")), &d)
+            {
+                errors.push(format!("plot: {e:#}"));
             }
-            Ok(r)
-        };
-        let result = match run() {
-            Ok(r) => r,
-            Err(e) => return (None, vec![format!("{task} {method} seed {seed}: {e:#}")]),
-        };
-        let d = Done {
-            row_task: *task,
-            disturbance: dist.map(Disturbance::name),
-            method: method.clone(),
-            result,
-        };
-        let mut errors = Vec::new();
-        if !a.no_plots
-            && let Err(e) = plot_trial(&plots.join(format!("{name}.png")), &d)
-        {
-            errors.push(format!("plot: {e:#}"));
-        }
-        b.set_message(format!(
-            "{task} {method} seed {seed}: {}",
-            d.result.outcome.name()
-        ));
-        (Some(d), errors)
-    });
+            b.set_message(format!(
+                "{task} {method} seed {seed}: {}",
+                d.result.outcome.name()
+            ));
+            (Some(d), errors)
+        },
+    );
     b.finish_and_clear();
     let mut done: Vec<Done> = Vec::new();
     let mut errors: Vec<String> = Vec::new();
